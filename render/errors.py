@@ -1,0 +1,22 @@
+"""The one exception type for bad user input, shared by every stage."""
+
+from __future__ import annotations
+
+import os
+
+
+class DualgaitInputError(ValueError):
+    """Bad input named by the file (or argument) it came from.
+
+    ``str(err)`` is a single line ``"FILE:LINE: why"`` (the line is optional),
+    which the CLI prints as ``dualgait: error: ...`` with exit status 2.
+    """
+
+    def __init__(self, source: str | os.PathLike | None, why: str, line: int | None = None):
+        self.source = None if source is None else os.fspath(source)
+        self.why = why
+        self.line = line
+        where = self.source or "<input>"
+        if line is not None:
+            where = f"{where}:{line}"
+        super().__init__(f"{where}: {why}")

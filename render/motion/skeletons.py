@@ -1,0 +1,186 @@
+"""Skeleton layouts, their units, and the canonical joints every stage speaks.
+
+The canonical skeleton is the 15 joints evaluated in the paper (Section VII),
+plus the toes where a layout has them (used for foot contacts). A layout maps
+canonical names onto its own joint names; add one with :func:`register_layout`
+or load a user's JSON bone map with :func:`layout_from_json`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from render.errors import DualgaitInputError
+
+CANONICAL_JOINTS: tuple[str, ...] = (
+    "hip", "chest", "head",
+    "lshoulder", "lelbow", "lhand", "rshoulder", "relbow", "rhand",
+    "lthigh", "lknee", "lfoot", "rthigh", "rknee", "rfoot",
+)
+OPTIONAL_JOINTS: tuple[str, ...] = ("ltoe", "rtoe")
+LEG_CHAINS = {"l": ("lthigh", "lknee", "lfoot"), "r": ("rthigh", "rknee", "rfoot")}
+
+# Metres per file unit, to snap an unknown file's guessed scale onto.
+KNOWN_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.056444}
+ADULT_LEG_LENGTH_M = 0.85  # thigh + shin of an adult; only used to guess an unknown unit
+
+
+def _sides(template: Mapping[str, str]) -> dict[str, str]:
+    """Expand ``{L}``/``{R}``-style side placeholders in a name template map."""
+    out = {}
+    for canon, name in template.items():
+        if canon.startswith("*"):
+            for side, word, short, dot in (("l", "Left", "l", "L"), ("r", "Right", "r", "R")):
+                out[side + canon[1:]] = name.format(Side=word, s=short, S=dot)
+        else:
+            out[canon] = name
+    return out
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A named joint layout: canonical name -> the layout's joint name.
+
+    ``prefixes`` are accepted in front of every name (Mixamo's ``mixamorig:``,
+    Rigify's ``DEF-``/``ORG-``); ``signature`` names must also be present, to
+    tell apart layouts that share names; ``unit_m`` is metres per file unit.
+    """
+
+    name: str
+    joints: Mapping[str, str]
+    signature: tuple[str, ...] = ()
+    prefixes: tuple[str, ...] = ("",)
+    unit_m: float | None = None
+    description: str = field(default="", compare=False)
+
+    def resolve(self, names: Sequence[str]) -> dict[str, str] | None:
+        """Canonical -> actual joint name for ``names``, or None if this layout does not fit."""
+        present = set(names)
+        for prefix in self.prefixes:
+            pattern = re.compile(prefix) if prefix.startswith("^") else None
+
+            def find(want: str) -> str | None:
+                if pattern is None:
+                    return prefix + want if prefix + want in present else None
+                return next((n for n in names if pattern.match(n) and
+                             n[pattern.match(n).end():] == want), None)
+
+            if any(find(s) is None for s in self.signature):
+                continue
+            found = {c: find(n) for c, n in self.joints.items()}
+            if all(found.get(c) for c in CANONICAL_JOINTS):
+                return {c: n for c, n in found.items() if n is not None}
+        return None
+
+
+_CMU_MB = Layout(
+    "cmu_mb",
+    _sides({"hip": "Hips", "chest": "Spine1", "head": "Head",
+            "*shoulder": "{Side}Arm", "*elbow": "{Side}ForeArm", "*hand": "{Side}Hand",
+            "*thigh": "{Side}UpLeg", "*knee": "{Side}Leg", "*foot": "{Side}Foot",
+            "*toe": "{Side}ToeBase"}),
+    signature=("LHipJoint", "RHipJoint"), unit_m=0.056444,
+    description="CMU MotionBuilder-friendly BVH (cgspeed), 31 joints, ZYX")
+_DAZ = Layout(
+    "daz",
+    _sides({"hip": "hip", "chest": "chest", "head": "head",
+            "*shoulder": "{s}Shldr", "*elbow": "{s}ForeArm", "*hand": "{s}Hand",
+            "*thigh": "{s}Thigh", "*knee": "{s}Shin", "*foot": "{s}Foot"}),
+    signature=("abdomen",), unit_m=0.01,
+    description="CMU Daz/Poser-friendly BVH (cgspeed), 43 joints, ZXY, about 1 cm units")
+_MIXAMO = Layout(
+    "mixamo",
+    _sides({"hip": "Hips", "chest": "Spine2", "head": "Head",
+            "*shoulder": "{Side}Arm", "*elbow": "{Side}ForeArm", "*hand": "{Side}Hand",
+            "*thigh": "{Side}UpLeg", "*knee": "{Side}Leg", "*foot": "{Side}Foot",
+            "*toe": "{Side}ToeBase"}),
+    signature=("Spine2",), prefixes=(r"^mixamorig\d*:", ""),
+    description="Mixamo rigs (mixamorig:*)")
+_RIGIFY = Layout(
+    "rigify",
+    _sides({"hip": "spine", "chest": "spine.003", "head": "spine.006",
+            "*shoulder": "upper_arm.{S}", "*elbow": "forearm.{S}", "*hand": "hand.{S}",
+            "*thigh": "thigh.{S}", "*knee": "shin.{S}", "*foot": "foot.{S}",
+            "*toe": "toe.{S}"}),
+    prefixes=("DEF-", "ORG-", ""),
+    description="Blender Rigify metarig and generated rigs (DEF-/ORG- bones)")
+
+_LAYOUTS: list[Layout] = [_CMU_MB, _DAZ, _MIXAMO, _RIGIFY]
+
+
+def register_layout(layout: Layout) -> None:
+    """Add (or replace, by name) a layout; later detection tries it first."""
+    _LAYOUTS[:] = [layout] + [lay for lay in _LAYOUTS if lay.name != layout.name]
+
+
+def layouts() -> tuple[Layout, ...]:
+    return tuple(_LAYOUTS)
+
+
+def get_layout(name: str) -> Layout:
+    for lay in _LAYOUTS:
+        if lay.name == name:
+            return lay
+    raise KeyError(f"unknown layout {name!r}; known: {', '.join(l.name for l in _LAYOUTS)}")
+
+
+def detect_layout(names: Sequence[str], source: str | None = None) -> tuple[Layout, dict[str, str]]:
+    """The first registered layout that maps every canonical joint onto ``names``."""
+    for lay in _LAYOUTS:
+        found = lay.resolve(names)
+        if found is not None:
+            return lay, found
+    raise DualgaitInputError(source, "unknown skeleton: no known layout maps all of "
+                             f"{', '.join(CANONICAL_JOINTS)} (give a bone map)")
+
+
+def layout_from_json(path: str | os.PathLike) -> Layout:
+    """A user bone map: ``{"name": ..., "unit_m": ..., "joints": {canonical: joint}}``."""
+    try:
+        data = json.loads(open(path, encoding="utf-8").read())
+        joints = dict(data["joints"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise DualgaitInputError(path, f"not a bone map: {err}") from None
+    missing = [c for c in CANONICAL_JOINTS if c not in joints]
+    if missing:
+        raise DualgaitInputError(path, f"bone map lacks {', '.join(missing)}")
+    return Layout(str(data.get("name", os.path.basename(os.fspath(path)))), joints,
+                  unit_m=data.get("unit_m"), description="user bone map")
+
+
+def snap_unit(metres_per_unit: float) -> float:
+    """The known unit nearest (in log scale, within 30%) to a guessed one, else the guess."""
+    name, unit = min(KNOWN_UNITS.items(), key=lambda kv: abs(np.log(kv[1] / metres_per_unit)))
+    return unit if abs(np.log(unit / metres_per_unit)) < np.log(1.3) else metres_per_unit
+
+
+def guess_unit(offsets: np.ndarray, parents: np.ndarray, joint_map: Mapping[str, str] | None,
+               names: Sequence[str]) -> float:
+    """Metres per file unit for a skeleton of unknown units, from its leg length."""
+    if joint_map is not None:
+        idx = {n: i for i, n in enumerate(names)}
+        legs = []
+        for chain in LEG_CHAINS.values():
+            a, b, c = (idx[joint_map[j]] for j in chain)
+            length = 0.0
+            for top, bottom in ((a, b), (b, c)):
+                j = bottom
+                while j != top and j >= 0:
+                    length += float(np.linalg.norm(offsets[j]))
+                    j = parents[j]
+            legs.append(length)
+        leg = float(np.mean(legs))
+    else:  # no legs known: half of the rest figure's height
+        rest = np.zeros_like(offsets)
+        for j, p in enumerate(parents):
+            rest[j] = offsets[j] + (rest[p] if p >= 0 else 0.0)
+        leg = 0.5 * float(np.ptp(rest[:, 1]))
+    if leg <= 0:
+        return 1.0
+    return snap_unit(ADULT_LEG_LENGTH_M / leg)

@@ -1,0 +1,1 @@
+"""dualgait.track: estimate a walk from silhouettes; also home of the ``dualgait`` command."""

@@ -1,0 +1,49 @@
+"""dualgait: estimate how a person walks, in 3-D, from one camera.
+
+Stages, in data-flow order: motions -> render -> fit -> track -> Blender add-on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from importlib.metadata import PackageNotFoundError, version
+
+from render.errors import DualgaitInputError
+
+
+def _version() -> str:
+    try:
+        return version("dualgait")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _get_parser() -> argparse.ArgumentParser:
+    from render.motion import cli as motions_cli
+    from track import demo
+
+    parser = argparse.ArgumentParser(prog="dualgait", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-V", "--version", action="version", version=f"dualgait {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    motions_cli.add_parser(sub)
+    demo.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``dualgait`` command; bad input gives one line on stderr and status 2."""
+    args = _get_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except DualgaitInputError as err:
+        print(f"dualgait: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dualgait: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
