@@ -194,6 +194,9 @@ def _parse_joint(tokens: _Tokens, parent: int, names: list, parents: list, offse
         chans.append(canon)
     channels.append(tuple(chans))
     while True:
+        if tokens.peek() is None:
+            raise DualgaitInputError(tokens.path, f"unbalanced braces: joint {name!r} (line "
+                                     f"{keyword_line}) is not closed", tokens.last_line + 1)
         tok, line = tokens.next(f"'}}' closing joint {name!r}")
         key = tok.upper()
         if key == "}":

@@ -1,0 +1,50 @@
+"""Shared fixtures: the real-data folder and Blender, each skipped with a reason when absent.
+
+CI sets DUALGAIT_REQUIRE_DATA=1 and DUALGAIT_REQUIRE_BPY=1, which turn those
+skips into failures, so nothing that needs them is silently left out there.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _missing(what: str, flag: str) -> None:
+    if os.environ.get(flag) == "1":
+        pytest.fail(f"{what} is required here ({flag}=1) but missing")
+    pytest.skip(f"{what} not available")
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """``../shared/data`` beside the checkout, or ``$DUALGAIT_DATA``."""
+    root = Path(os.environ.get("DUALGAIT_DATA", REPO.parent / "shared" / "data"))
+    if not (root / "cmu_walk").is_dir():
+        _missing(f"real data folder {root} (set DUALGAIT_DATA)", "DUALGAIT_REQUIRE_DATA")
+    return root
+
+
+@pytest.fixture(scope="session")
+def cmu_dir(shared_data: Path) -> Path:
+    return shared_data / "cmu_walk"
+
+
+@pytest.fixture(scope="session")
+def bpy():
+    """Blender as a Python module (the ``blender`` extra)."""
+    try:
+        import bpy as module
+    except ImportError:
+        _missing("bpy (pip install 'dualgait[blender]')", "DUALGAIT_REQUIRE_BPY")
+    return module
+
+
+# Level-ground walking trials and the non-walking ones, by the SOURCES.md categories.
+LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in range(1, 13)] + \
+    [f"08_{i:02d}" for i in range(1, 12)]
+RUNS = ["02_03"] + [f"09_{i:02d}" for i in range(1, 12)]
