@@ -48,3 +48,12 @@ def bpy():
 LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in range(1, 13)] + \
     [f"08_{i:02d}" for i in range(1, 12)]
 RUNS = ["02_03"] + [f"09_{i:02d}" for i in range(1, 12)]
+
+
+@pytest.fixture(scope="session")
+def default_walk():
+    """The first embedded default gait (no shared data needed)."""
+    from assets import default_motions
+    from render.motion.bvh import read_bvh
+
+    return read_bvh(default_motions()[0])

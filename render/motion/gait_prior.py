@@ -24,7 +24,7 @@ from render.errors import DualgaitInputError
 from render.motion.bvh import Skeleton
 from render.motion.cycles import GaitCycle
 from render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
-from render.motion.rotations import axis_rotation
+from render.motion.rotations import axis_rotation, matrix_to_rotvec, rotvec_to_matrix
 
 PRIOR_VERSION = 1
 N_HARMONICS = 6
@@ -37,6 +37,9 @@ GROUPS = {
     "arm_swing": ("LeftArm", "RightArm", "LeftForeArm", "RightForeArm"),
     "pelvis_rotation": ("Hips",),
 }
+# Knees flex from straight (their rest rotation), never beyond it: knee flexion
+# scales the knee's whole rotation; the other groups scale their swing about the mean.
+SCALED_FROM_REST = ("knee_flexion",)
 LEAN_JOINT = "LowerBack"
 DEFAULT_PRIOR = Path(__file__).with_name("gait_prior.json")
 
@@ -72,10 +75,16 @@ class GaitPrior:
         mean_feat = self.coefs[0].reshape(-1, 3)
         index = _rot_index(self.skeleton)
         for group, joints in GROUPS.items():
+            if group in SCALED_FROM_REST:
+                continue
             for name in joints:
                 k = index[name]
                 feats[:, k] = mean_feat[k] + params[group] * (feats[:, k] - mean_feat[k])
         rot = decode_rotations(feats.reshape(phases.size, -1), self.skeleton, "rotvec", self.reference)
+        for group in SCALED_FROM_REST:
+            for name in GROUPS[group]:
+                j = self.skeleton.index(name)
+                rot[:, j] = rotvec_to_matrix(params[group] * matrix_to_rotvec(rot[:, j]))
         lean = self.skeleton.index(LEAN_JOINT)
         rot[:, lean] = axis_rotation("X", np.radians(params["trunk_lean_deg"])) @ rot[:, lean]
         return rot
@@ -149,7 +158,8 @@ def cycle_parameters(cycles: Sequence[GaitCycle], reference: np.ndarray,
     """Each cycle's :data:`PARAMETERS` (C, P) relative to a mean walk.
 
     Amplitude parameters are least-squares factors on the oscillation of
-    each joint group; the lean is the lower back's mean forward rotation
+    each joint group (on the whole rotation, from rest, for
+    :data:`SCALED_FROM_REST`); the lean is the lower back's mean forward rotation
     beyond the mean walk's, in degrees; the stride time is the cycle's.
     """
     sk = cycles[0].motion.skeleton
@@ -162,7 +172,14 @@ def cycle_parameters(cycles: Sequence[GaitCycle], reference: np.ndarray,
         mean_curve = fourier_basis(cyc.phases, n_h) @ coefs
         osc, mean_osc = feats - feats.mean(axis=0), mean_curve - mean_curve.mean(axis=0)
         row = [cyc.cycle.duration]
-        for joints in GROUPS.values():
+        for group, joints in GROUPS.items():
+            if group in SCALED_FROM_REST:
+                own = np.concatenate([matrix_to_rotvec(cyc.motion.local_rotations()[:, sk.index(n)])
+                                      for n in joints])
+                mean = np.concatenate([matrix_to_rotvec(decode_rotations(
+                    mean_curve, sk, "rotvec", reference)[:, sk.index(n)]) for n in joints])
+                row.append(_group_scale(own, mean))
+                continue
             cols = [3 * index[n] + k for n in joints for k in range(3)]
             row.append(_group_scale(osc[:, cols], mean_osc[:, cols]))
         row.append(float(np.degrees(feats[:, lean_col].mean() - coefs[0, lean_col])))
