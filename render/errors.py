@@ -8,7 +8,8 @@ import os
 class DualgaitInputError(ValueError):
     """Bad input named by the file (or argument) it came from.
 
-    ``str(err)`` is a single line ``"FILE:LINE: why"`` (the line is optional),
+    ``str(err)`` is a single line ``"FILE:LINE: why"`` (the line is optional;
+    for a bad argument the message names the argument and there is no file),
     which the CLI prints as ``dualgait: error: ...`` with exit status 2.
     """
 
@@ -16,7 +17,7 @@ class DualgaitInputError(ValueError):
         self.source = None if source is None else os.fspath(source)
         self.why = why
         self.line = line
-        where = self.source or "<input>"
-        if line is not None:
+        where = self.source
+        if where is not None and line is not None:
             where = f"{where}:{line}"
-        super().__init__(f"{where}: {why}")
+        super().__init__(why if where is None else f"{where}: {why}")
