@@ -53,7 +53,7 @@ class Layout:
     """
 
     name: str
-    joints: Mapping[str, str]
+    joints: Mapping[str, str | tuple[str, ...]]  # a tuple lists alternatives, first found wins
     signature: tuple[str, ...] = ()
     prefixes: tuple[str, ...] = ("",)
     unit_m: float | None = None
@@ -73,7 +73,9 @@ class Layout:
 
             if any(find(s) is None for s in self.signature):
                 continue
-            found = {c: find(n) for c, n in self.joints.items()}
+            found = {c: next((f for a in ((n,) if isinstance(n, str) else n)
+                              if (f := find(a)) is not None), None)
+                     for c, n in self.joints.items()}
             if all(found.get(c) for c in CANONICAL_JOINTS):
                 return {c: n for c, n in found.items() if n is not None}
         return None
@@ -104,7 +106,7 @@ _MIXAMO = Layout(
     description="Mixamo rigs (mixamorig:*)")
 _RIGIFY = Layout(
     "rigify",
-    _sides({"hip": "spine", "chest": "spine.003", "head": "spine.006",
+    _sides({"hip": "spine", "chest": "spine.003", "head": ("spine.006", "spine.005"),
             "*shoulder": "upper_arm.{S}", "*elbow": "forearm.{S}", "*hand": "hand.{S}",
             "*thigh": "thigh.{S}", "*knee": "shin.{S}", "*foot": "foot.{S}",
             "*toe": "toe.{S}"}),

@@ -1,0 +1,32 @@
+"""Silhouette renderers behind one interface: ``render_masks(vertices, faces, cameras)``.
+
+``raster`` (numpy, no GL, the fast default), ``pyrender`` (OSMesa or EGL) and
+``bpy`` (headless Blender) take posed vertices (F, V, 3), the triangles and
+one camera per frame, and return boolean masks (F, H, W).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from render.camera import Camera
+from render.errors import DualgaitInputError
+
+BACKENDS = ("raster", "pyrender", "bpy")
+
+RenderFn = Callable[[np.ndarray, np.ndarray, Sequence[Camera]], np.ndarray]
+
+
+def get_backend(name: str) -> RenderFn:
+    """The ``render_masks`` function of a backend, importing it only when asked for."""
+    if name == "raster":
+        from render.backends.raster import render_masks
+    elif name == "pyrender":
+        from render.backends.gl import render_masks
+    elif name == "bpy":
+        from render.backends.blender import render_masks
+    else:
+        raise DualgaitInputError(None, f"--backend must be one of {', '.join(BACKENDS)}, not {name!r}")
+    return render_masks

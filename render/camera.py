@@ -1,0 +1,73 @@
+"""Pinhole cameras (OpenCV convention: x right, y down, z forward) and the standard views.
+
+A view angle is the camera's azimuth around the subject, measured from the
+subject's front (0 deg: the camera faces the walker) counter-clockwise seen
+from above, so 90 deg looks at the walker's left side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_VIEWS = tuple(range(0, 360, 30))
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """Intrinsics ``K`` and extrinsics ``R``, ``t`` (world to camera), image size in pixels."""
+
+    K: np.ndarray  # (3, 3)
+    R: np.ndarray  # (3, 3)
+    t: np.ndarray  # (3,)
+    width: int
+    height: int
+
+    @property
+    def center(self) -> np.ndarray:
+        """Camera position in world coordinates."""
+        return -self.R.T @ self.t
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (..., 2) and depths (...) of world points (..., 3)."""
+        cam = points @ self.R.T + self.t
+        z = cam[..., 2]
+        uv = cam[..., :2] / z[..., None] * np.diag(self.K)[:2] + self.K[:2, 2]
+        return uv, z
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {"K": self.K, "R": self.R, "t": self.t, "size": np.array([self.width, self.height])}
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """World-to-camera rotation and translation of a camera at ``eye`` looking at ``target``."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))  # right; OpenCV y = z x x points down
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ eye
+
+
+def intrinsics(width: int, height: int, focal_px: float) -> np.ndarray:
+    return np.array([[focal_px, 0, width / 2], [0, focal_px, height / 2], [0, 0, 1.0]])
+
+
+def view_camera(view_deg: float, target: np.ndarray, distance: float = 5.0,
+                elevation_deg: float = 0.0, heading: float = 0.0, width: int = 200,
+                height: int = 200, focal_px: float | None = None) -> Camera:
+    """A camera ``distance`` metres from ``target`` at a view angle relative to ``heading``.
+
+    ``heading`` is the walker's facing direction (radians about +Y, 0 = +Z);
+    the default focal length gives 100 pixels per metre at ``distance``.
+    """
+    az = heading + np.radians(view_deg)
+    el = np.radians(elevation_deg)
+    eye = np.asarray(target, float) + distance * np.array(
+        [np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
+    R, t = look_at(eye, target)
+    f = focal_px if focal_px is not None else 100.0 * distance
+    return Camera(intrinsics(width, height, f), R, t, width, height)

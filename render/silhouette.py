@@ -1,0 +1,84 @@
+"""Silhouette appearances: the one normalization shared by training and tracking, the
+signed distance transform, and the OpenGait export.
+
+The normalized window is centred on the hip and ``window`` times the
+subject's height in pixels tall (Section VII-A2 of the paper puts the hip at
+the image centre); it is resampled to ``shape`` (100 x 60 by default).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+NORMALIZED_SHAPE = (100, 60)  # height, width
+WINDOW = 1.2  # window height in subject heights: head and feet fit with a margin
+
+
+def normalize_silhouette(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
+                         shape: tuple[int, int] = NORMALIZED_SHAPE, window: float = WINDOW) -> np.ndarray:
+    """Boolean (shape) silhouette: the hip-centred window, scaled by the subject's height."""
+    out_h, out_w = shape
+    scale = window * float(height_px) / out_h  # input pixels per output pixel
+    src = mask.astype(np.float32)
+    if scale > 1.5:  # average away what the resampling would alias
+        k = int(round(scale))
+        src = cv2.blur(src, (k, k))
+    # output pixel centre (u + .5, v + .5) -> input position, pixel centres at integers + .5
+    m = np.array([[scale, 0, hip_xy[0] - scale * out_w / 2 - 0.5 + 0.5 * scale],
+                  [0, scale, hip_xy[1] - scale * out_h / 2 - 0.5 + 0.5 * scale]], dtype=np.float64)
+    warped = cv2.warpAffine(src, m, (out_w, out_h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return warped >= 0.5
+
+
+def signed_distance(mask: np.ndarray) -> np.ndarray:
+    """Signed distance transform in pixels: positive inside, negative outside (float32)."""
+    m = mask.astype(np.uint8)
+    if not m.any():
+        return np.full(m.shape, -float(sum(m.shape)), dtype=np.float32)
+    if m.all():
+        return np.full(m.shape, float(sum(m.shape)), dtype=np.float32)
+    inside = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    outside = cv2.distanceTransform(1 - m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return (inside - outside).astype(np.float32)
+
+
+def appearance(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
+               shape: tuple[int, int] = NORMALIZED_SHAPE) -> tuple[np.ndarray, np.ndarray]:
+    """The normalized silhouette and its signed distance transform (the model's appearance)."""
+    norm = normalize_silhouette(mask, hip_xy, height_px, shape)
+    return norm, signed_distance(norm)
+
+
+def silhouette_extent(mask: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Without a calibrated camera: a hip estimate and the bounding-box height, or None if empty.
+
+    The hip is taken at the silhouette's horizontal centroid and 47% of the
+    bounding-box height above its bottom (the hip joint height of an adult in
+    a walk, relative to the top of the head).
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    top, bottom = rows[0], rows[-1] + 1
+    height = float(bottom - top)
+    xs = np.nonzero(mask)[1]
+    return np.array([xs.mean() + 0.5, bottom - 0.47 * height]), height
+
+
+def opengait_silhouette(mask: np.ndarray, size: int = 64) -> np.ndarray:
+    """OpenGait's pretreatment: uint8 ``size`` x ``size``, height-normalized, centroid-centred."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    out = np.zeros((size, size), dtype=np.uint8)
+    if rows.size == 0:
+        return out
+    crop = mask[rows[0]:rows[-1] + 1].astype(np.uint8) * 255
+    width = max(1, int(round(crop.shape[1] * size / crop.shape[0])))
+    crop = cv2.resize(crop, (width, size), interpolation=cv2.INTER_CUBIC)
+    cols = np.flatnonzero(crop.sum(axis=0) > 0)
+    if cols.size == 0:
+        return out
+    cx = int(round(np.average(np.arange(crop.shape[1]), weights=crop.sum(axis=0))))
+    padded = np.pad(crop, ((0, 0), (size, size)))
+    return np.ascontiguousarray(padded[:, cx + size - size // 2: cx + size + size - size // 2])
