@@ -37,6 +37,16 @@ class Character:
     canonical: dict[str, str]  # canonical joint -> this rig's joint name
     source: str | None = None
 
+    @property
+    def closed(self) -> bool:
+        """Whether the mesh is watertight with consistent winding (cached)."""
+        if not hasattr(self, "_closed"):
+            import trimesh
+
+            mesh = trimesh.Trimesh(self.vertices, self.faces, process=False)
+            self._closed = bool(mesh.is_watertight and mesh.is_winding_consistent)
+        return self._closed
+
     def joint(self, canonical: str) -> int:
         return self.joint_names.index(self.canonical[canonical])
 

@@ -41,3 +41,29 @@ def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)
+
+
+def package_version() -> str:
+    """The installed dualgait version, or 'unknown' when run from a bare checkout."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("dualgait")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def atomic_imwrite(path: str | os.PathLike, image: np.ndarray) -> None:
+    """``cv2.imwrite`` atomically; the format follows ``path``'s suffix."""
+    import cv2
+
+    target = Path(path)
+    tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
+    try:
+        ok = cv2.imwrite(str(tmp), image)
+        if not ok:
+            raise DualgaitInputError(target, "cannot write image")
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

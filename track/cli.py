@@ -20,6 +20,7 @@ def _version() -> str:
 
 
 def _get_parser() -> argparse.ArgumentParser:
+    from render import cli as render_cli
     from render.motion import cli as motions_cli
     from track import demo
 
@@ -28,6 +29,7 @@ def _get_parser() -> argparse.ArgumentParser:
     parser.add_argument("-V", "--version", action="version", version=f"dualgait {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     motions_cli.add_parser(sub)
+    render_cli.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -2,21 +2,22 @@
 
 ``raster`` (numpy, no GL, the fast default), ``pyrender`` (OSMesa or EGL) and
 ``bpy`` (headless Blender) take posed vertices (F, V, 3), the triangles and
-one camera per frame, and return boolean masks (F, H, W).
+one camera per frame, and return boolean masks (F, H, W). The keyword
+``closed=True`` says the mesh is watertight, which the rasterizer uses to skip
+half of the triangles; the GL backends ignore it.
 """
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
-from render.camera import Camera
 from render.errors import DualgaitInputError
 
 BACKENDS = ("raster", "pyrender", "bpy")
 
-RenderFn = Callable[[np.ndarray, np.ndarray, Sequence[Camera]], np.ndarray]
+RenderFn = Callable[..., np.ndarray]  # (vertices, faces, cameras, *, closed=False) -> masks
 
 
 def get_backend(name: str) -> RenderFn:

@@ -17,9 +17,13 @@ from render.camera import Camera
 
 def rasterize(tri: np.ndarray, width: int, height: int) -> np.ndarray:
     """Boolean mask (height, width) of the union of 2-D triangles (T, 3, 2) in pixels."""
-    xs, ys = tri[:, :, 0], tri[:, :, 1]
-    ax, bx, cx = xs[:, 0], xs[:, 1], xs[:, 2]
-    ay, by, cy = ys[:, 0], ys[:, 1], ys[:, 2]
+    return rasterize_corners(tri[:, 0, 0], tri[:, 0, 1], tri[:, 1, 0], tri[:, 1, 1],
+                             tri[:, 2, 0], tri[:, 2, 1], width, height)
+
+
+def rasterize_corners(ax: np.ndarray, ay: np.ndarray, bx: np.ndarray, by: np.ndarray,
+                      cx: np.ndarray, cy: np.ndarray, width: int, height: int) -> np.ndarray:
+    """:func:`rasterize` with the triangles' corners as six coordinate arrays (T,)."""
     x0 = np.maximum(np.ceil(np.minimum(np.minimum(ax, bx), cx) - 0.5), 0).astype(np.int32)
     y0 = np.maximum(np.ceil(np.minimum(np.minimum(ay, by), cy) - 0.5), 0).astype(np.int32)
     x1 = np.minimum(np.floor(np.maximum(np.maximum(ax, bx), cx) - 0.5), width - 1).astype(np.int32)
@@ -48,12 +52,30 @@ def rasterize(tri: np.ndarray, width: int, height: int) -> np.ndarray:
     return mask
 
 
-def render_masks(vertices: np.ndarray, faces: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
-    """Masks (F, H, W) of posed vertices (F, V, 3), one camera per frame."""
+def render_masks(vertices: np.ndarray, faces: np.ndarray, cameras: Sequence[Camera], *,
+                 closed: bool = False) -> np.ndarray:
+    """Masks (F, H, W) of posed vertices (F, V, 3), one camera per frame.
+
+    ``closed``: the mesh is watertight, so the triangles facing one way (either
+    way) already cover the silhouette and half of them are skipped.
+    """
     out = np.zeros((len(cameras), cameras[0].height, cameras[0].width), dtype=bool)
-    for f, cam in enumerate(cameras):
-        uv, z = cam.project(vertices[f].astype(np.float64))
-        tri = uv[faces]
-        in_front = (z[faces] > 1e-6).all(axis=1)
-        out[f] = rasterize(tri[in_front], cam.width, cam.height)
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    for f, c in enumerate(cameras):
+        cam = vertices[f].astype(np.float32, copy=False) @ c.R.T.astype(np.float32) \
+            + c.t.astype(np.float32)
+        z = cam[:, 2]
+        u = cam[:, 0] / z * np.float32(c.K[0, 0]) + np.float32(c.K[0, 2])
+        v = cam[:, 1] / z * np.float32(c.K[1, 1]) + np.float32(c.K[1, 2])
+        corners = [u[f0], v[f0], u[f1], v[f1], u[f2], v[f2]]
+        keep = None
+        if z.min() <= 1e-6:  # vertices behind the camera: drop their triangles
+            keep = (z[f0] > 1e-6) & (z[f1] > 1e-6) & (z[f2] > 1e-6)
+        if closed:
+            ax, ay, bx, by, cx, cy = corners
+            front = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax) > 0
+            keep = front if keep is None else keep & front
+        if keep is not None:
+            corners = [k[keep] for k in corners]
+        out[f] = rasterize_corners(*corners, c.width, c.height)
     return out

@@ -195,27 +195,33 @@ class GaitCycle:
         return 2 * np.pi * np.arange(self.n_poses) / self.n_poses
 
 
-def resample_cycle(motion: Motion, cycle: Cycle, n_poses: int = 30) -> GaitCycle:
-    """Resample ``cycle`` of ``motion`` to ``n_poses`` poses, phase ``2*pi*q/n_poses``."""
-    local = to_local(motion)
-    times = cycle.start + (cycle.end - cycle.start) * np.arange(n_poses) / n_poses
-    rot = resample_rotations(local.motion.local_rotations(), times)
+def resample_motion(motion: Motion, times: np.ndarray, frame_time: float) -> Motion:
+    """The motion at fractional frame ``times``: slerp for rotations, linear for positions."""
     sk = motion.skeleton
-    values = np.empty((n_poses, sk.n_channels))
+    rot = resample_rotations(motion.local_rotations(), times)
+    values = np.empty((times.size, sk.n_channels))
     frames = np.arange(motion.n_frames)
     for j, chans in enumerate(sk.channels):
         start = sk.channel_starts[j]
         rot_cols = [start + n for n, c in enumerate(chans) if c.endswith("rotation")]
         for n, c in enumerate(chans):
             if c.endswith("position"):
-                values[:, start + n] = np.interp(times, frames, local.motion.values[:, start + n])
+                values[:, start + n] = np.interp(times, frames, motion.values[:, start + n])
         if rot_cols:
             values[:, rot_cols] = matrix_to_euler(rot[:, j], sk.rotation_order(j))
+    return Motion(sk, values, frame_time, motion.source)
+
+
+def resample_cycle(motion: Motion, cycle: Cycle, n_poses: int = 30) -> GaitCycle:
+    """Resample ``cycle`` of ``motion`` to ``n_poses`` poses, phase ``2*pi*q/n_poses``."""
+    local = to_local(motion)
+    times = cycle.start + (cycle.end - cycle.start) * np.arange(n_poses) / n_poses
+    out = resample_motion(local.motion, times, cycle.duration / n_poses)
     traj = local.trajectory * motion_unit(motion)
+    frames = np.arange(motion.n_frames)
     start_xz = np.array([np.interp(cycle.start, frames, traj[:, k]) for k in (0, 2)])
     end_xz = np.array([np.interp(cycle.end, frames, traj[:, k]) for k in (0, 2)])
     speed = float(np.linalg.norm(end_xz - start_xz) / cycle.duration)
-    out = Motion(sk, values, cycle.duration / n_poses, motion.source)
     return GaitCycle(out, cycle, speed, motion.source)
 
 

@@ -1,0 +1,278 @@
+"""Training datasets: every gait x shape x view x pose silhouette, with shared kinematics.
+
+On-disk format (``FORMAT``, version ``VERSION``), one folder:
+
+- ``config.json``: the settings every shard was rendered with (written first);
+- ``kinematics.npz``: per gait ``g`` and pose ``q`` of the source motion cycles:
+  ``rotations`` (G, N, J, 3, 3) local joint rotations, ``channels`` (G, N, C)
+  BVH channel values, ``offsets`` (G, J, 3) file units, ``joint_names``,
+  ``joint_parents``, ``positions`` (G, N, 15, 3) canonical joints in the body
+  frame (metres), ``canonical_joints``, ``unit_m``, ``phases`` (N,),
+  ``gait_names``;
+- ``shards/g{g:03d}_s{s:02d}.npz``: gait ``g`` on shape ``s``: ``masks``
+  (V, N, 100, 60) normalized silhouettes (bit-packed along the width),
+  ``hip2d`` (V, N, 2) and ``height_px`` (V, N) used to normalize, and the
+  cameras ``K``, ``R``, ``t`` (V, N, ...) of every render;
+- ``manifest.json`` (written last): inputs with sha256, versions, shard hashes.
+
+Appearances are the signed distance transforms of the masks
+(:func:`render.silhouette.signed_distance`), computed on load. Every file is
+written atomically, so an interrupted job resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from render.camera import DEFAULT_VIEWS, view_camera
+from render.characters import Character, load_character
+from render.errors import DualgaitInputError
+from render.io import atomic_savez, atomic_write_text
+from render.motion.bvh import Motion
+from render.motion.cycles import GaitCycle
+from render.motion.fk import canonical_positions
+from render.motion.skeletons import CANONICAL_JOINTS
+from render.motion.walks import load_walk
+from render.silhouette import NORMALIZED_SHAPE, normalize_silhouette, signed_distance
+
+FORMAT = "dualgait-training"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How training silhouettes are rendered and normalized."""
+
+    views: tuple[float, ...] = tuple(float(v) for v in DEFAULT_VIEWS)
+    n_poses: int = 30
+    backend: str = "raster"
+    shape: tuple[int, int] = NORMALIZED_SHAPE
+    distance: float = 5.0
+    elevation: float = 0.0
+    image: tuple[int, int] = (200, 200)  # width, height
+    focal_px: float = 500.0
+
+    def key(self) -> str:
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def sha256_of(path: str | os.PathLike) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def first_cycle(path: str | os.PathLike, n_poses: int) -> GaitCycle:
+    """The first complete walking cycle of a motion file, or a clear error."""
+    walk = load_walk(path, n_poses)
+    if not walk.cycles:
+        reasons = "; ".join(sorted({c.rejected for c in walk.candidates if c.rejected})) or \
+            "no complete cycle"
+        raise DualgaitInputError(path, f"motion has no walking cycle ({reasons})")
+    return walk.cycles[0]
+
+
+@lru_cache(maxsize=64)
+def _cached_character(path: str) -> Character:
+    return load_character(path)
+
+
+@lru_cache(maxsize=64)
+def _cached_cycle(path: str, n_poses: int) -> Motion:
+    return first_cycle(path, n_poses).motion
+
+
+def shard_name(gait: int, shape: int) -> str:
+    return f"g{gait:03d}_s{shape:02d}.npz"
+
+
+def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> dict[str, np.ndarray]:
+    """Normalized silhouettes (V, N, H, W) of one gait on one character, with their cameras."""
+    from render.backends import get_backend
+    from render.retarget import retarget
+    from render.skinning import ground, skin
+
+    pose = ground(character, retarget(cycle, character))
+    verts = skin(character, pose)
+    hips = pose.positions[:, character.joint("hip")]
+    width, height = config.image
+    cams = [view_camera(v, hips[q], config.distance, config.elevation, 0.0, width, height,
+                        config.focal_px) for v in config.views for q in range(config.n_poses)]
+    frames = np.tile(verts, (len(config.views), 1, 1))
+    masks = get_backend(config.backend)(frames, character.faces, cams, closed=character.closed)
+    nv, nq = len(config.views), config.n_poses
+    hip2d = np.array([c.project(hips[i % nq])[0] for i, c in enumerate(cams)]).reshape(nv, nq, 2)
+    depth = np.array([c.project(hips[i % nq])[1] for i, c in enumerate(cams)]).reshape(nv, nq)
+    height_px = character.stature * config.focal_px / depth
+    norm = np.stack([normalize_silhouette(m, h, s, config.shape) for m, h, s in
+                     zip(masks, hip2d.reshape(-1, 2), height_px.ravel())]).reshape(nv, nq, *config.shape)
+    return {"masks": np.packbits(norm, axis=-1), "hip2d": hip2d, "height_px": height_px,
+            "K": np.array([c.K for c in cams]).reshape(nv, nq, 3, 3),
+            "R": np.array([c.R for c in cams]).reshape(nv, nq, 3, 3),
+            "t": np.array([c.t for c in cams]).reshape(nv, nq, 3),
+            "config_key": np.array(config.key())}
+
+
+def _render_task(args: tuple) -> tuple[str, str]:
+    motion_path, char_path, config, out_path = args
+    data = render_shard(_cached_cycle(motion_path, config.n_poses), _cached_character(char_path),
+                        config)
+    atomic_savez(out_path, **data)
+    return out_path, sha256_of(out_path)
+
+
+def _shard_ok(path: Path, config: RenderConfig) -> bool:
+    try:
+        with np.load(path) as d:
+            return str(d["config_key"]) == config.key() and d["masks"].shape[:2] == (
+                len(config.views), config.n_poses)
+    except (OSError, ValueError, KeyError, EOFError):
+        return False
+
+
+def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict[str, np.ndarray]:
+    """The ``kinematics.npz`` arrays for the training gaits (see the module docstring)."""
+    from render.motion.fk import motion_unit
+
+    sk = cycles[0].motion.skeleton
+    if any(c.motion.skeleton.names != sk.names for c in cycles):
+        raise DualgaitInputError(None, "--motions mixes skeleton layouts; use one layout per "
+                                 "training set")
+    return {"rotations": np.stack([c.motion.local_rotations() for c in cycles]).astype(np.float32),
+            "channels": np.stack([c.motion.values for c in cycles]),
+            "offsets": np.stack([c.motion.skeleton.offsets for c in cycles]),
+            "joint_names": np.array(sk.names), "joint_parents": sk.parents,
+            "positions": np.stack([canonical_positions(c.motion) for c in cycles]),
+            "canonical_joints": np.array(CANONICAL_JOINTS),
+            "unit_m": np.float64(motion_unit(cycles[0].motion)),
+            "phases": cycles[0].phases, "gait_names": np.array(list(names)),
+            "stride_time_s": np.array([c.cycle.duration for c in cycles]),
+            "speed_m_s": np.array([c.speed for c in cycles])}
+
+
+def _versions(backend: str) -> dict[str, str]:
+    import cv2
+    import scipy
+
+    from render.io import package_version
+
+    out = {"dualgait": package_version(), "python": platform.python_version(),
+           "numpy": np.__version__, "scipy": scipy.__version__, "opencv": cv2.__version__}
+    if backend == "bpy":
+        import bpy
+        out["blender"] = bpy.app.version_string
+    elif backend == "pyrender":
+        import pyrender
+        out["pyrender"] = getattr(pyrender, "__version__", "unknown")
+    return out
+
+
+def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[str | os.PathLike],
+                    out: str | os.PathLike, config: RenderConfig = RenderConfig(),
+                    workers: int = 1, force: bool = False, progress: bool = True) -> dict:
+    """Render (or finish rendering) a training set into ``out``; return its manifest."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    motions, characters = [os.fspath(m) for m in motions], [os.fspath(c) for c in characters]
+    if not motions or not characters:
+        raise DualgaitInputError(None, "need at least one motion and one character")
+    cycles = [first_cycle(m, config.n_poses) for m in motions]  # bad motions fail before any work
+    chars = [load_character(c) for c in characters]
+    cfg_path = out / "config.json"
+    cfg = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),
+           "motions": motions, "characters": characters}
+    if cfg_path.exists() and not force:
+        old = json.loads(cfg_path.read_text())
+        if old.get("key") != config.key() or old.get("motions") != motions or \
+                old.get("characters") != characters:
+            raise DualgaitInputError(out, "holds a dataset rendered with other settings or inputs "
+                                     "(use another --out, or --force)")
+    atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
+    (out / "shards").mkdir(exist_ok=True)
+    tasks = [(m, c, config, str(out / "shards" / shard_name(g, s)))
+             for g, m in enumerate(motions) for s, c in enumerate(characters)]
+    todo = [t for t in tasks if force or not _shard_ok(Path(t[3]), config)]
+    hashes = {}
+    bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
+               desc=f"render {len(motions)}x{len(characters)}x{len(config.views)}x{config.n_poses}")
+    if workers > 1 and len(todo) > 1:
+        ctx = get_context("spawn" if config.backend == "bpy" else "fork")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            for path, digest in pool.map(_render_task, todo, chunksize=1):
+                hashes[Path(path).name] = digest
+                bar.update()
+    else:
+        for task in todo:
+            path, digest = _render_task(task)
+            hashes[Path(path).name] = digest
+            bar.update()
+    bar.close()
+    for t in tasks:
+        name = Path(t[3]).name
+        hashes.setdefault(name, sha256_of(t[3]))
+    names = [Path(m).stem for m in motions]
+    atomic_savez(out / "kinematics.npz", **kinematics_arrays(cycles, names))
+    manifest = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),
+                "motions": [{"path": m, "sha256": sha256_of(m), "gait": g,
+                             "cycle": [c.cycle.start, c.cycle.end], "duration_s": c.cycle.duration}
+                            for g, (m, c) in enumerate(zip(motions, cycles))],
+                "characters": [{"path": p, "sha256": sha256_of(p), "name": c.name,
+                                "stature_m": c.stature, "shape": s}
+                               for s, (p, c) in enumerate(zip(characters, chars))],
+                "versions": _versions(config.backend), "shards": dict(sorted(hashes.items())),
+                "kinematics_sha256": sha256_of(out / "kinematics.npz"),
+                "counts": {"gaits": len(motions), "shapes": len(characters),
+                           "views": len(config.views), "poses": config.n_poses,
+                           "silhouettes": len(motions) * len(characters) * len(config.views)
+                           * config.n_poses}}
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1))
+    return manifest
+
+
+@dataclass(eq=False)
+class TrainingSet:
+    """A rendered training set in memory: masks (G, S, V, N, H, W) and the kinematics."""
+
+    masks: np.ndarray
+    kinematics: dict[str, np.ndarray]
+    manifest: dict
+    hip2d: np.ndarray = field(repr=False, default=None)
+
+    def appearances(self, dtype: type = np.float32) -> np.ndarray:
+        """Signed distance transforms of every mask, same shape as ``masks``."""
+        flat = self.masks.reshape(-1, *self.masks.shape[-2:])
+        return np.stack([signed_distance(m) for m in flat]).astype(dtype).reshape(self.masks.shape)
+
+
+def load_training(path: str | os.PathLike) -> TrainingSet:
+    """Read a finished training set (refusing an unfinished or foreign folder)."""
+    root = Path(path)
+    try:
+        manifest = json.loads((root / "manifest.json").read_text())
+    except (OSError, ValueError):
+        raise DualgaitInputError(root, "not a finished training set (no manifest.json)") from None
+    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+        raise DualgaitInputError(root, f"training set format {manifest.get('format')} "
+                                 f"v{manifest.get('version')} is not {FORMAT} v{VERSION}")
+    c = manifest["counts"]
+    shape = tuple(manifest["config"]["shape"])
+    masks = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"]) + shape, dtype=bool)
+    hip2d = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"], 2))
+    for g in range(c["gaits"]):
+        for s in range(c["shapes"]):
+            with np.load(root / "shards" / shard_name(g, s)) as d:
+                masks[g, s] = np.unpackbits(d["masks"], axis=-1, count=shape[1]).astype(bool)
+                hip2d[g, s] = d["hip2d"]
+    with np.load(root / "kinematics.npz") as d:
+        kin = {k: d[k] for k in d.files}
+    return TrainingSet(masks, kin, manifest, hip2d)
