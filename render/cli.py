@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="parallel processes (default: one per core)")
     q.add_argument("--force", action="store_true", help="render everything again")
+    q.add_argument("--bone-map", default=None, metavar="JSON",
+                   help="canonical joint -> rig joint names, for rigs no known layout fits "
+                   "(examples in assets/bone_maps)")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_training)
 
@@ -43,6 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--fps", type=float, default=30.0)
     q.add_argument("--distance", type=float, default=6.0, help="camera distance in metres")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
+    q.add_argument("--bone-map", default=None, metavar="JSON", help="as for render training")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_sequence)
 
@@ -80,7 +84,8 @@ def run_training(args: argparse.Namespace) -> int:
                           n_poses=args.poses, backend=args.backend)
     motions = _expand(args.motions, (".bvh",), "--motions")
     characters = _expand(args.characters, CHARACTER_SUFFIXES, "--characters")
-    manifest = render_training(motions, characters, args.out, config, args.workers, args.force)
+    manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
+                               bone_map=args.bone_map)
     data = load_training(args.out)
     write_training_montage(data.masks[0, 0], Path(args.out) / "montage.png", scale=2)
     c = manifest["counts"]
@@ -98,6 +103,7 @@ def run_sequence(args: argparse.Namespace) -> int:
     else:
         spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view,
                               distance=args.distance)
-    info = render_sequence(args.motion, args.character, args.out, spec, args.fps, args.backend)
+    info = render_sequence(args.motion, args.character, args.out, spec, args.fps, args.backend,
+                           bone_map=args.bone_map)
     print(f"{args.out}: {info['frames']} frames, truth.npz")
     return 0

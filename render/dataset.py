@@ -82,8 +82,8 @@ def first_cycle(path: str | os.PathLike, n_poses: int) -> GaitCycle:
 
 
 @lru_cache(maxsize=64)
-def _cached_character(path: str) -> Character:
-    return load_character(path)
+def _cached_character(path: str, bone_map: str | None) -> Character:
+    return load_character(path, bone_map)
 
 
 @lru_cache(maxsize=64)
@@ -123,9 +123,9 @@ def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> d
 
 
 def _render_task(args: tuple) -> tuple[str, str]:
-    motion_path, char_path, config, out_path = args
-    data = render_shard(_cached_cycle(motion_path, config.n_poses), _cached_character(char_path),
-                        config)
+    motion_path, char_path, bone_map, config, out_path = args
+    data = render_shard(_cached_cycle(motion_path, config.n_poses),
+                        _cached_character(char_path, bone_map), config)
     atomic_savez(out_path, **data)
     return out_path, sha256_of(out_path)
 
@@ -178,8 +178,13 @@ def _versions(backend: str) -> dict[str, str]:
 
 def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[str | os.PathLike],
                     out: str | os.PathLike, config: RenderConfig = RenderConfig(),
-                    workers: int = 1, force: bool = False, progress: bool = True) -> dict:
-    """Render (or finish rendering) a training set into ``out``; return its manifest."""
+                    workers: int = 1, force: bool = False, progress: bool = True,
+                    bone_map: str | os.PathLike | None = None) -> dict:
+    """Render (or finish rendering) a training set into ``out``; return its manifest.
+
+    ``bone_map`` (a JSON file, see :func:`render.motion.skeletons.layout_from_json`)
+    serves characters whose joint names no known layout fits.
+    """
     from tqdm import tqdm
 
     out = Path(out)
@@ -187,7 +192,8 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
     if not motions or not characters:
         raise DualgaitInputError(None, "need at least one motion and one character")
     cycles = [first_cycle(m, config.n_poses) for m in motions]  # bad motions fail before any work
-    chars = [load_character(c) for c in characters]
+    bone_map = None if bone_map is None else os.fspath(bone_map)
+    chars = [load_character(c, bone_map) for c in characters]
     cfg_path = out / "config.json"
     cfg = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),
            "motions": motions, "characters": characters}
@@ -199,9 +205,9 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
                                      "(use another --out, or --force)")
     atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
     (out / "shards").mkdir(exist_ok=True)
-    tasks = [(m, c, config, str(out / "shards" / shard_name(g, s)))
+    tasks = [(m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))
              for g, m in enumerate(motions) for s, c in enumerate(characters)]
-    todo = [t for t in tasks if force or not _shard_ok(Path(t[3]), config)]
+    todo = [t for t in tasks if force or not _shard_ok(Path(t[-1]), config)]
     hashes = {}
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
                desc=f"render {len(motions)}x{len(characters)}x{len(config.views)}x{config.n_poses}")
@@ -218,8 +224,7 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
             bar.update()
     bar.close()
     for t in tasks:
-        name = Path(t[3]).name
-        hashes.setdefault(name, sha256_of(t[3]))
+        hashes.setdefault(Path(t[-1]).name, sha256_of(t[-1]))
     names = [Path(m).stem for m in motions]
     atomic_savez(out / "kinematics.npz", **kinematics_arrays(cycles, names))
     manifest = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),

@@ -82,7 +82,8 @@ def body_view_deg(hip: np.ndarray, heading: np.ndarray, cams: list[Camera]) -> n
 
 def render_sequence(motion_path: str | os.PathLike, character_path: str | os.PathLike,
                     out: str | os.PathLike, camera: SequenceCamera = SequenceCamera(),
-                    fps: float = 30.0, backend: str = "raster", progress: bool = True) -> dict:
+                    fps: float = 30.0, backend: str = "raster", progress: bool = True,
+                    bone_map: str | os.PathLike | None = None) -> dict:
     """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``."""
     from tqdm import tqdm
 
@@ -92,7 +93,7 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
 
     if not fps > 0:
         raise DualgaitInputError(None, "--fps must be > 0")
-    character = load_character(character_path)
+    character = load_character(character_path, bone_map)
     source = drop_artefacts(read_bvh(motion_path))
     cycles = [c for c in find_cycles(source) if c.ok]
     if not cycles:

@@ -57,3 +57,8 @@ def default_walk():
     from render.motion.bvh import read_bvh
 
     return read_bvh(default_motions()[0])
+
+
+@pytest.fixture(scope="session")
+def cmu_dir_or_none(cmu_dir):
+    return cmu_dir

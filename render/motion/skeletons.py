@@ -143,17 +143,31 @@ def detect_layout(names: Sequence[str], source: str | None = None) -> tuple[Layo
 
 
 def layout_from_json(path: str | os.PathLike) -> Layout:
-    """A user bone map: ``{"name": ..., "unit_m": ..., "joints": {canonical: joint}}``."""
+    """A bone map file: ``{"name", "joints": {canonical: joint or [alternatives]}}``.
+
+    Optional keys: ``prefixes`` (tried in front of every name), ``signature``
+    (names that must be present) and ``unit_m`` (metres per file unit).
+    """
     try:
         data = json.loads(open(path, encoding="utf-8").read())
-        joints = dict(data["joints"])
+        joints = {str(c): n if isinstance(n, str) else tuple(n) for c, n in dict(data["joints"]).items()}
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DualgaitInputError(path, f"not a bone map: {err}") from None
     missing = [c for c in CANONICAL_JOINTS if c not in joints]
     if missing:
         raise DualgaitInputError(path, f"bone map lacks {', '.join(missing)}")
     return Layout(str(data.get("name", os.path.basename(os.fspath(path)))), joints,
-                  unit_m=data.get("unit_m"), description="user bone map")
+                  tuple(data.get("signature", ())), tuple(data.get("prefixes", ("",))),
+                  data.get("unit_m"), data.get("description", "user bone map"))
+
+
+def layout_to_json(layout: Layout) -> str:
+    """The bone map file of a layout (the inverse of :func:`layout_from_json`)."""
+    return json.dumps({"name": layout.name, "description": layout.description,
+                       "prefixes": list(layout.prefixes), "signature": list(layout.signature),
+                       "unit_m": layout.unit_m,
+                       "joints": {c: n if isinstance(n, str) else list(n)
+                                  for c, n in layout.joints.items()}}, indent=1) + "\n"
 
 
 def snap_unit(metres_per_unit: float) -> float:
