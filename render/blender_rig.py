@@ -254,7 +254,8 @@ def blender_skin(glb_path: str | os.PathLike, character: Character, pose: PosedS
     glb_path : the character's glTF file (see :func:`character_glb`).
     character : the same character as loaded by :func:`render.characters.load_character`.
     pose : the numpy retarget of a motion onto ``character``.
-    frames : pose frames to evaluate (default all); pose frame ``f`` is keyed at scene frame ``f + 1``.
+    frames : pose frames to evaluate (default all); pose frame ``f`` is keyed at
+        scene frame ``f + 1``.
 
     Resets Blender's data (the glTF file is imported into an empty scene).
     """

@@ -64,6 +64,8 @@ def view_camera(view_deg: float, target: np.ndarray, distance: float = 5.0,
     ``heading`` is the walker's facing direction (radians about +Y, 0 = +Z);
     the default focal length gives 100 pixels per metre at ``distance``.
     """
+    if not -85.0 <= elevation_deg <= 85.0:
+        raise ValueError(f"elevation {elevation_deg} deg: a view camera stays within +-85 deg")
     az = heading + np.radians(view_deg)
     el = np.radians(elevation_deg)
     eye = np.asarray(target, float) + distance * np.array(

@@ -6,7 +6,9 @@ On-disk format (``FORMAT``, version ``VERSION``), one folder:
 - ``kinematics.npz``: per gait ``g`` and pose ``q`` of the source motion cycles:
   ``rotations`` (G, N, J, 3, 3) local joint rotations, ``channels`` (G, N, C)
   BVH channel values, ``offsets`` (G, J, 3) file units, ``joint_names``,
-  ``joint_parents``, ``positions`` (G, N, 15, 3) canonical joints in the body
+  ``joint_parents``, ``joint_channels`` (channel names per joint, space
+  separated), ``end_site_parents`` (E,), ``end_site_offsets`` (G, E, 3),
+  ``positions`` (G, N, 15, 3) canonical joints in the body
   frame (metres), ``canonical_joints``, ``unit_m``, ``phases`` (N,),
   ``gait_names``;
 - ``shards/g{g:03d}_s{s:02d}.npz``: gait ``g`` on shape ``s``: ``masks``
@@ -39,7 +41,7 @@ from render.camera import DEFAULT_VIEWS, view_camera
 from render.characters import Character, load_character
 from render.errors import DualgaitInputError
 from render.io import atomic_savez, atomic_write_text
-from render.motion.bvh import Motion
+from render.motion.bvh import Motion, Skeleton
 from render.motion.cycles import GaitCycle
 from render.motion.fk import canonical_positions
 from render.motion.skeletons import CANONICAL_JOINTS
@@ -151,6 +153,10 @@ def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict
             "channels": np.stack([c.motion.values for c in cycles]),
             "offsets": np.stack([c.motion.skeleton.offsets for c in cycles]),
             "joint_names": np.array(sk.names), "joint_parents": sk.parents,
+            "joint_channels": np.array([" ".join(c) for c in sk.channels]),
+            "end_site_parents": np.array([p for p, _ in sk.end_sites], dtype=int),
+            "end_site_offsets": np.stack([np.array([o for _, o in c.motion.skeleton.end_sites])
+                                          .reshape(-1, 3) for c in cycles]),
             "positions": np.stack([canonical_positions(c.motion) for c in cycles]),
             "canonical_joints": np.array(CANONICAL_JOINTS),
             "unit_m": np.float64(motion_unit(cycles[0].motion)),
@@ -281,3 +287,13 @@ def load_training(path: str | os.PathLike) -> TrainingSet:
     with np.load(root / "kinematics.npz") as d:
         kin = {k: d[k] for k in d.files}
     return TrainingSet(masks, kin, manifest, hip2d)
+
+
+def training_skeleton(kinematics: dict[str, np.ndarray], gait: int | None = None) -> Skeleton:
+    """The skeleton of one training gait, or with the median offsets of all (``gait=None``)."""
+    k = kinematics
+    pick = (lambda a: np.median(a, axis=0)) if gait is None else (lambda a: a[gait])
+    sites = pick(k["end_site_offsets"])
+    return Skeleton(tuple(str(n) for n in k["joint_names"]), k["joint_parents"].astype(int),
+                    pick(k["offsets"]), tuple(tuple(str(c).split()) for c in k["joint_channels"]),
+                    tuple((int(p), o) for p, o in zip(k["end_site_parents"], sites)))

@@ -117,7 +117,6 @@ def retarget(motion: Motion, character: Character, bone_map: BoneMap | None = No
     local = np.empty_like(rot)
     for j, p in enumerate(parents):  # chain_transforms wants local rotations
         local[:, j] = np.swapaxes(rot[:, p], -1, -2) @ rot[:, j] if p >= 0 else rot[:, j]
-    from render.characters import Character as _C  # noqa: F401  (type only)
     _, pos = chain_transforms(_skeleton_of(character), local,
                               np.broadcast_to(offsets, (n,) + offsets.shape))
     hip_src = src.positions[:, bm.source_hip]

@@ -1,7 +1,7 @@
 """Shared fixtures: the real-data folder and Blender, each skipped with a reason when absent.
 
-CI sets DUALGAIT_REQUIRE_DATA=1 and DUALGAIT_REQUIRE_BPY=1, which turn those
-skips into failures, so nothing that needs them is silently left out there.
+CI sets DUALGAIT_REQUIRE_DATA=1, DUALGAIT_REQUIRE_BPY=1 and DUALGAIT_REQUIRE_PYRENDER=1,
+which turn those skips into failures, so nothing that needs them is silently left out there.
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ def _version() -> str:
 
 
 def _get_parser() -> argparse.ArgumentParser:
+    from model import cli as model_cli
     from render import cli as render_cli
     from render.motion import cli as motions_cli
     from track import demo
@@ -30,6 +31,7 @@ def _get_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     motions_cli.add_parser(sub)
     render_cli.add_parser(sub)
+    model_cli.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -1,0 +1,60 @@
+"""``dualgait fit`` and ``dualgait lowerbound``: learn the models, and bound their error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fit", help="learn KGGM, VGGM and the manifolds from a training set",
+                       description="Fit the dual gait model to a rendered training set "
+                       "(dualgait render training) and save it as one model file.")
+    p.add_argument("dataset", metavar="DATASET")
+    p.add_argument("--out", required=True, metavar="MODEL", help="model file (.npz)")
+    p.add_argument("--gaits", type=int, default=None, help="use the first N gaits (default all)")
+    p.add_argument("--shapes", nargs="+", default=None, metavar="SHAPE",
+                   help="characters to use, by name or index (default all)")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write manifold PNGs here")
+    p.set_defaults(run=run_fit)
+
+    q = sub.add_parser("lowerbound", help="the lower error bound of KGGM for a new person's walk",
+                       description="Search the kinematic gait manifold and the pose circle for the "
+                       "gait whose kinematics, on the subject's own skeleton, fit the motion best "
+                       "(Table I of the paper).")
+    q.add_argument("model", metavar="MODEL")
+    q.add_argument("--motion", required=True, metavar="BVH")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(run=run_lowerbound)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from model.fit import fit_dual_model
+    from model.plots import write_manifold_plots
+    from render.dataset import load_training
+    from render.errors import DualgaitInputError
+
+    if not args.out.endswith(".npz"):
+        raise DualgaitInputError(args.out, "--out must end in .npz")
+    data = load_training(args.dataset)
+    model = fit_dual_model(data, gaits=args.gaits, shapes=args.shapes)
+    model.save(args.out)
+    if args.plots:
+        write_manifold_plots(model, args.plots)
+    print(f"{args.out}: {model.n_gaits} gaits, {len(model.shape_names)} shapes, "
+          f"{len(model.view_angles)} views; gait order {' '.join(map(str, model.kinematic_order))}")
+    return 0
+
+
+def run_lowerbound(args: argparse.Namespace) -> int:
+    from model.dual import load_model
+    from model.lowerbound import format_table, lower_bound
+
+    result = lower_bound(load_model(args.model), args.motion)
+    if args.json:
+        json.dump(result, sys.stdout, indent=1)
+        print()
+    else:
+        print(format_table(result))
+    return 0

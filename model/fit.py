@@ -1,0 +1,94 @@
+"""Fitting the dual gait model to a rendered training set."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from model.dual import DualGaitModel, KinematicModel
+from model.kggm import KGGM, KinematicSpace
+from model.vggm import VGGM
+from render.dataset import TrainingSet, training_skeleton
+from render.errors import DualgaitInputError
+from render.motion.bvh import Skeleton
+from render.motion.cycles import GaitCycle
+from render.motion.fk import motion_unit
+from render.motion.skeletons import detect_layout
+from render.silhouette import signed_distance
+
+
+def select(names: Sequence[str], wanted: Sequence[str] | int | None, what: str) -> list[int]:
+    """Indices of the chosen items: all, the first N, or those named (by name or index)."""
+    if wanted is None:
+        return list(range(len(names)))
+    if isinstance(wanted, int):
+        if not 1 <= wanted <= len(names):
+            raise DualgaitInputError(None, f"--{what} must be between 1 and {len(names)}")
+        return list(range(wanted))
+    out = []
+    for w in wanted:
+        if w in names:
+            out.append(list(names).index(w))
+        elif str(w).isdigit() and int(w) < len(names):
+            out.append(int(w))
+        else:
+            raise DualgaitInputError(None, f"--{what}: {w!r} is not one of {', '.join(names)}")
+    return out
+
+
+def fit_kinematic_model(cycles: Sequence[GaitCycle], kggm: KGGM | None = None,
+                        names: Sequence[str] | None = None) -> KinematicModel:
+    """KGGM and the kinematic manifold from resampled cycles of one layout (no rendering)."""
+    sk = cycles[0].motion.skeleton
+    rot = np.stack([c.motion.local_rotations() for c in cycles])
+    offsets = np.median(np.stack([c.motion.skeleton.offsets for c in cycles]), axis=0)
+    skeleton = Skeleton(sk.names, sk.parents, offsets, sk.channels, sk.end_sites)
+    space = KinematicSpace.from_rotations(rot, skeleton, motion_unit(cycles[0].motion))
+    model = (kggm or KGGM()).fit(space.encode(rot), cycles[0].phases)
+    names = list(names) if names is not None else [str(c.source) for c in cycles]
+    return KinematicModel(model, space, names, cycles[0].phases, detect_layout(sk.names)[1])
+
+
+def fit_dual_model(data: TrainingSet, *, gaits: Sequence[str] | int | None = None,
+                   shapes: Sequence[str] | int | None = None, kggm: KGGM | None = None,
+                   vggm: VGGM | None = None, progress: bool = True) -> DualGaitModel:
+    """Fit KGGM on the kinematics and VGGM on the appearances of ``data``, then the manifolds."""
+    from tqdm import tqdm
+
+    kin = data.kinematics
+    gait_names = [str(n) for n in kin["gait_names"]]
+    shape_names = [c["name"] for c in data.manifest["characters"]]
+    g_idx, s_idx = select(gait_names, gaits, "gaits"), select(shape_names, shapes, "shapes")
+    if len(g_idx) < 3:
+        raise DualgaitInputError(None, "need at least 3 gaits for a closed gait manifold")
+    steps = tqdm(total=4, desc="fit", unit="step", disable=not progress)
+    steps.set_postfix_str("KGGM")
+    skeleton = training_skeleton(kin)
+    rot = kin["rotations"][g_idx].astype(float)
+    space = KinematicSpace.from_rotations(rot, skeleton, float(kin["unit_m"]))
+    kggm = (kggm or KGGM()).fit(space.encode(rot), kin["phases"])
+    steps.update()
+    steps.set_postfix_str("appearances")
+    masks = data.masks[np.ix_(g_idx, s_idx)]  # (G, S, V, N, H, W)
+    flat = masks.reshape(-1, *masks.shape[-2:])
+    sdt = np.empty(flat.shape, dtype=np.float32)
+    for i, m in enumerate(flat):
+        sdt[i] = signed_distance(m)
+    Y = np.transpose(sdt.reshape(masks.shape), (2, 1, 0, 3, 4, 5)).reshape(
+        masks.shape[2], masks.shape[1], masks.shape[0], masks.shape[3], -1)
+    del sdt
+    steps.update()
+    steps.set_postfix_str("VGGM")
+    vggm = (vggm or VGGM()).fit(Y, kin["phases"])
+    del Y
+    steps.update()
+    steps.set_postfix_str("manifolds")
+    views = np.array(data.manifest["config"]["views"], dtype=float)
+    canonical = detect_layout(skeleton.names)[1]
+    model = DualGaitModel(kggm, vggm, space, views, [shape_names[i] for i in s_idx],
+                          [gait_names[i] for i in g_idx], tuple(data.manifest["config"]["shape"]),
+                          kin["phases"], canonical)
+    steps.update()
+    steps.close()
+    return model

@@ -1,0 +1,98 @@
+"""The lower error bound of KGGM for a new person's walk (Section VII-B, Table I).
+
+Joint positions come from forward kinematics of the synthesized angles on the
+subject's own skeleton (bone offsets from their BVH), with the hip at the
+origin and the heading removed as in the local motion; the error is then the
+model's, not the bone lengths'. ERR-I is the mean distance over the 15
+canonical joints, in millimetres.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from model.dual import KinematicModel
+from render.errors import DualgaitInputError
+from render.motion.fk import chain_transforms, motion_unit
+from render.motion.skeletons import CANONICAL_JOINTS
+from render.motion.walks import load_walk
+
+
+def _hip_relative(model: KinematicModel, rot: np.ndarray, offsets_m: np.ndarray) -> np.ndarray:
+    """Canonical joint positions (..., 15, 3) of local rotations on given offsets (metres)."""
+    sk = model.space.skeleton
+    flat = rot.reshape(-1, *rot.shape[-3:])
+    trans = np.broadcast_to(offsets_m, (flat.shape[0],) + offsets_m.shape).copy()
+    trans[:, sk.parents < 0] = 0.0
+    _, pos = chain_transforms(sk, flat, trans)
+    idx = [sk.names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
+    return pos[:, idx].reshape(rot.shape[:-3] + (len(idx), 3))
+
+
+def _errors(syn: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per-joint distances (A, P, F, J) between synthesized (A, P, J, 3) and true (F, J, 3)."""
+    return np.linalg.norm(syn[:, :, None] - truth[None, None], axis=-1)
+
+
+def lower_bound(model: KinematicModel, motion: str | os.PathLike, n_angles: int = 180,
+                n_phases: int = 60) -> dict:
+    """ERR-I of (a) the best training gait, (b) the manifold optimum (LEB), (c) the mean gait.
+
+    The search runs over ``n_angles`` gait angles on the kinematic manifold plus
+    the training gaits' own angles (so the LEB is never above row (a)) and, for
+    every frame, ``n_phases`` poses.
+    """
+    walk = load_walk(motion, n_poses=len(model.phases))
+    sk = model.space.skeleton
+    if walk.motion.skeleton.names != sk.names:
+        raise DualgaitInputError(motion, "the motion's skeleton is not the model's training layout")
+    if not walk.cycles:
+        raise DualgaitInputError(motion, "motion has no walking cycle")
+    unit = motion_unit(walk.motion)
+    offsets = walk.motion.skeleton.offsets * unit
+    truth = np.concatenate([_hip_relative(model, c.motion.local_rotations(), offsets)
+                            for c in walk.cycles])  # (F, 15, 3)
+    angles = np.sort(np.concatenate([np.linspace(0, 2 * np.pi, n_angles, endpoint=False),
+                                     model.kinematic_manifold.knots]))  # the training gaits too
+    kappas = {"training": model.kggm.gait_coefs_, "manifold": model.kinematic_manifold(angles),
+              "mean": model.kggm.gait_coefs_.mean(axis=0, keepdims=True)}
+    phases = np.linspace(0, 2 * np.pi, n_phases, endpoint=False)
+    rows, per_frame = {}, None
+    for name, kap in kappas.items():
+        z = model.kggm.synthesize(np.broadcast_to(kap[:, None], (len(kap), n_phases, kap.shape[1])),
+                                  np.broadcast_to(phases, (len(kap), n_phases)))
+        syn = _hip_relative(model, model.space.decode(z), offsets)  # (A, P, 15, 3)
+        err = _errors(syn, truth)  # (A, P, F, J)
+        frame_err = err.mean(axis=-1)  # (A, P, F)
+        best_phase = frame_err.argmin(axis=1)  # (A, F)
+        per_gait = np.take_along_axis(frame_err, best_phase[:, None], axis=1)[:, 0].mean(axis=1)
+        a = int(np.argmin(per_gait))
+        joints = err[a, best_phase[a], np.arange(truth.shape[0])].mean(axis=0) * 1000
+        rows[name] = {"gait": a, "per_joint_mm": joints.round(2).tolist(),
+                      "mean_mm": round(float(joints.mean()), 2)}
+        if name == "manifold":
+            rows[name]["gait_angle"] = float(angles[a])
+            best = frame_err.reshape(-1, truth.shape[0]).argmin(axis=0)
+            per_frame = {"gait_angle": angles[best // n_phases].round(4).tolist(),
+                         "phase": phases[best % n_phases].round(4).tolist(),
+                         "err_mm": (frame_err.reshape(-1, truth.shape[0]).min(axis=0) * 1000)
+                         .round(2).tolist()}
+    rows["training"]["gait_name"] = model.gait_names[rows["training"]["gait"]]
+    return {"motion": os.fspath(motion), "joints": list(CANONICAL_JOINTS), "frames": int(truth.shape[0]),
+            "cycles": len(walk.cycles), "rows": rows, "per_frame": per_frame}
+
+
+def format_table(result: dict) -> str:
+    """Table-I-like text: one row per gait choice, one column per joint, ERR-I in mm."""
+    names = {"training": "(a) best training gait", "manifold": "(b) KGGM manifold (LEB)",
+             "mean": "(c) mean training gait"}
+    head = f"{'':26s}" + "".join(f"{j:>9s}" for j in result["joints"]) + f"{'mean':>9s}"
+    lines = [f"{result['motion']}: {result['frames']} frames in {result['cycles']} cycles, "
+             "ERR-I (mm) on the subject's own skeleton", head]
+    for key, label in names.items():
+        r = result["rows"][key]
+        lines.append(f"{label:26s}" + "".join(f"{v:9.1f}" for v in r["per_joint_mm"])
+                     + f"{r['mean_mm']:9.1f}")
+    return "\n".join(lines)
