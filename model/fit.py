@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import Sequence
 
 import numpy as np
@@ -70,14 +71,12 @@ def fit_dual_model(data: TrainingSet, *, gaits: Sequence[str] | int | None = Non
     kggm = (kggm or KGGM()).fit(space.encode(rot), kin["phases"])
     steps.update()
     steps.set_postfix_str("appearances")
-    masks = data.masks[np.ix_(g_idx, s_idx)]  # (G, S, V, N, H, W)
-    flat = masks.reshape(-1, *masks.shape[-2:])
-    sdt = np.empty(flat.shape, dtype=np.float32)
-    for i, m in enumerate(flat):
-        sdt[i] = signed_distance(m)
-    Y = np.transpose(sdt.reshape(masks.shape), (2, 1, 0, 3, 4, 5)).reshape(
-        masks.shape[2], masks.shape[1], masks.shape[0], masks.shape[3], -1)
-    del sdt
+    n_v, n_p = data.masks.shape[2], data.masks.shape[3]
+    Y = np.empty((n_v, len(s_idx), len(g_idx), n_p, int(np.prod(data.masks.shape[-2:]))),
+                 dtype=np.float32)  # VGGM's (view, shape, gait, pose, d), filled in place
+    for (gi, g), (si, s), v, q in itertools.product(enumerate(g_idx), enumerate(s_idx),
+                                                    range(n_v), range(n_p)):
+        Y[v, si, gi, q] = signed_distance(data.masks[g, s, v, q]).ravel()
     steps.update()
     steps.set_postfix_str("VGGM")
     vggm = (vggm or VGGM()).fit(Y, kin["phases"])

@@ -50,6 +50,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_sequence)
 
+    q = rsub.add_parser("opengait", help="export silhouettes in OpenGait's 64x64 .pkl layout",
+                        description="Export a training set or a rendered sequence as OpenGait "
+                        "data: ROOT/subject/type/view/view.pkl, uint8 (frames, 64, 64).")
+    q.add_argument("source", metavar="DIR", help="a training set or a sequence folder")
+    q.add_argument("--out", required=True, metavar="ROOT")
+    q.set_defaults(run=run_opengait)
+
+
+def run_opengait(args: argparse.Namespace) -> int:
+    from render.errors import DualgaitInputError
+    from render.opengait import export_sequence, export_training
+
+    src = Path(args.source)
+    if (src / "manifest.json").exists():
+        n = export_training(src, args.out)
+    elif (src / "frames").is_dir():
+        n = export_sequence(src, args.out)
+    else:
+        raise DualgaitInputError(src, "neither a training set nor a rendered sequence")
+    print(f"{args.out}: {n} OpenGait .pkl files")
+    return 0
+
 
 def _expand(paths: list[str], suffixes: tuple[str, ...], what: str) -> list[str]:
     from render.errors import DualgaitInputError

@@ -130,3 +130,21 @@ def test_render_cli_runs_and_rejects_bad_input(tmp_path, capsys):
     assert main(["render", "sequence", "--motion", MOTIONS[0], "--character", CHARS[0],
                  "--orbit", "bad", "--out", str(tmp_path / "s")]) == 2
     assert "--orbit" in capsys.readouterr().err
+
+
+def test_opengait_export_of_training_sets_and_sequences(clean, tmp_path, capsys):
+    import pickle
+
+    out, data = clean
+    assert main(["render", "opengait", str(out), "--out", str(tmp_path / "og")]) == 0
+    files = sorted((tmp_path / "og").rglob("*.pkl"))
+    assert len(files) == 2 * 2 * 3
+    arr = pickle.loads(files[0].read_bytes())
+    assert arr.shape == (8, 64, 64) and arr.dtype == np.uint8 and arr.max() == 255
+    assert files[0].parent.name == files[0].stem  # .../<view>/<view>.pkl
+    seq = tmp_path / "seq"
+    render_sequence(MOTIONS[0], CHARS[0], seq, SequenceCamera(view_deg=90), fps=15, progress=False)
+    assert main(["render", "opengait", str(seq), "--out", str(tmp_path / "og2")]) == 0
+    (pkl,) = (tmp_path / "og2").rglob("*.pkl")
+    assert pkl.parent.name == "090" and pickle.loads(pkl.read_bytes()).shape[1:] == (64, 64)
+    assert main(["render", "opengait", str(tmp_path), "--out", str(tmp_path / "og3")]) == 2
