@@ -18,9 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.fit import fit_kinematic_model  # noqa: E402
-from model.lowerbound import lower_bound  # noqa: E402
-from render.motion.walks import load_walk  # noqa: E402
+from model.lowerbound import leave_one_gait_out  # noqa: E402
 
 LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in range(1, 13)] + \
     [f"08_{i:02d}" for i in range(1, 12)]
@@ -29,17 +27,10 @@ LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in ran
 def main(argv: list[str]) -> int:
     root = Path(argv[0]) if argv else Path(__file__).resolve().parents[2] / "shared/data/cmu_walk"
     t0 = time.perf_counter()
-    walks = {n: load_walk(root / f"{n}.bvh") for n in LEVEL_WALKS}
-    names = [n for n in LEVEL_WALKS if walks[n].cycles]
+    names, a = leave_one_gait_out([root / f"{n}.bvh" for n in LEVEL_WALKS])
     print(f"{'held out':9s} {'(a) best':>9s} {'(b) LEB':>9s} {'(c) mean':>9s}   ERR-I mm")
-    rows = []
-    for held in names:
-        train = [walks[n].cycles[0] for n in names if n != held]
-        km = fit_kinematic_model(train, names=[n for n in names if n != held])
-        r = lower_bound(km, root / f"{held}.bvh")["rows"]
-        rows.append([r["training"]["mean_mm"], r["manifold"]["mean_mm"], r["mean"]["mean_mm"]])
-        print(f"{held:9s} {rows[-1][0]:9.2f} {rows[-1][1]:9.2f} {rows[-1][2]:9.2f}")
-    a = np.array(rows)
+    for name, row in zip(names, a):
+        print(f"{Path(name).stem:9s} {row[0]:9.2f} {row[1]:9.2f} {row[2]:9.2f}")
     print(f"{'mean':9s} {a[:, 0].mean():9.2f} {a[:, 1].mean():9.2f} {a[:, 2].mean():9.2f}")
     print(f"LEB below the best training gait for {np.mean(a[:, 1] < a[:, 0]):.0%} of {len(a)} "
           f"held-out gaits; on average {1 - a[:, 1].mean() / a[:, 0].mean():.1%} lower "

@@ -52,7 +52,8 @@ def main(argv: list[str]) -> int:
                     "workbench, cycles")
     args = ap.parse_args(argv)
     try:
-        from render.backends.blender import choose_engine, render_masks as bpy_masks
+        from render.backends.blender import choose_engine
+        from render.backends.blender import render_masks as bpy_masks
     except ImportError as err:
         print(f"bench: bpy is not available ({err})", file=sys.stderr)
         return 2

@@ -16,8 +16,7 @@ import numpy as np
 
 from model.gait_map import RBFGaitMap, project_to_manifold
 from model.kggm import KGGM, KinematicSpace
-from model.manifold import ClosedCurve, ViewManifold, closed_spline_manifold, enforce_topology, \
-    shortest_gait_tour
+from model.manifold import ViewManifold, closed_spline_manifold, enforce_topology, shortest_gait_tour
 from model.vggm import VGGM
 from render.errors import DualgaitInputError
 from render.io import atomic_savez

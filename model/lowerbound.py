@@ -96,3 +96,21 @@ def format_table(result: dict) -> str:
         lines.append(f"{label:26s}" + "".join(f"{v:9.1f}" for v in r["per_joint_mm"])
                      + f"{r['mean_mm']:9.1f}")
     return "\n".join(lines)
+
+
+def leave_one_gait_out(paths: list[str | os.PathLike]) -> tuple[list[str], np.ndarray]:
+    """For each walk with a cycle: KGGM fitted to the others' first cycles, then its bounds.
+
+    Returns the held-out names and their (a), (b), (c) mean ERR-I rows (n, 3) in mm.
+    """
+    from model.fit import fit_kinematic_model
+
+    walks = {os.fspath(p): load_walk(p) for p in paths}
+    names = [p for p, w in walks.items() if w.cycles]
+    rows = []
+    for held in names:
+        others = [n for n in names if n != held]
+        km = fit_kinematic_model([walks[n].cycles[0] for n in others], names=others)
+        r = lower_bound(km, held)["rows"]
+        rows.append([r["training"]["mean_mm"], r["manifold"]["mean_mm"], r["mean"]["mean_mm"]])
+    return names, np.array(rows)

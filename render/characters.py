@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from render.errors import DualgaitInputError
-from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layout_from_json
 from render.motion.rotations import axis_rotation
+from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layout_from_json
 
 CHARACTER_SUFFIXES = (".npz", ".glb", ".gltf", ".fbx", ".blend")
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.camera import Camera, look_at, intrinsics
+from render.camera import Camera, intrinsics, look_at
 from render.characters import load_character
 from render.errors import DualgaitInputError
 from render.io import atomic_imwrite, atomic_savez

@@ -8,7 +8,7 @@ import pytest
 from render.errors import DualgaitInputError
 from render.motion.bvh import Motion, Skeleton, parse_bvh, read_bvh
 from render.motion.fk import canonical_positions, forward_kinematics, motion_unit
-from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, register_layout, layouts
+from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layouts, register_layout
 from tests.helpers import CHAIN_BVH
 
 

@@ -7,8 +7,7 @@ import pytest
 
 from render.motion.bvh import read_bvh
 from render.motion.fk import forward_kinematics
-from render.motion.kinematics import (decode_rotations, encode_rotations, mean_rotations,
-                                      motion_from_rotations)
+from render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations, motion_from_rotations
 from render.motion.local import root_trajectory
 
 
@@ -43,7 +42,8 @@ def test_rotations_back_to_bvh_reproduce_the_motion(default_walk, tmp_path):
 def test_sixd_decoding_accepts_any_nondegenerate_vector():
     rng = np.random.default_rng(1)
     mats = decode_rotations(rng.normal(size=(5, 6)), _one_joint(), "sixd")
-    np.testing.assert_allclose(mats[:, 0] @ np.swapaxes(mats[:, 0], -1, -2), np.broadcast_to(np.eye(3), (5, 3, 3)), atol=1e-12)
+    gram = mats[:, 0] @ np.swapaxes(mats[:, 0], -1, -2)
+    np.testing.assert_allclose(gram, np.broadcast_to(np.eye(3), (5, 3, 3)), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(mats[:, 0]), 1.0)
 
 

@@ -10,16 +10,13 @@ import pytest
 
 from assets import default_motions
 from model.dual import DualGaitModel, load_model
-from model.fit import fit_dual_model, fit_kinematic_model
+from model.fit import fit_dual_model
 from model.kernels import rbf_pose_kernel
-from model.kggm import KGGM
-from model.manifold import (ViewManifold, _held_karp, _ilp_tour, _tour_length,
-                            closed_spline_manifold, shortest_gait_tour)
+from model.manifold import _held_karp, _ilp_tour, _tour_length, closed_spline_manifold, shortest_gait_tour
 from model.tensor import hosvd, mode_dot
 from render.characters import default_characters
-from render.dataset import RenderConfig, load_training, render_shard, render_training, first_cycle
+from render.dataset import RenderConfig, first_cycle, load_training, render_shard, render_training
 from render.errors import DualgaitInputError
-from render.motion.walks import load_walk
 
 VIEWS = tuple(float(v) for v in range(0, 360, 30))
 
@@ -136,8 +133,8 @@ def test_model_file_roundtrip_and_refusals(model, tmp_path):
     model.save(path)
     back = load_model(path)
     np.testing.assert_allclose(back.kinematics(0.7, model.phases), model.kinematics(0.7, model.phases))
-    np.testing.assert_allclose(back.appearance(20.0, [1, 0], 2.0, 0.5), model.appearance(20.0, [1, 0], 2.0, 0.5),
-                               atol=1e-5)
+    np.testing.assert_allclose(back.appearance(20.0, [1, 0], 2.0, 0.5),
+                               model.appearance(20.0, [1, 0], 2.0, 0.5), atol=1e-5)
     with np.load(path) as d:
         arrays = {k: d[k] for k in d.files}
     meta = json.loads(str(arrays["meta"]))
@@ -157,18 +154,11 @@ def test_model_file_roundtrip_and_refusals(model, tmp_path):
 
 
 def test_leave_one_gait_out_lower_bound_beats_training_gaits(cmu_dir):
-    from model.lowerbound import lower_bound
+    from model.lowerbound import leave_one_gait_out
     from tests.conftest import LEVEL_WALKS
 
-    walks = {n: load_walk(cmu_dir / f"{n}.bvh") for n in LEVEL_WALKS}
-    names = [n for n in LEVEL_WALKS if walks[n].cycles]
-    rows = []
-    for held in names:
-        train = [walks[n].cycles[0] for n in names if n != held]
-        km = fit_kinematic_model(train, names=[n for n in names if n != held])
-        r = lower_bound(km, cmu_dir / f"{held}.bvh")["rows"]
-        rows.append([r["training"]["mean_mm"], r["manifold"]["mean_mm"], r["mean"]["mean_mm"]])
-    a = np.array(rows)
+    names, a = leave_one_gait_out([cmu_dir / f"{n}.bvh" for n in LEVEL_WALKS])
+    assert len(names) >= 25
     assert (a[:, 1] <= a[:, 0]).all()
     assert (a[:, 1] < a[:, 0]).mean() >= 0.8
     assert a[:, 1].mean() <= 0.95 * a[:, 0].mean()
@@ -178,7 +168,6 @@ def test_leave_one_gait_out_lower_bound_beats_training_gaits(cmu_dir):
 def test_fit_and_lowerbound_commands(training, tmp_path, capsys, cmu_dir):
     from track.cli import main
 
-    root = training.manifest["shards"] and tmp_path
     ds = tmp_path / "ds"
     render_training([str(p) for p in default_motions()[:4]], [str(default_characters()[0])], ds,
                     RenderConfig(views=(0.0, 120.0, 240.0), n_poses=30), progress=False)
@@ -192,4 +181,3 @@ def test_fit_and_lowerbound_commands(training, tmp_path, capsys, cmu_dir):
     assert main(["fit", str(tmp_path / "nope"), "--out", str(tmp_path / "x.npz")]) == 2
     assert main(["fit", str(ds), "--out", str(tmp_path / "x.npz"), "--shapes", "zz"]) == 2
     assert not (tmp_path / "x.npz").exists()
-    del root

@@ -13,7 +13,7 @@ from render.errors import DualgaitInputError
 from render.motion.artefacts import drop_artefacts
 from render.motion.bvh import read_bvh
 from render.motion.cycles import detect_events
-from render.motion.fk import canonical_positions, forward_kinematics
+from render.motion.fk import canonical_positions
 from render.retarget import build_bone_map, retarget
 from render.skinning import foot_vertices, ground, skin
 
@@ -135,7 +135,7 @@ def test_bad_characters_are_input_errors(tmp_path, characters):
 def test_shipped_bone_maps_are_the_built_in_layouts():
     from pathlib import Path
 
-    from render.motion.skeletons import layout_from_json, layouts, layout_to_json
+    from render.motion.skeletons import layout_from_json, layout_to_json, layouts
     root = Path(__file__).resolve().parents[1] / "assets" / "bone_maps"
     for lay in layouts():
         assert (root / f"{lay.name}.json").read_text() == layout_to_json(lay)

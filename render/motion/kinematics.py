@@ -14,8 +14,14 @@ from typing import Literal
 import numpy as np
 
 from render.motion.bvh import Motion, Skeleton
-from render.motion.rotations import (matrix_to_6d, matrix_to_euler, matrix_to_rotvec, rotvec_to_matrix,
-                                     sixd_to_matrix, euler_to_matrix)
+from render.motion.rotations import (
+    euler_to_matrix,
+    matrix_to_6d,
+    matrix_to_euler,
+    matrix_to_rotvec,
+    rotvec_to_matrix,
+    sixd_to_matrix,
+)
 
 Form = Literal["euler", "rotvec", "sixd"]
 FORM_WIDTH = {"euler": 3, "rotvec": 3, "sixd": 6}

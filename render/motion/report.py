@@ -81,7 +81,8 @@ def format_report(info: dict) -> str:
     if "note" in info:
         return "\n".join(lines + [f"  {info['note']}"])
     lines.append(f"  dropped frames: {info['dropped_frames'] or 'none'}; gait: {info['gait']}"
-                 f" (duty factor {info['duty_factor']}, aerial {info['aerial_fraction']:.0%}); speed {info['walking_speed_m_s']:.2f} m/s; "
+                 f" (duty factor {info['duty_factor']}, aerial {info['aerial_fraction']:.0%}); "
+                 f"speed {info['walking_speed_m_s']:.2f} m/s; "
                  f"cadence {info['cadence_steps_min']:.1f} steps/min")
     for c in info["cycles"]:
         lines.append(f"  cycle [{c['start']:g}, {c['end']:g}] {c['duration_s']:.3f} s")

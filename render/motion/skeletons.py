@@ -129,7 +129,7 @@ def get_layout(name: str) -> Layout:
     for lay in _LAYOUTS:
         if lay.name == name:
             return lay
-    raise KeyError(f"unknown layout {name!r}; known: {', '.join(l.name for l in _LAYOUTS)}")
+    raise KeyError(f"unknown layout {name!r}; known: {', '.join(lay.name for lay in _LAYOUTS)}")
 
 
 def detect_layout(names: Sequence[str], source: str | None = None) -> tuple[Layout, dict[str, str]]:
