@@ -1,0 +1,196 @@
+"""Observations: silhouettes from image folders, videos or arrays, checked frame by frame.
+
+For video from a static camera the silhouettes come from OpenCV background
+subtraction (MOG2 or KNN), a morphological clean-up and the largest connected
+component, the steps of Section VII-A2 of the paper. Every frame is checked;
+a frame with no person or a broken silhouette is flagged with the reason and
+later bridged by the tracker's prediction alone, never fed to the likelihood.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import cv2
+import numpy as np
+
+from render.errors import DualgaitInputError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
+MIN_AREA_FRACTION = 0.002  # of the image: smaller foreground is noise, not a person
+MIN_COMPONENT_SHARE = 0.6  # the person must hold this share of all foreground
+ASPECT_RANGE = (1.0, 9.0)  # bounding-box height / width of a walking person, long stride to side-on
+
+
+@dataclass(eq=False)
+class Observation:
+    """Per-frame silhouettes (F, H, W) and the frames not to trust, with why."""
+
+    masks: np.ndarray
+    fps: float
+    flags: dict[int, str] = field(default_factory=dict)
+    source: str | None = None
+
+    @property
+    def valid(self) -> np.ndarray:
+        ok = np.ones(len(self.masks), dtype=bool)
+        ok[list(self.flags)] = False
+        return ok
+
+
+def largest_component(mask: np.ndarray) -> tuple[np.ndarray, float]:
+    """The largest 8-connected component and its share of all foreground pixels."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros(mask.shape, dtype=bool), 0.0
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    k = int(np.argmax(areas)) + 1
+    return labels == k, float(areas.max() / areas.sum())
+
+
+def check_silhouette(mask: np.ndarray) -> str | None:
+    """Why a silhouette cannot be used (no person, fragments, wrong shape, cut off), or None."""
+    area = int(mask.sum())
+    if area < MIN_AREA_FRACTION * mask.size:
+        return "no person (foreground too small)"
+    person, share = largest_component(mask)
+    if share < MIN_COMPONENT_SHARE:
+        return f"broken silhouette (largest part holds {share:.0%} of the foreground)"
+    rows, cols = np.flatnonzero(person.any(axis=1)), np.flatnonzero(person.any(axis=0))
+    aspect = (rows[-1] - rows[0] + 1) / (cols[-1] - cols[0] + 1)
+    if not ASPECT_RANGE[0] <= aspect <= ASPECT_RANGE[1]:
+        return f"broken silhouette (height/width {aspect:.2f} is not a walking person)"
+    if rows[0] == 0 or rows[-1] == mask.shape[0] - 1:
+        return "silhouette cut off at the top or bottom of the image"
+    return None
+
+
+def clean_silhouette(mask: np.ndarray, kernel: int = 3) -> np.ndarray:
+    """Morphological opening and closing, then the largest component with its holes filled."""
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (kernel, kernel))
+    m = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, k)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k, iterations=2)
+    person, _ = largest_component(m)
+    if not person.any():
+        return person
+    filled = person.astype(np.uint8)
+    contours, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    return filled.astype(bool)
+
+
+def _checked(masks: np.ndarray, fps: float, source: str | None,
+             extra: dict[int, str] | None = None) -> Observation:
+    flags = dict(extra or {})
+    for i, m in enumerate(masks):
+        if i not in flags and (why := check_silhouette(m)) is not None:
+            flags[i] = why
+    return Observation(masks, fps, dict(sorted(flags.items())), source)
+
+
+def from_arrays(masks: Iterable[np.ndarray], fps: float = 30.0, source: str | None = None) -> Observation:
+    """Silhouettes given as arrays (any non-zero pixel is foreground)."""
+    stack = np.stack([np.asarray(m) > 0 for m in masks]) if masks is not None else None
+    if stack is None or stack.ndim != 3 or len(stack) == 0:
+        raise DualgaitInputError(source, "silhouettes must be a non-empty (F, H, W) stack")
+    return _checked(stack, fps, source)
+
+
+def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
+    """Silhouette images of a folder, in name order; pixels above 127 are foreground."""
+    root = Path(path)
+    files = sorted(f for f in root.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise DualgaitInputError(root, "folder holds no silhouette images")
+    masks, flags, shape = [], {}, None
+    for i, f in enumerate(files):
+        img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            flags[i] = f"unreadable image {f.name}"
+            img = np.zeros(shape or (1, 1), dtype=np.uint8)
+        shape = shape or img.shape
+        if img.shape != shape:
+            raise DualgaitInputError(f, f"image is {img.shape[1]}x{img.shape[0]}, the first "
+                                     f"{shape[1]}x{shape[0]}")
+        masks.append(img > 127)
+    return _checked(np.stack(masks), fps, str(root), flags)
+
+
+def _open(path: Path) -> cv2.VideoCapture:
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
+    return capture
+
+
+def _frames(path: Path) -> Iterator[np.ndarray]:
+    capture = _open(path)
+    try:
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                return
+            yield frame
+    finally:
+        capture.release()
+
+
+SUBTRACTOR_THRESHOLDS = {"mog2": 50.0, "knn": 1200.0}  # above OpenCV's 16 / 400: compression noise
+
+
+def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200,
+               fps: float | None = None, threshold: float | None = None) -> Observation:
+    """Silhouettes of a static-camera video by background subtraction (MOG2 or KNN).
+
+    A first pass takes the per-pixel median of (up to 200 evenly spread)
+    frames as the background: a walker passes, so every pixel shows the
+    background most of the time. The subtractor learns that image, then
+    labels each frame without learning further; shadows are dropped and
+    :func:`clean_silhouette` applied. ``threshold`` is the subtractor's
+    (MOG2 ``varThreshold``, KNN ``dist2Threshold``); the defaults, above
+    OpenCV's, ignore the block noise of compressed video. Frames the file announces but cannot
+    decode (a truncated video) are flagged as missing.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DualgaitInputError(path, "no such video")
+    capture = _open(path)
+    rate = fps or capture.get(cv2.CAP_PROP_FPS) or 30.0
+    announced = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+    capture.release()
+    if method not in SUBTRACTOR_THRESHOLDS:
+        raise DualgaitInputError(None, f"--subtractor must be mog2 or knn, not {method!r}")
+    thr = SUBTRACTOR_THRESHOLDS[method] if threshold is None else threshold
+    if method == "mog2":
+        sub = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=thr, detectShadows=True)
+    else:
+        sub = cv2.createBackgroundSubtractorKNN(history=history, dist2Threshold=thr, detectShadows=True)
+    stride = max(1, announced // 200)
+    sample = [f for i, f in enumerate(_frames(path)) if i % stride == 0]
+    if not sample:
+        raise DualgaitInputError(path, "video has no readable frames")
+    background = np.median(np.stack(sample), axis=0).astype(np.uint8)
+    for _ in range(min(history, 50)):
+        sub.apply(background, learningRate=-1)
+    masks = [clean_silhouette(sub.apply(f, learningRate=0) == 255) for f in _frames(path)]
+    flags = {}
+    for i in range(len(masks), max(announced, len(masks))):
+        masks.append(np.zeros_like(masks[0]))
+        flags[i] = "missing (the video is truncated here)"
+    return _checked(np.stack(masks), float(rate), str(path), flags)
+
+
+def load_observation(path: str | os.PathLike, fps: float | None = None,
+                     subtractor: str = "mog2") -> Observation:
+    """A folder of silhouette images or a video file, by what ``path`` is."""
+    path = Path(path)
+    if path.is_dir():
+        return from_folder(path, fps or 30.0)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        return from_video(path, subtractor, fps=fps)
+    raise DualgaitInputError(path, "input must be a folder of silhouette images or a video "
+                             f"({', '.join(VIDEO_SUFFIXES)})")
