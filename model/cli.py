@@ -17,6 +17,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shapes", nargs="+", default=None, metavar="SHAPE",
                    help="characters to use, by name or index (default all)")
     p.add_argument("--plots", default=None, metavar="DIR", help="write manifold PNGs here")
+    p.add_argument("--ranks", type=int, nargs=3, default=None, metavar=("VIEW", "SHAPE", "GAIT"),
+                   help="VGGM dimensions kept per mode (default all)")
+    p.add_argument("--pixel-rank", type=int, default=500, help="VGGM appearance dimensions")
+    p.add_argument("--kernels", type=int, nargs=2, default=(10, 20), metavar=("KGGM", "VGGM"),
+                   help="RBF centres on the pose circle (default 10 20)")
     p.set_defaults(run=run_fit)
 
     q = sub.add_parser("lowerbound", help="the lower error bound of KGGM for a new person's walk",
@@ -37,8 +42,15 @@ def run_fit(args: argparse.Namespace) -> int:
 
     if not args.out.endswith(".npz"):
         raise DualgaitInputError(args.out, "--out must end in .npz")
+    from model.kggm import KGGM
+    from model.vggm import VGGM
+
+    if min(args.kernels) < 3 or args.pixel_rank < 1 or (args.ranks and min(args.ranks) < 1):
+        raise DualgaitInputError(None, "--kernels must be >= 3, --ranks and --pixel-rank >= 1")
     data = load_training(args.dataset)
-    model = fit_dual_model(data, gaits=args.gaits, shapes=args.shapes)
+    model = fit_dual_model(data, gaits=args.gaits, shapes=args.shapes, kggm=KGGM(args.kernels[0]),
+                           vggm=VGGM(args.kernels[1], ranks=args.ranks or (None, None, None),
+                                     pixel_rank=args.pixel_rank))
     model.save(args.out)
     if args.plots:
         write_manifold_plots(model, args.plots)

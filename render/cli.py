@@ -21,7 +21,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="BVH files or folders of them (default gaits: assets/motions)")
     q.add_argument("--characters", nargs="+", required=True, metavar="PATH",
                    help="character files (.npz rig, .glb/.gltf, .fbx/.blend) or folders")
-    q.add_argument("--views", type=int, default=12, help="views 360/N degrees apart (default 12)")
+    views = q.add_mutually_exclusive_group()
+    views.add_argument("--views", type=int, default=12, help="views 360/N degrees apart (default 12)")
+    views.add_argument("--angles", type=float, nargs="+", default=None, metavar="DEG",
+                       help="view angles in degrees, instead of --views")
+    q.add_argument("--elevation", type=float, default=0.0, help="camera elevation in degrees")
+    q.add_argument("--distance", type=float, default=5.0, help="camera distance in metres")
     q.add_argument("--poses", type=int, default=30, help="poses per gait cycle (default 30)")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
     q.add_argument("--workers", type=int, default=os.cpu_count() or 1,
@@ -102,8 +107,12 @@ def run_training(args: argparse.Namespace) -> int:
     for name in ("views", "poses", "workers"):
         if getattr(args, name) < 1:
             raise DualgaitInputError(None, f"--{name} must be >= 1")
-    config = RenderConfig(views=tuple(360.0 * k / args.views for k in range(args.views)),
-                          n_poses=args.poses, backend=args.backend)
+    if not -85 <= args.elevation <= 85 or not args.distance > 0:
+        raise DualgaitInputError(None, "--elevation must be within +-85 deg and --distance > 0")
+    angles = args.angles if args.angles else [360.0 * k / args.views for k in range(args.views)]
+    config = RenderConfig(views=tuple(float(a) for a in angles), n_poses=args.poses,
+                          backend=args.backend, elevation=args.elevation, distance=args.distance,
+                          focal_px=100.0 * args.distance)
     motions = _expand(args.motions, (".bvh",), "--motions")
     characters = _expand(args.characters, CHARACTER_SUFFIXES, "--characters")
     manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
