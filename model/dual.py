@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,8 +132,10 @@ def load_model(path: str | os.PathLike) -> DualGaitModel:
         with np.load(path, allow_pickle=False) as d:
             arrays = {k: d[k] for k in d.files}
         meta = json.loads(str(arrays.pop("meta")))
-    except (OSError, ValueError, KeyError, EOFError) as err:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
         raise DualgaitInputError(path, f"not a dualgait model file ({err})") from None
+    if not isinstance(meta, dict):
+        raise DualgaitInputError(path, "not a dualgait model file (bad metadata)")
     if meta.get("format") != MODEL_FORMAT or meta.get("version") != MODEL_VERSION:
         raise DualgaitInputError(path, f"model format {meta.get('format')} v{meta.get('version')}"
                                  f" is not {MODEL_FORMAT} v{MODEL_VERSION}; refit it")
@@ -147,6 +150,13 @@ def load_model(path: str | os.PathLike) -> DualGaitModel:
             raise DualgaitInputError(path, "corrupted model: names and arrays disagree")
     except KeyError as err:
         raise DualgaitInputError(path, f"corrupted model: missing {err}") from None
+    try:
+        return _assemble(meta, arrays)
+    except (KeyError, TypeError, ValueError) as err:
+        raise DualgaitInputError(path, f"corrupted model: {err}") from None
+
+
+def _assemble(meta: dict, arrays: dict[str, np.ndarray]) -> DualGaitModel:
     k = KGGM(**meta["kggm"])
     k.core_, k.gait_coefs_ = arrays["kggm_core"], arrays["kggm_gait_coefs"]
     k.mappings_, k.singular_values_ = arrays["kggm_mappings"], arrays["kggm_singular_values"]

@@ -9,6 +9,7 @@ the rest pose, so any rig's bone roll is irrelevant here.
 from __future__ import annotations
 
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,15 +68,16 @@ class Character:
 
 def _from_npz(path: Path) -> dict:
     try:
-        d = np.load(path)
-        return {"vertices": d["vertices_tpose"].astype(float), "faces": d["faces"].astype(np.int64),
-                "joint_names": tuple(str(n) for n in d["joint_names"]),
-                "joint_parents": d["joint_parents"].astype(int),
-                "joint_heads": d["joint_heads_tpose"].astype(float),
-                "joint_tails": d["joint_tails_tpose"].astype(float),
-                "skin_indices": d["skin_joint_indices"].astype(np.int64),
-                "skin_weights": d["skin_weights"].astype(float)}
-    except (OSError, KeyError, ValueError) as err:
+        with np.load(path) as d:
+            return {"vertices": d["vertices_tpose"].astype(float),
+                    "faces": d["faces"].astype(np.int64),
+                    "joint_names": tuple(str(n) for n in d["joint_names"]),
+                    "joint_parents": d["joint_parents"].astype(int),
+                    "joint_heads": d["joint_heads_tpose"].astype(float),
+                    "joint_tails": d["joint_tails_tpose"].astype(float),
+                    "skin_indices": d["skin_joint_indices"].astype(np.int64),
+                    "skin_weights": d["skin_weights"].astype(float)}
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise DualgaitInputError(path, f"not a character rig (.npz with vertices_tpose, faces, "
                                  f"joint_*, skin_*): {err}") from None
 

@@ -28,6 +28,7 @@ import hashlib
 import json
 import os
 import platform
+import zipfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -137,7 +138,7 @@ def _shard_ok(path: Path, config: RenderConfig) -> bool:
         with np.load(path) as d:
             return str(d["config_key"]) == config.key() and d["masks"].shape[:2] == (
                 len(config.views), config.n_poses)
-    except (OSError, ValueError, KeyError, EOFError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return False
 
 
@@ -201,14 +202,18 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
     bone_map = None if bone_map is None else os.fspath(bone_map)
     chars = [load_character(c, bone_map) for c in characters]
     cfg_path = out / "config.json"
+    inputs = {p: sha256_of(p) for p in motions + characters}
     cfg = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),
-           "motions": motions, "characters": characters}
+           "motions": motions, "characters": characters, "inputs_sha256": inputs}
     if cfg_path.exists() and not force:
-        old = json.loads(cfg_path.read_text())
+        try:
+            old = json.loads(cfg_path.read_text())
+        except (OSError, ValueError):
+            old = {}
         if old.get("key") != config.key() or old.get("motions") != motions or \
-                old.get("characters") != characters:
+                old.get("characters") != characters or old.get("inputs_sha256") != inputs:
             raise DualgaitInputError(out, "holds a dataset rendered with other settings or inputs "
-                                     "(use another --out, or --force)")
+                                     "(or the input files changed since; use another --out, or --force)")
     atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
     (out / "shards").mkdir(exist_ok=True)
     tasks = [(m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))
@@ -279,13 +284,19 @@ def load_training(path: str | os.PathLike) -> TrainingSet:
     shape = tuple(manifest["config"]["shape"])
     masks = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"]) + shape, dtype=bool)
     hip2d = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"], 2))
-    for g in range(c["gaits"]):
-        for s in range(c["shapes"]):
-            with np.load(root / "shards" / shard_name(g, s)) as d:
-                masks[g, s] = np.unpackbits(d["masks"], axis=-1, count=shape[1]).astype(bool)
-                hip2d[g, s] = d["hip2d"]
-    with np.load(root / "kinematics.npz") as d:
-        kin = {k: d[k] for k in d.files}
+    current = None
+    try:
+        for g in range(c["gaits"]):
+            for s in range(c["shapes"]):
+                current = root / "shards" / shard_name(g, s)
+                with np.load(current) as d:
+                    masks[g, s] = np.unpackbits(d["masks"], axis=-1, count=shape[1]).astype(bool)
+                    hip2d[g, s] = d["hip2d"]
+        current = root / "kinematics.npz"
+        with np.load(current) as d:
+            kin = {k: d[k] for k in d.files}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+        raise DualgaitInputError(current, f"damaged training set file ({err}); render it again")
     return TrainingSet(masks, kin, manifest, hip2d)
 
 

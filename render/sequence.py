@@ -113,6 +113,9 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
         frames_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
+    for stale in frames_dir.glob("*.png"):  # a longer earlier run must not leave frames behind
+        if not stale.stem.isdigit() or int(stale.stem) >= len(cams):
+            stale.unlink()
     for k in tqdm(range(0, len(cams), 30), desc="render sequence", unit="x30 frames",
                   disable=not progress):
         sl = slice(k, k + 30)

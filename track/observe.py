@@ -94,9 +94,13 @@ def _checked(masks: np.ndarray, fps: float, source: str | None,
 
 def from_arrays(masks: Iterable[np.ndarray], fps: float = 30.0, source: str | None = None) -> Observation:
     """Silhouettes given as arrays (any non-zero pixel is foreground)."""
-    stack = np.stack([np.asarray(m) > 0 for m in masks]) if masks is not None else None
-    if stack is None or stack.ndim != 3 or len(stack) == 0:
-        raise DualgaitInputError(source, "silhouettes must be a non-empty (F, H, W) stack")
+    try:
+        stack = np.stack([np.asarray(m) > 0 for m in masks])
+    except (TypeError, ValueError) as err:
+        raise DualgaitInputError(source, f"silhouettes must be a non-empty (F, H, W) stack ({err})") \
+            from None
+    if stack.ndim != 3:
+        raise DualgaitInputError(source, f"silhouettes must be (F, H, W), not {stack.shape}")
     return _checked(stack, fps, source)
 
 
@@ -106,15 +110,18 @@ def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
     files = sorted(f for f in root.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise DualgaitInputError(root, "folder holds no silhouette images")
-    masks, flags, shape = [], {}, None
-    for i, f in enumerate(files):
-        img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+    images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
+    readable = [im for im in images if im is not None]
+    if not readable:
+        raise DualgaitInputError(root, "no readable silhouette image in the folder")
+    shape = readable[0].shape
+    masks, flags = [], {}
+    for i, (f, img) in enumerate(zip(files, images)):
         if img is None:
             flags[i] = f"unreadable image {f.name}"
-            img = np.zeros(shape or (1, 1), dtype=np.uint8)
-        shape = shape or img.shape
+            img = np.zeros(shape, dtype=np.uint8)
         if img.shape != shape:
-            raise DualgaitInputError(f, f"image is {img.shape[1]}x{img.shape[0]}, the first "
+            raise DualgaitInputError(f, f"image is {img.shape[1]}x{img.shape[0]}, the others "
                                      f"{shape[1]}x{shape[0]}")
         masks.append(img > 127)
     return _checked(np.stack(masks), fps, str(root), flags)
@@ -169,7 +176,7 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
         sub = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=thr, detectShadows=True)
     else:
         sub = cv2.createBackgroundSubtractorKNN(history=history, dist2Threshold=thr, detectShadows=True)
-    stride = max(1, announced // 200)
+    stride = max(1, -(-announced // 200))  # at most 200 frames for the median
     sample = [f for i, f in enumerate(_frames(path)) if i % stride == 0]
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")

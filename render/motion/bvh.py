@@ -77,6 +77,7 @@ class Motion:
 
     def __post_init__(self) -> None:
         self.values = np.asarray(self.values, dtype=float)
+        self.frame_time = float(self.frame_time)
         if self.values.ndim != 2 or self.values.shape[1] != self.skeleton.n_channels:
             raise ValueError(f"values of shape {self.values.shape} do not fit "
                              f"{self.skeleton.n_channels} channels")

@@ -49,7 +49,7 @@ def run_inspect(args: argparse.Namespace) -> int:
 
     infos = [inspect_motion(f) for f in args.files]  # all parsed before anything is printed
     if args.json:
-        json.dump(infos, sys.stdout, indent=1)
+        json.dump(infos, sys.stdout, indent=1, allow_nan=False)
         print()
     else:
         print("\n".join(format_report(i) for i in infos))

@@ -49,11 +49,12 @@ def inspect_motion(path: str | os.PathLike) -> dict:
     out["dropped_frames"] = list(motion.dropped)
     out["walking_speed_m_s"] = round(walking_speed(motion), 4)
     events = detect_events(motion)
-    out["cadence_steps_min"] = round(cadence(events.heel_strikes, motion.fps), 2)
+    steps = cadence(events.heel_strikes, motion.fps)
+    out["cadence_steps_min"] = None if np.isnan(steps) else round(steps, 2)
     gait, duty, aerial = classify_gait(events, motion.fps)
     out["gait"] = gait
     out["duty_factor"] = None if np.isnan(duty) else round(duty, 3)
-    out["aerial_fraction"] = round(aerial, 3)
+    out["aerial_fraction"] = None if np.isnan(aerial) else round(aerial, 3)
     kept = np.setdiff1d(np.arange(raw.n_frames), motion.dropped)  # motion frame -> file frame
 
     def file_frame(t: float) -> float:
@@ -80,10 +81,12 @@ def format_report(info: dict) -> str:
              f"{info['frames']} frames (unit {info['unit_m']:g} m)"]
     if "note" in info:
         return "\n".join(lines + [f"  {info['note']}"])
+    aerial, steps = info["aerial_fraction"], info["cadence_steps_min"]
     lines.append(f"  dropped frames: {info['dropped_frames'] or 'none'}; gait: {info['gait']}"
-                 f" (duty factor {info['duty_factor']}, aerial {info['aerial_fraction']:.0%}); "
+                 f" (duty factor {info['duty_factor']}, "
+                 f"aerial {'n/a' if aerial is None else f'{aerial:.0%}'}); "
                  f"speed {info['walking_speed_m_s']:.2f} m/s; "
-                 f"cadence {info['cadence_steps_min']:.1f} steps/min")
+                 f"cadence {'n/a' if steps is None else f'{steps:.1f}'} steps/min")
     for c in info["cycles"]:
         lines.append(f"  cycle [{c['start']:g}, {c['end']:g}] {c['duration_s']:.3f} s")
     for c in info["rejected"]:

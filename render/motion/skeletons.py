@@ -12,6 +12,7 @@ import json
 import os
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -149,13 +150,25 @@ def layout_from_json(path: str | os.PathLike) -> Layout:
     (names that must be present) and ``unit_m`` (metres per file unit).
     """
     try:
-        data = json.loads(open(path, encoding="utf-8").read())
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
         joints = {str(c): n if isinstance(n, str) else tuple(n) for c, n in dict(data["joints"]).items()}
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DualgaitInputError(path, f"not a bone map: {err}") from None
     missing = [c for c in CANONICAL_JOINTS if c not in joints]
     if missing:
         raise DualgaitInputError(path, f"bone map lacks {', '.join(missing)}")
+    for key in ("prefixes", "signature"):
+        if not isinstance(data.get(key, []), list) or not all(isinstance(x, str) for x in data.get(key, [])):
+            raise DualgaitInputError(path, f"bone map {key!r} must be a list of names")
+    unit = data.get("unit_m")
+    if unit is not None and not (isinstance(unit, (int, float)) and unit > 0):
+        raise DualgaitInputError(path, "bone map 'unit_m' must be a positive number or null")
+    for prefix in data.get("prefixes", []):
+        if prefix.startswith("^"):
+            try:
+                re.compile(prefix)
+            except re.error as err:
+                raise DualgaitInputError(path, f"bad prefix pattern {prefix!r}: {err}") from None
     return Layout(str(data.get("name", os.path.basename(os.fspath(path)))), joints,
                   tuple(data.get("signature", ())), tuple(data.get("prefixes", ("",))),
                   data.get("unit_m"), data.get("description", "user bone map"))
