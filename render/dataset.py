@@ -113,8 +113,9 @@ def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> d
     frames = np.tile(verts, (len(config.views), 1, 1))
     masks = get_backend(config.backend)(frames, character.faces, cams, closed=character.closed)
     nv, nq = len(config.views), config.n_poses
-    hip2d = np.array([c.project(hips[i % nq])[0] for i, c in enumerate(cams)]).reshape(nv, nq, 2)
-    depth = np.array([c.project(hips[i % nq])[1] for i, c in enumerate(cams)]).reshape(nv, nq)
+    projected = [c.project(hips[i % nq]) for i, c in enumerate(cams)]  # (pixel, depth) per render
+    hip2d = np.array([uv for uv, _ in projected]).reshape(nv, nq, 2)
+    depth = np.array([z for _, z in projected]).reshape(nv, nq)
     height_px = character.stature * config.focal_px / depth
     norm = np.stack([normalize_silhouette(m, h, s, config.shape) for m, h, s in
                      zip(masks, hip2d.reshape(-1, 2), height_px.ravel())]).reshape(nv, nq, *config.shape)

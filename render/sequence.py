@@ -26,8 +26,7 @@ from render.io import atomic_imwrite, atomic_savez
 from render.motion.artefacts import drop_artefacts
 from render.motion.bvh import read_bvh
 from render.motion.cycles import find_cycles, resample_motion
-from render.motion.local import root_channels, smooth_heading
-from render.motion.rotations import euler_to_matrix
+from render.motion.local import walking_heading
 from render.motion.skeletons import CANONICAL_JOINTS
 
 
@@ -102,9 +101,7 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     motion = resample_motion(source, times, 1.0 / fps)
     pose = ground(character, retarget(motion, character))
     hip = pose.positions[:, character.joint("hip")]
-    root, _, rot_cols = root_channels(motion)
-    heading = smooth_heading(euler_to_matrix(motion.values[:, rot_cols],
-                                             motion.skeleton.rotation_order(root)), fps)
+    heading = walking_heading(motion)
     cams = _cameras(hip, heading, fps, camera)
     render = get_backend(backend)
     out = Path(out)

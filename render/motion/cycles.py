@@ -18,8 +18,8 @@ from scipy.signal import butter, filtfilt, find_peaks
 
 from render.motion.bvh import Motion
 from render.motion.fk import canonical_positions, motion_unit
-from render.motion.local import root_channels, root_trajectory, smooth_heading, to_local
-from render.motion.rotations import euler_to_matrix, matrix_to_euler, resample_rotations
+from render.motion.local import root_trajectory, to_local, walking_heading
+from render.motion.rotations import matrix_to_euler, resample_rotations
 
 EVENT_LOWPASS_HZ = 6.0  # Zeni et al. filter the markers at 6-7 Hz
 MIN_EVENT_SPACING_S = 0.35  # two heel strikes of one foot are never closer (that is 170 strides/min)
@@ -80,9 +80,7 @@ def _refine(signal: np.ndarray, peaks: np.ndarray) -> np.ndarray:
 def forward_distances(motion: Motion) -> dict[str, np.ndarray]:
     """Each ankle's distance ahead of the pelvis along the walking heading (metres)."""
     pos = canonical_positions(motion, joints=("hip", "lfoot", "rfoot"))
-    root, _, rot_cols = root_channels(motion)
-    heading = smooth_heading(
-        euler_to_matrix(motion.values[:, rot_cols], motion.skeleton.rotation_order(root)), motion.fps)
+    heading = walking_heading(motion)
     fwd = np.stack([np.sin(heading), np.zeros_like(heading), np.cos(heading)], axis=1)
     return {side: np.einsum("fi,fi->f", pos[:, k] - pos[:, 0], fwd)
             for side, k in (("l", 1), ("r", 2))}
@@ -139,9 +137,7 @@ def find_cycles(motion: Motion, foot: str = "l", events: GaitEvents | None = Non
     ev = events or detect_events(motion)
     other = "r" if foot == "l" else "l"
     strikes = ev.heel_strikes[foot]
-    root, _, rot_cols = root_channels(motion)
-    heading = smooth_heading(
-        euler_to_matrix(motion.values[:, rot_cols], motion.skeleton.rotation_order(root)), motion.fps)
+    heading = walking_heading(motion)
     unit = motion_unit(motion)
     cycles = []
     for start, end in zip(strikes[:-1], strikes[1:]):
@@ -225,6 +221,12 @@ def resample_cycle(motion: Motion, cycle: Cycle, n_poses: int = 30) -> GaitCycle
     return GaitCycle(out, cycle, speed, motion.source)
 
 
+def step_intervals(heel_strikes: dict[str, np.ndarray]) -> list[float]:
+    """Frames between consecutive heel strikes of alternate feet (one per step)."""
+    strikes = sorted((t, s) for s in heel_strikes for t in heel_strikes[s])
+    return [b[0] - a[0] for a, b in zip(strikes, strikes[1:]) if a[1] != b[1]]
+
+
 def classify_gait(events: GaitEvents, fps: float) -> tuple[str, float, float]:
     """('walking' or 'running', duty factor, aerial fraction) of a whole trial.
 
@@ -241,8 +243,7 @@ def classify_gait(events: GaitEvents, fps: float) -> tuple[str, float, float]:
             nxt = events.heel_strikes[side][events.heel_strikes[side] > hs]
             if later.size and (not nxt.size or later[0] < nxt[0]):
                 stance.append(later[0] - hs)
-    strikes = sorted([(t, s) for s in ("l", "r") for t in events.heel_strikes[s]])
-    steps = [b[0] - a[0] for a, b in zip(strikes, strikes[1:]) if a[1] != b[1]]
+    steps = step_intervals(events.heel_strikes)
     duty = float(np.median(stance) / (2 * np.median(steps))) if stance and steps else float("nan")
     running = aerial > MAX_AERIAL_FRACTION or duty <= MIN_DUTY_FACTOR
     return ("running" if running else "walking"), duty, aerial

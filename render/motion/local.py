@@ -40,6 +40,13 @@ def smooth_heading(root_rotations: np.ndarray, fps: float,
     return gaussian_filter1d(yaw, sigma_s * fps, mode="nearest")
 
 
+def walking_heading(motion: Motion, sigma_s: float = HEADING_SMOOTHING_S) -> np.ndarray:
+    """:func:`smooth_heading` of a motion's root rotation channels, per frame (radians)."""
+    root, _, rot_cols = root_channels(motion)
+    rot = euler_to_matrix(motion.values[:, rot_cols], motion.skeleton.rotation_order(root))
+    return smooth_heading(rot, motion.fps, sigma_s)
+
+
 @dataclass(eq=False)
 class LocalMotion:
     """A motion in its body frame plus what was removed to put it there.
@@ -85,8 +92,6 @@ def root_trajectory(motion: Motion) -> np.ndarray:
 
 def to_local(motion: Motion, sigma_s: float = HEADING_SMOOTHING_S) -> LocalMotion:
     """Remove the root's horizontal translation and smoothed heading from every frame."""
-    root, _, rot_cols = root_channels(motion)
-    order = motion.skeleton.rotation_order(root)
-    heading = smooth_heading(euler_to_matrix(motion.values[:, rot_cols], order), motion.fps, sigma_s)
+    heading = walking_heading(motion, sigma_s)
     trajectory = root_trajectory(motion).copy()
     return LocalMotion(_apply(motion, heading, trajectory, absolute=False), trajectory, heading)

@@ -10,7 +10,7 @@ from scipy.ndimage import gaussian_filter1d
 from render.errors import DualgaitInputError
 from render.motion.artefacts import drop_artefacts
 from render.motion.bvh import Motion, read_bvh
-from render.motion.cycles import classify_gait, detect_events, find_cycles, no_cycle_reason
+from render.motion.cycles import classify_gait, detect_events, find_cycles, no_cycle_reason, step_intervals
 from render.motion.fk import motion_unit
 from render.motion.local import root_trajectory
 from render.motion.skeletons import detect_layout
@@ -27,8 +27,7 @@ def walking_speed(motion: Motion) -> float:
 
 def cadence(strikes: dict[str, np.ndarray], fps: float) -> float:
     """Steps per minute from the median time between alternate-foot heel strikes."""
-    events = sorted((t, s) for s in strikes for t in strikes[s])
-    steps = [b[0] - a[0] for a, b in zip(events, events[1:]) if a[1] != b[1]]
+    steps = step_intervals(strikes)
     return float(60.0 * fps / np.median(steps)) if steps else float("nan")
 
 
