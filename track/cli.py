@@ -23,12 +23,14 @@ def _get_parser() -> argparse.ArgumentParser:
     from model import cli as model_cli
     from render import cli as render_cli
     from render.motion import cli as motions_cli
+    from render.motion import data_cli
     from track import demo
 
     parser = argparse.ArgumentParser(prog="dualgait", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-V", "--version", action="version", version=f"dualgait {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    data_cli.add_parser(sub)
     motions_cli.add_parser(sub)
     render_cli.add_parser(sub)
     model_cli.add_parser(sub)
