@@ -8,7 +8,9 @@ turns around them at a constant rate, as if they walked in a circle
 positions in metres with ``joint_names``, the cameras ``K``, ``R``, ``t``, the
 ``view_deg`` of the body relative to the camera, ``hip2d`` and ``hip3d``,
 ``heading`` (radians), ``cycles`` (true gait cycles, [start, end) frames),
-``fps`` and the character's ``stature``.
+``fps`` and the character's ``stature``; ``source_body`` (F, 15, 3) holds the
+motion-capture joints of the source motion itself, hip-relative in its body
+frame (metres): the kinematic truth that the character only renders.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from render.io import atomic_imwrite, atomic_savez
 from render.motion.artefacts import drop_artefacts
 from render.motion.bvh import read_bvh
 from render.motion.cycles import find_cycles, resample_motion
-from render.motion.local import walking_heading
+from render.motion.fk import canonical_positions
+from render.motion.local import to_local, walking_heading
 from render.motion.skeletons import CANONICAL_JOINTS
 
 
@@ -121,13 +124,15 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
         for i, m in enumerate(masks):
             atomic_imwrite(frames_dir / f"{k + i:05d}.png", m.astype(np.uint8) * 255)
     idx = [character.joint(j) for j in CANONICAL_JOINTS]
+    local = canonical_positions(to_local(motion).motion)
     hip2d = np.array([c.project(h)[0] for c, h in zip(cams, hip)])
     scale = fps / source.fps
     truth = {"joints": pose.positions[:, idx], "joint_names": np.array(CANONICAL_JOINTS),
              "K": np.array([c.K for c in cams]), "R": np.array([c.R for c in cams]),
              "t": np.array([c.t for c in cams]), "image_size": np.array(camera.size),
              "view_deg": body_view_deg(hip, heading, cams), "hip2d": hip2d, "hip3d": hip,
-             "heading": heading, "fps": np.float64(fps), "stature": np.float64(character.stature),
+             "heading": heading, "source_body": local - local[:, :1], "fps": np.float64(fps),
+             "stature": np.float64(character.stature),
              "cycles": np.array([[c.start * scale, c.end * scale] for c in cycles]),
              "motion": np.array(os.fspath(motion_path)), "character": np.array(character.name)}
     atomic_savez(out / "truth.npz", **truth)

@@ -13,6 +13,7 @@ import numpy as np
 
 NORMALIZED_SHAPE = (100, 60)  # height, width
 WINDOW = 1.2  # window height in subject heights: head and feet fit with a margin
+HIP_RATIO = 0.52  # hip joint height over bounding-box height of a walking adult (the default rigs)
 
 
 def normalize_silhouette(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
@@ -51,12 +52,12 @@ def appearance(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
     return norm, signed_distance(norm)
 
 
-def silhouette_extent(mask: np.ndarray) -> tuple[np.ndarray, float] | None:
+def silhouette_extent(mask: np.ndarray, hip_ratio: float = HIP_RATIO) -> tuple[np.ndarray, float] | None:
     """Without a calibrated camera: a hip estimate and the bounding-box height, or None if empty.
 
-    The hip is taken at the silhouette's horizontal centroid and 47% of the
-    bounding-box height above its bottom (the hip joint height of an adult in
-    a walk, relative to the top of the head).
+    The hip is taken at the silhouette's horizontal centroid and ``hip_ratio``
+    of the bounding-box height above its bottom; the tracker passes the ratio
+    its model's training silhouettes have (:meth:`track.appearance.AppearanceModel.geometry`).
     """
     rows = np.flatnonzero(mask.any(axis=1))
     if rows.size == 0:
@@ -64,7 +65,7 @@ def silhouette_extent(mask: np.ndarray) -> tuple[np.ndarray, float] | None:
     top, bottom = rows[0], rows[-1] + 1
     height = float(bottom - top)
     xs = np.nonzero(mask)[1]
-    return np.array([xs.mean() + 0.5, bottom - 0.47 * height]), height
+    return np.array([xs.mean() + 0.5, bottom - hip_ratio * height]), height
 
 
 def opengait_silhouette(mask: np.ndarray, size: int = 64) -> np.ndarray:

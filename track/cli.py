@@ -24,7 +24,7 @@ def _get_parser() -> argparse.ArgumentParser:
     from render import cli as render_cli
     from render.motion import cli as motions_cli
     from render.motion import data_cli
-    from track import demo
+    from track import demo, track_cli
 
     parser = argparse.ArgumentParser(prog="dualgait", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -34,6 +34,7 @@ def _get_parser() -> argparse.ArgumentParser:
     motions_cli.add_parser(sub)
     render_cli.add_parser(sub)
     model_cli.add_parser(sub)
+    track_cli.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -1,0 +1,221 @@
+"""Errors of a tracking result against the truth of a rendered sequence (Section VII).
+
+The kinematic truth is the source motion's own joints (``source_body`` of a
+sequence's truth), as the paper's is HumanEva's motion capture; the
+rendered character only carries it into the images. The skeleton mapping:
+the estimate lives on the model's reference skeleton;
+before ERR-I and ERR-II every canonical bone (each of the 15 joints to its
+parent in :data:`CANONICAL_PARENTS`) keeps the estimated direction and takes
+the subject's length (the median over the true frames), as the paper's
+"scale/skeleton mappings". ERR-I is the mean joint distance, in mm, with the
+hips aligned and both in their body frames (the walker facing +Z); ERR-II
+the distance in the world. MPJPE (root-aligned, world orientation) and
+PA-MPJPE (per-frame similarity Procrustes) use the unmapped estimate, as
+HumanEva reporting does. The lower error bound (LEB) searches the
+kinematic gait manifold and the pose circle for the same mapped joints,
+like :func:`model.lowerbound.lower_bound` on the truth itself.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from model.dual import DualGaitModel
+from render.errors import DualgaitInputError
+from render.motion.rotations import axis_rotation
+from render.motion.skeletons import CANONICAL_JOINTS
+from track.circular import TAU, angle_diff
+from track.result import TrackResult
+
+CANONICAL_PARENTS = {"hip": None, "chest": "hip", "head": "chest",
+                     "lshoulder": "chest", "lelbow": "lshoulder", "lhand": "lelbow",
+                     "rshoulder": "chest", "relbow": "rshoulder", "rhand": "relbow",
+                     "lthigh": "hip", "lknee": "lthigh", "lfoot": "lknee",
+                     "rthigh": "hip", "rknee": "rthigh", "rfoot": "rknee"}
+_PARENT_INDEX = [CANONICAL_JOINTS.index(p) if p else -1 for p in
+                 (CANONICAL_PARENTS[j] for j in CANONICAL_JOINTS)]
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """The parts of a sequence's ``truth.npz`` the evaluation reads."""
+
+    joints: np.ndarray  # (F, 15, 3) world, metres
+    hip3d: np.ndarray
+    heading: np.ndarray
+    view_deg: np.ndarray
+    cycles: np.ndarray  # (C, 2) [start, end) frames of true gait cycles
+    fps: float
+    source_body: np.ndarray | None = None  # (F, 15, 3) the source motion's own joints
+
+    @property
+    def body(self) -> np.ndarray:
+        """Hip-relative joints in the body frame: the source motion's where known, else the character's."""
+        if self.source_body is not None:
+            return self.source_body
+        return to_body_frame(self.joints, self.hip3d, self.heading)
+
+    @property
+    def world(self) -> np.ndarray:
+        """World joints (F, 15, 3): :attr:`body` at the true hip and heading."""
+        return np.einsum("fij,fkj->fki", axis_rotation("Y", self.heading), self.body) + self.hip3d[:, None]
+
+
+def load_truth(path: str | os.PathLike) -> Truth:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            names = [str(n) for n in d["joint_names"]]
+            if tuple(names) != CANONICAL_JOINTS:
+                raise DualgaitInputError(path, "joints are not the 15 canonical joints")
+            return Truth(d["joints"], d["hip3d"], d["heading"], d["view_deg"], d["cycles"].reshape(-1, 2),
+                         float(d["fps"]), d["source_body"] if "source_body" in d.files else None)
+    except (OSError, ValueError, KeyError) as err:
+        raise DualgaitInputError(path, f"not a sequence truth file ({err})") from None
+
+
+def to_body_frame(joints: np.ndarray, hip: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """World joints (F, J, 3) -> hip at the origin, turned by -heading about +Y."""
+    yaw = axis_rotation("Y", -heading)
+    return np.einsum("fij,fkj->fki", yaw, joints - hip[:, None])
+
+
+def bone_lengths(joints: np.ndarray) -> np.ndarray:
+    """Median length (15,) of each canonical bone over the frames (0 for the hip)."""
+    parent = np.array(_PARENT_INDEX)
+    d = np.linalg.norm(joints - joints[:, np.maximum(parent, 0)], axis=-1)
+    return np.where(parent < 0, 0.0, np.median(d, axis=0))
+
+
+def map_skeleton(joints: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The skeleton mapping: each bone keeps its direction and takes ``lengths`` (..., 15, 3)."""
+    out = np.zeros_like(joints)
+    for j, p in enumerate(_PARENT_INDEX):  # parents come first in CANONICAL_JOINTS
+        if p < 0:
+            out[..., j, :] = joints[..., j, :]
+            continue
+        bone = joints[..., j, :] - joints[..., p, :]
+        out[..., j, :] = out[..., p, :] + bone / np.maximum(
+            np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9) * lengths[j]
+    return out
+
+
+def procrustes(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``est`` (F, J, 3) aligned to ``truth`` per frame by rotation, translation and scale."""
+    a, b = est - est.mean(1, keepdims=True), truth - truth.mean(1, keepdims=True)
+    u, s, vt = np.linalg.svd(np.einsum("fji,fjk->fik", a, b))
+    d = np.sign(np.linalg.det(u @ vt))
+    u[:, :, -1] *= d[:, None]
+    s[:, -1] *= d
+    rot = u @ vt
+    scale = s.sum(1) / np.maximum((a ** 2).sum((1, 2)), 1e-12)
+    return scale[:, None, None] * a @ rot + truth.mean(1, keepdims=True)
+
+
+def true_phase(cycles: np.ndarray, n_frames: int) -> np.ndarray:
+    """Phase per frame from the true cycles (0 at each left heel strike), extrapolated at the ends."""
+    frames = np.arange(n_frames, dtype=float)
+    starts = np.concatenate([cycles[:, 0], cycles[-1:, 1]])
+    k = np.arange(len(starts), dtype=float)
+    period = np.mean(np.diff(starts)) if len(starts) > 1 else 30.0
+    cyc = np.interp(frames, starts, k, left=np.nan, right=np.nan)
+    cyc = np.where(frames < starts[0], (frames - starts[0]) / period, cyc)
+    cyc = np.where(frames > starts[-1], k[-1] + (frames - starts[-1]) / period, cyc)
+    return np.mod(cyc * TAU, TAU)
+
+
+def _joints(model: DualGaitModel, z: np.ndarray) -> np.ndarray:
+    idx = [model.space.skeleton.names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
+    return model.space.positions(z)[..., idx, :]
+
+
+def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: np.ndarray,
+                         n_angles: int = 180, n_phases: int = 60) -> dict:
+    """The LEB of a sequence: one best angle on the kinematic gait manifold, the best phase per frame.
+
+    Also the per-frame optimum (angle and phase per frame), whose angle is the
+    reference of the gait error.
+    """
+    km = model.kinematic_manifold
+    angles = np.sort(np.concatenate([np.linspace(0, TAU, n_angles, endpoint=False), km.knots]))
+    phases = np.linspace(0, TAU, n_phases, endpoint=False)
+    kap = np.broadcast_to(km(angles)[:, None], (len(angles), n_phases, km(0.0).shape[-1]))
+    syn = map_skeleton(_joints(model, model.kggm.synthesize(kap, np.broadcast_to(
+        phases, (len(angles), n_phases)))), lengths).astype(np.float32)  # (A, P, 15, 3)
+    frame_err = np.empty((len(angles), n_phases, len(truth_body)), np.float32)
+    for s in range(0, len(truth_body), 32):
+        t = truth_body[s:s + 32].astype(np.float32)
+        frame_err[:, :, s:s + 32] = np.linalg.norm(syn[:, :, None] - t[None, None], axis=-1).mean(-1)
+    best_phase = frame_err.min(axis=1)  # (A, F)
+    a = int(np.argmin(best_phase.mean(axis=1)))
+    flat = frame_err.reshape(-1, len(truth_body))
+    best = flat.argmin(axis=0)
+    return {"leb_mm": float(best_phase[a].mean() * 1000), "gait_angle": float(angles[a]),
+            "per_frame_angle": angles[best // n_phases], "per_frame_phase": phases[best % n_phases],
+            "per_frame_mm": flat.min(axis=0) * 1000.0}
+
+
+def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None) -> dict:
+    """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error."""
+    if truth.joints.shape[0] != result.n_frames:
+        raise DualgaitInputError(None, f"the truth has {truth.joints.shape[0]} frames, the result "
+                                 f"{result.n_frames}")
+    tb = truth.body
+    lengths = bone_lengths(tb)
+    est = map_skeleton(result.joints, lengths)
+    err1 = np.linalg.norm(est - tb, axis=-1) * 1000  # (F, 15)
+    out = {"frames": result.n_frames, "valid_frames": int(result.valid.sum()),
+           "joints": list(CANONICAL_JOINTS), "err1_mm": float(err1.mean()),
+           "err1_per_joint_mm": err1.mean(axis=0).round(2).tolist()}
+    view_err = np.abs(angle_diff(result.view_deg, truth.view_deg, 360.0))
+    out["view_error_deg"] = float(view_err.mean())
+    yaw = axis_rotation("Y", result.heading if result.calibrated else truth.heading)
+    est_oriented = np.einsum("fij,fkj->fki", yaw, result.joints)
+    true_rel = truth.world - truth.hip3d[:, None]
+    out["mpjpe_mm"] = float(np.linalg.norm(est_oriented - true_rel, axis=-1).mean() * 1000)
+    out["pa_mpjpe_mm"] = float(np.linalg.norm(procrustes(result.joints, tb) - tb, axis=-1).mean() * 1000)
+    per_frame = {"err1_mm": err1.mean(axis=1), "view_err_deg": view_err}
+    if result.calibrated:
+        world = np.einsum("fij,fkj->fki", axis_rotation("Y", result.heading), est) + result.hip3d[:, None]
+        err2 = np.linalg.norm(world - truth.world, axis=-1).mean(axis=1) * 1000
+        out["err2_mm"] = float(err2.mean())
+        out["hip_error_mm"] = float(np.linalg.norm(result.hip3d - truth.hip3d, axis=-1).mean() * 1000)
+        out["heading_error_deg"] = float(np.degrees(np.abs(angle_diff(result.heading, truth.heading))).mean())
+        per_frame["err2_mm"] = err2
+    if model is not None:
+        lb = sequence_lower_bound(model, tb, lengths)
+        phase = true_phase(truth.cycles, result.n_frames)
+        mean_kappa = np.broadcast_to(model.kggm.gait_coefs_.mean(axis=0), (len(phase),
+                                                                             model.kggm.gait_coefs_.shape[1]))
+        oracle = map_skeleton(_joints(model, model.kggm.synthesize(mean_kappa, phase)), lengths)
+        est_angle = model.kinematic_manifold.project(model.kappa_of_angle(result.gait_angle))
+        gait_err = np.degrees(np.abs(angle_diff(est_angle, lb["per_frame_angle"])))
+        out.update({"leb_mm": lb["leb_mm"], "leb_per_frame_mm": float(lb["per_frame_mm"].mean()),
+                    "oracle_mean_gait_mm": float(np.linalg.norm(oracle - tb, axis=-1).mean() * 1000),
+                    "gait_error_deg": float(gait_err.mean()),
+                    "phase_error_deg": float(np.degrees(np.abs(angle_diff(result.phase, phase))).mean())})
+        out["err1_over_leb"] = out["err1_mm"] / out["leb_mm"]
+        per_frame.update({"leb_mm": lb["per_frame_mm"], "leb_gait_angle": lb["per_frame_angle"],
+                          "gait_err_deg": gait_err, "true_phase": phase,
+                          "gait_angle_kinematic": est_angle})
+    out["per_frame"] = {k: np.asarray(v, float).round(4).tolist() for k, v in per_frame.items()}
+    return out
+
+
+def format_evaluation(report: dict) -> str:
+    """A short text table of the evaluation."""
+    rows = [("ERR-I (mm)", "err1_mm"), ("LEB (mm)", "leb_mm"), ("ERR-I / LEB", "err1_over_leb"),
+            ("mean-gait oracle (mm)", "oracle_mean_gait_mm"), ("ERR-II (mm)", "err2_mm"),
+            ("MPJPE (mm)", "mpjpe_mm"), ("PA-MPJPE (mm)", "pa_mpjpe_mm"),
+            ("view error (deg)", "view_error_deg"), ("gait error (deg)", "gait_error_deg"),
+            ("phase error (deg)", "phase_error_deg"), ("hip error (mm)", "hip_error_mm"),
+            ("heading error (deg)", "heading_error_deg")]
+    lines = [f"{report['frames']} frames, {report['valid_frames']} used"]
+    lines += [f"{label:24s}{report[key]:10.2f}" for label, key in rows if key in report]
+    lines.append("ERR-I per joint (mm): " + ", ".join(
+        f"{j} {v:.1f}" for j, v in zip(report["joints"], report["err1_per_joint_mm"])))
+    return "\n".join(lines)

@@ -1,0 +1,199 @@
+"""Global motion (Section VII-A4) and the crop of each frame's appearance.
+
+With a calibrated camera a particle filter localizes the hip in 3-D: a
+walker moving at constant speed and turning rate on the ground, with random
+walks in hip height. Hypotheses are projected through the camera and
+compared with the hip and the feet measured on the silhouette's upper body
+and its lowest rows. The heading follows from the hip trajectory. The crop
+then follows the projected hip and the subject's height at the hip's depth,
+as in training. Without calibration the crop uses the silhouette's own
+extent (:func:`render.silhouette.silhouette_extent`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from render.errors import DualgaitInputError
+from render.motion.local import HEADING_SMOOTHING_S
+from render.silhouette import silhouette_extent
+from track.circular import normalized, systematic_resample
+
+
+@dataclass(frozen=True, eq=False)
+class CameraTrack:
+    """Per-frame pinhole cameras (OpenCV convention, world to camera), world Y up, metres."""
+
+    K: np.ndarray  # (F, 3, 3)
+    R: np.ndarray  # (F, 3, 3)
+    t: np.ndarray  # (F, 3)
+    image_size: np.ndarray  # (width, height)
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (F, n, 2) and depths (F, n) of per-frame world points (F, n, 3)."""
+        cam = np.einsum("fij,fnj->fni", self.R, points) + self.t[:, None]
+        z = cam[..., 2]
+        f = np.stack([self.K[:, 0, 0], self.K[:, 1, 1]], axis=-1)[:, None]
+        return cam[..., :2] / z[..., None] * f + self.K[:, None, :2, 2], z
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {"K": self.K, "R": self.R, "t": self.t, "image_size": self.image_size}
+
+    def for_frames(self, n: int) -> "CameraTrack":
+        if len(self.K) == 1:
+            return CameraTrack(*(np.repeat(a, n, axis=0) for a in (self.K, self.R, self.t)),
+                               self.image_size)
+        return self
+
+
+def load_camera(path: str | os.PathLike, n_frames: int) -> CameraTrack:
+    """``K``, ``R``, ``t`` (one camera or one per frame) from an .npz, e.g. a sequence's truth.npz."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            K, R, t = (np.asarray(d[k], float) for k in ("K", "R", "t"))
+            size = np.asarray(d["image_size"]) if "image_size" in d.files else np.array([0, 0])
+    except (OSError, ValueError, KeyError) as err:
+        raise DualgaitInputError(path, f"not a camera file with K, R and t ({err})") from None
+    K, R, t = K.reshape(-1, 3, 3), R.reshape(-1, 3, 3), t.reshape(-1, 3)
+    if not len(K) == len(R) == len(t) or len(K) not in (1, n_frames):
+        raise DualgaitInputError(path, f"holds {len(K)} cameras for {n_frames} frames")
+    return CameraTrack(K, R, t, size).for_frames(n_frames)
+
+
+@dataclass(frozen=True)
+class SilhouetteMeasures:
+    """What the hip filter reads off each frame (NaN where the frame is not used)."""
+
+    hip2d: np.ndarray  # (F, 2) upper-body centre column, hip row
+    foot2d: np.ndarray  # (F, 2) lowest rows' centre and the bottom row
+    height_px: np.ndarray  # (F,) bounding-box height
+
+
+def measure(masks: np.ndarray, valid: np.ndarray, hip_ratio: float) -> SilhouetteMeasures:
+    """Hip, feet and height of each usable silhouette (the hip ``hip_ratio`` of the box above its bottom)."""
+    n = len(masks)
+    hip, foot, height = np.full((n, 2), np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)
+    for i in np.flatnonzero(valid):
+        ext = silhouette_extent(masks[i], hip_ratio)
+        if ext is None:
+            continue
+        (hx, hy), h = ext
+        rows = np.flatnonzero(masks[i].any(axis=1))
+        top, bottom = rows[0], rows[-1] + 1
+        ys, xs = np.nonzero(masks[i][top:top + int(0.5 * h) + 1])
+        low_ys, low_xs = np.nonzero(masks[i][bottom - max(1, int(0.05 * h)):bottom])
+        hip[i] = (xs.mean() + 0.5, hy)
+        foot[i] = (low_xs.mean() + 0.5, bottom)
+        height[i] = h
+    return SilhouetteMeasures(hip, foot, height)
+
+
+def _ray_ground(camera: CameraTrack, i: int, uv: np.ndarray, height: float) -> np.ndarray:
+    """The world point at height ``height`` on the camera ray through pixel ``uv``."""
+    K, R, t = camera.K[i], camera.R[i], camera.t[i]
+    d = R.T @ np.linalg.solve(K, np.array([uv[0], uv[1], 1.0]))
+    c = -R.T @ t
+    return c + d * (height - c[1]) / d[1]
+
+
+@dataclass(frozen=True)
+class HipTrack:
+    """The filtered hip (F, 3), its spread (F,), heading (F,) and the subject's stature (m)."""
+
+    hip3d: np.ndarray
+    spread: np.ndarray
+    heading: np.ndarray
+    stature: float
+
+
+def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
+                 hip_ratio: float, height_ratio: float, n_particles: int = 500) -> HipTrack:
+    """The hip particle filter: constant speed and turning rate on the ground, random-walk height.
+
+    ``hip_ratio`` and ``height_ratio`` are the hip height over the silhouette's
+    box height and the box height over the stature, as in training.
+    """
+    valid = np.flatnonzero(np.isfinite(meas.height_px))
+    if valid.size == 0:
+        raise DualgaitInputError(None, "no usable silhouette to localize the walker")
+    f0 = int(valid[0])
+    ground = _ray_ground(camera, f0, meas.foot2d[f0], 0.0)
+    depth0 = (camera.R[f0] @ ground + camera.t[f0])[2]
+    box0 = meas.height_px[f0] * depth0 / camera.K[f0, 0, 0]
+    dt = 1.0 / fps
+    n = n_particles
+    x = np.empty((n, 6))  # x, z, hip height, direction, speed, turning rate
+    x[:, 0] = ground[0] + 0.1 * rng.standard_normal(n)
+    x[:, 1] = ground[2] + 0.1 * rng.standard_normal(n)
+    x[:, 2] = hip_ratio * box0 * (1 + 0.05 * rng.standard_normal(n))
+    x[:, 3] = rng.uniform(0, 2 * np.pi, n)
+    x[:, 4] = rng.uniform(0.3, 2.0, n)
+    x[:, 5] = 0.3 * rng.standard_normal(n)
+    F = len(meas.height_px)
+    hip, spread = np.zeros((F, 3)), np.zeros(F)
+    for i in range(F):
+        if i > f0:
+            x[:, 3] += x[:, 5] * dt + 0.02 * rng.standard_normal(n)
+            x[:, 4] = np.clip(x[:, 4] + 0.05 * rng.standard_normal(n), 0.0, 3.0)
+            x[:, 5] += 0.1 * rng.standard_normal(n)
+            x[:, 0] += x[:, 4] * np.sin(x[:, 3]) * dt + 0.01 * rng.standard_normal(n)
+            x[:, 1] += x[:, 4] * np.cos(x[:, 3]) * dt + 0.01 * rng.standard_normal(n)
+            x[:, 2] += 0.003 * rng.standard_normal(n)
+        if i >= f0 and np.isfinite(meas.height_px[i]):
+            h = meas.height_px[i]
+            pts = np.stack([np.stack([x[:, 0], x[:, 2], x[:, 1]], -1),
+                            np.stack([x[:, 0], np.zeros(n), x[:, 1]], -1)], axis=1)  # hip, ground
+            cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
+            uv, _ = cam.project(pts.reshape(1, -1, 3))
+            uv = uv.reshape(n, 2, 2)
+            r_hip = (uv[:, 0] - meas.hip2d[i]) / (np.array([0.04, 0.03]) * h)
+            r_foot = (uv[:, 1] - meas.foot2d[i]) / (np.array([0.12, 0.02]) * h)
+            w = normalized(-0.5 * ((r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)))
+            est = w @ x
+            x = x[systematic_resample(w, rng)]
+        else:
+            est = x.mean(axis=0)
+        hip[i] = (est[0], est[2], est[1])
+        spread[i] = float(np.sqrt(x[:, [0, 1]].var(axis=0).sum()))
+    hip[:f0] = hip[f0]
+    depth = np.einsum("fij,fj->fi", camera.R, hip)[:, 2] + camera.t[:, 2]
+    stature = float(np.nanmedian(meas.height_px * depth / camera.K[:, 0, 0])) / height_ratio
+    return HipTrack(hip, spread, heading_from_trajectory(hip, fps), stature)
+
+
+def heading_from_trajectory(hip3d: np.ndarray, fps: float,
+                            sigma_s: float = HEADING_SMOOTHING_S) -> np.ndarray:
+    """Walking direction (radians about +Y, 0 = +Z) from the smoothed ground-plane hip velocity."""
+    xz = gaussian_filter1d(hip3d[:, [0, 2]], max(sigma_s * fps, 1.0), axis=0, mode="nearest")
+    v = np.gradient(xz, axis=0) if len(xz) > 1 else np.zeros_like(xz)
+    return np.unwrap(np.arctan2(v[:, 0], v[:, 1]))
+
+
+def geometric_view_deg(track: HipTrack, camera: CameraTrack) -> np.ndarray:
+    """The view angle the calibration implies: the camera's azimuth from the hip, less the heading."""
+    eye = -np.einsum("fji,fj->fi", camera.R, camera.t)
+    d = eye - track.hip3d
+    return np.mod(np.degrees(np.arctan2(d[:, 0], d[:, 2]) - track.heading), 360.0)
+
+
+def calibrated_crops(track: HipTrack, camera: CameraTrack) -> tuple[np.ndarray, np.ndarray]:
+    """Crop centres (F, 2) and heights (F,) in pixels: the projected hip, the stature at its depth."""
+    uv, z = camera.project(track.hip3d[:, None])
+    return uv[:, 0], track.stature * camera.K[:, 0, 0] / z[:, 0]
+
+
+def extent_crops(masks: np.ndarray, valid: np.ndarray, hip_ratio: float,
+                 height_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """Crop centres and statures in pixels without calibration, from each silhouette's own box."""
+    centre, height = np.full((len(masks), 2), np.nan), np.full(len(masks), np.nan)
+    for i in np.flatnonzero(valid):
+        ext = silhouette_extent(masks[i], hip_ratio)
+        if ext is not None:
+            centre[i], height[i] = ext[0], ext[1] / height_ratio
+    return centre, height

@@ -1,0 +1,112 @@
+"""``dualgait track`` and ``dualgait evaluate``: estimate a walk from silhouettes, and score it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from track.tracker import ALGORITHMS
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
+                       description="Track pose, view, shape and gait through a silhouette sequence "
+                       "(a folder of images or a static-camera video) with a fitted model, and write "
+                       "a result folder: result.npz, estimated.bvh, latents.csv, silhouettes/, plots/.")
+    p.add_argument("model", metavar="MODEL")
+    p.add_argument("input", metavar="INPUT", help="folder of silhouette images, or a video file")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
+                   help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
+                   "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
+    p.add_argument("--particles", type=int, default=300, help="pose-and-view particles (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--camera", metavar="NPZ", default=None,
+                   help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
+                   "enables the hip filter, the global motion and ERR-II")
+    p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
+    p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
+                   help="background subtraction for video (default mog2)")
+    p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
+                   help="a rough initial pose phase and view; default: search")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=run_track)
+
+    q = sub.add_parser("evaluate", help="errors of a tracking result against a sequence's truth",
+                       description="ERR-I (hip-aligned, body frame) per joint and in mean, ERR-II, "
+                       "MPJPE, PA-MPJPE, view error and, with the model, the sequence's lower bound, "
+                       "the mean-gait oracle and the gait error; writes DIR/evaluation.json and plots.")
+    q.add_argument("result", metavar="DIR")
+    q.add_argument("--truth", required=True, metavar="TRUTH.npz")
+    q.add_argument("--model", default=None, metavar="MODEL",
+                   help="model file (default: the one the result was tracked with, if still there)")
+    q.add_argument("--json", action="store_true", help="print the report as JSON")
+    q.set_defaults(run=run_evaluate)
+
+
+def run_track(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from model.dual import load_model
+    from render.errors import DualgaitInputError
+    from track.globalmotion import load_camera
+    from track.observe import load_observation
+    from track.plots import write_track_plots
+    from track.result import save_result
+    from track.tracker import GaitTracker
+
+    if args.particles < 10:
+        raise DualgaitInputError(None, "--particles must be >= 10")
+    model = load_model(args.model)
+    obs = load_observation(args.input, args.fps, args.subtractor)
+    camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
+    init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
+    tracker = GaitTracker(args.algorithm, n_particles=args.particles, **init)
+    t0 = time.perf_counter()
+    result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera,
+                           progress=not args.quiet)
+    secs = time.perf_counter() - t0
+    result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed,
+                        "camera": str(Path(args.camera).resolve()) if args.camera else None,
+                        "seconds": round(secs, 3)})
+    out = save_result(result, args.out, obs.masks)
+    write_track_plots(result, out / "plots", tracker.trace_)
+    for frame, why in obs.flags.items():
+        print(f"frame {frame}: {why} (bridged by prediction)")
+    print(f"{args.out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
+          f"in {secs:.1f} s ({result.n_frames / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from model.dual import load_model
+    from render.errors import DualgaitInputError
+    from render.io import atomic_write_text
+    from track.evaluate import bone_lengths, evaluate, format_evaluation, load_truth, map_skeleton
+    from track.plots import plot_errors, plot_latents, plot_skeletons
+    from track.result import load_result
+
+    result = load_result(args.result)
+    truth = load_truth(args.truth)
+    model_path = args.model or result.meta.get("model")
+    model = None
+    if model_path and Path(model_path).is_file():
+        model = load_model(model_path)
+    elif args.model:
+        raise DualgaitInputError(args.model, "no such model file")
+    report = evaluate(result, truth, model)
+    report["truth"] = str(args.truth)
+    out = Path(args.result)
+    atomic_write_text(out / "evaluation.json", json.dumps(report, indent=1) + "\n")
+    plots = out / "plots"
+    plots.mkdir(exist_ok=True)
+    plot_errors(report, plots / "errors.png")
+    plot_latents(result, plots / "latents.png", report, truth.view_deg)
+    plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body, plots / "skeletons.png")
+    if args.json:
+        print(json.dumps({k: v for k, v in report.items() if k != "per_frame"}, indent=1))
+    else:
+        print(format_evaluation(report))
+    return 0
