@@ -88,13 +88,13 @@ def format_table(result: dict) -> str:
     """Table-I-like text: one row per gait choice, one column per joint, ERR-I in mm."""
     names = {"training": "(a) best training gait", "manifold": "(b) KGGM manifold (LEB)",
              "mean": "(c) mean training gait"}
-    head = f"{'':26s}" + "".join(f"{j:>9s}" for j in result["joints"]) + f"{'mean':>9s}"
+    head = f"{'':26s}" + "".join(f"{j:>10s}" for j in result["joints"]) + f"{'mean':>10s}"
     lines = [f"{result['motion']}: {result['frames']} frames in {result['cycles']} cycles, "
              "ERR-I (mm) on the subject's own skeleton", head]
     for key, label in names.items():
         r = result["rows"][key]
-        lines.append(f"{label:26s}" + "".join(f"{v:9.1f}" for v in r["per_joint_mm"])
-                     + f"{r['mean_mm']:9.1f}")
+        lines.append(f"{label:26s}" + "".join(f"{v:10.1f}" for v in r["per_joint_mm"])
+                     + f"{r['mean_mm']:10.1f}")
     return "\n".join(lines)
 
 

@@ -62,3 +62,31 @@ def default_walk():
 @pytest.fixture(scope="session")
 def cmu_dir_or_none(cmu_dir):
     return cmu_dir
+
+
+@pytest.fixture(scope="session")
+def tracking_model(tmp_path_factory):
+    """A small dual model (8 default gaits x 3 characters x 12 views) and its file, for tracking tests."""
+    from assets import default_motions
+    from model.fit import fit_dual_model
+    from render.characters import default_characters
+    from render.dataset import load_training, render_training
+
+    out = tmp_path_factory.mktemp("tracking_model")
+    render_training(default_motions()[:8], default_characters()[:3], out / "train", workers=2, progress=False)
+    model = fit_dual_model(load_training(out / "train"), progress=False)
+    model.save(out / "model.npz")
+    return model, out / "model.npz"
+
+
+@pytest.fixture(scope="session")
+def tracking_sequence(tmp_path_factory):
+    """A default gait and a character that the tracking model never saw, orbiting camera, 30 fps."""
+    from assets import default_motions
+    from render.characters import default_characters
+    from render.sequence import SequenceCamera, render_sequence
+
+    out = tmp_path_factory.mktemp("tracking_sequence")
+    render_sequence(default_motions()[12], default_characters()[4], out,
+                    SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30, progress=False)
+    return out

@@ -43,6 +43,10 @@ def observation_loglik(obs: Appearance, c: np.ndarray, sigma: float) -> np.ndarr
 class AppearanceModel:
     """VGGM of a fitted model with its core laid out for coordinate-wise contraction.
 
+    The core stays float32 (it is read once per contraction); what follows a
+    contraction is float64, so results do not hang on float32 rounding that
+    varies with memory alignment, and a seed gives the same track every time.
+
     Parameters
     ----------
     model : DualGaitModel
@@ -62,44 +66,46 @@ class AppearanceModel:
         core = np.ascontiguousarray(v.core_, dtype=np.float32)
         self._by_view = core.reshape(rv, -1)
         self._by_shape_gait = np.ascontiguousarray(core.transpose(1, 2, 0, 3, 4)).reshape(rs * rg, -1)
-        self.basis = np.ascontiguousarray(v.pixel_basis_, dtype=np.float32)
+        self.basis = np.ascontiguousarray(v.pixel_basis_, dtype=np.float64)
         self.phase_grid = np.arange(n_phase) * TAU / n_phase
         self.view_grid = np.arange(n_view) * 360.0 / n_view
         self.gait_grid = np.arange(n_gait) * TAU / n_gait
         self.psi_grid = self.pose_features(self.phase_grid)
-        self.view_table = model.view_manifold(self.view_grid).astype(np.float32)
-        self.gait_table = model.visual_manifold(self.gait_grid).astype(np.float32)
-        self.shape_prototypes = v.shape_coefs_.astype(np.float32)
+        self.view_table = model.view_manifold(self.view_grid)
+        self.gait_table = model.visual_manifold(self.gait_grid)
+        self.shape_prototypes = v.shape_coefs_.astype(np.float64)
 
     def pose_features(self, phase: np.ndarray) -> np.ndarray:
         """psi(p) of Eq. 2 (..., L)."""
         v = self.model.vggm
-        return rbf_pose_kernel(phase, v.n_centers, v.width).astype(np.float32)
+        return rbf_pose_kernel(phase, v.n_centers, v.width)
 
     def view_coef(self, view_deg: float) -> np.ndarray:
-        return self.model.view_manifold(view_deg).astype(np.float32)
+        return self.model.view_manifold(view_deg)
 
     def gait_coef(self, nu: float) -> np.ndarray:
-        return self.model.visual_manifold(nu).astype(np.float32)
+        return self.model.visual_manifold(nu)
 
     def shape_coef(self, weights: np.ndarray) -> np.ndarray:
-        return np.asarray(weights, np.float32) @ self.shape_prototypes
+        return np.asarray(weights, float) @ self.shape_prototypes
 
     def observe(self, y: np.ndarray) -> Appearance:
         """Project an appearance (d,) onto the pixel basis."""
-        y = np.asarray(y, np.float32).ravel()
+        y = np.asarray(y, np.float64).ravel()
         return Appearance(y, y @ self.basis, float(y @ y))
 
     def given_shape_gait(self, shape: np.ndarray, gait: np.ndarray) -> np.ndarray:
         """The (r_v, L, r_d) map of the core with shape and gait coefficients fixed."""
         rv, _, _, L, rd = self.ranks
-        return (np.outer(shape, gait).ravel() @ self._by_shape_gait).reshape(rv, L, rd)
+        sg = np.outer(shape, gait).astype(np.float32).ravel()
+        return (sg @ self._by_shape_gait).reshape(rv, L, rd).astype(np.float64)
 
     def given_view_pose(self, view: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """The (r_s, r_g, r_d) map of the core with view coefficient and pose features fixed."""
         _, rs, rg, L, rd = self.ranks
-        m = (view @ self._by_view).reshape(rs * rg, L, rd)
-        return np.einsum("kld,l->kd", m, psi, optimize=True).reshape(rs, rg, rd)
+        m = (np.asarray(view, np.float32) @ self._by_view).reshape(rs * rg, L, rd)
+        psi = np.asarray(psi, np.float32)
+        return np.einsum("kld,l->kd", m, psi, optimize=True).reshape(rs, rg, rd).astype(np.float64)
 
     def pose_view_table(self, obs: Appearance, m: np.ndarray) -> np.ndarray:
         """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map."""
@@ -130,7 +136,7 @@ class AppearanceModel:
         of uncalibrated frames uses them so it frames people as training did.
         """
         h, _ = self.model.appearance_shape
-        views = self.model.view_manifold(np.arange(n_views) * 360.0 / n_views).astype(np.float32)
+        views = self.model.view_manifold(np.arange(n_views) * 360.0 / n_views)
         psi = self.pose_features(np.arange(n_phases) * TAU / n_phases)
         shape = self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
         ratios = []

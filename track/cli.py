@@ -24,7 +24,7 @@ def _get_parser() -> argparse.ArgumentParser:
     from render import cli as render_cli
     from render.motion import cli as motions_cli
     from render.motion import data_cli
-    from track import demo, track_cli
+    from track import addon_cli, demo, track_cli
 
     parser = argparse.ArgumentParser(prog="dualgait", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -36,6 +36,7 @@ def _get_parser() -> argparse.ArgumentParser:
     model_cli.add_parser(sub)
     track_cli.add_parser(sub)
     demo.add_parser(sub)
+    addon_cli.add_parser(sub)
     return parser
 
 

@@ -1,44 +1,189 @@
-"""``dualgait demo``: the main job on a fresh machine.
+"""``dualgait demo``: the whole mission on a fresh machine, in one command.
 
-For now it synthesizes the embedded default gaits and reports on their
-motion (layout, speed, cadence, gait cycles); the full pipeline (render,
-fit, track, Blender) grows into this command stage by stage.
+Stages: render the training set (gaits x characters x views), fit the dual
+model, render a test sequence of a gait and a character both held out of
+training (camera orbiting the walker), track it with alg3 and alg1, score
+both, and write ``report.md`` and ``report.html`` with the numbers and the
+plots. Finished stages are reused when run again into the same folder
+(``--force`` redoes them); every stage shows progress and its time.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import time
 from pathlib import Path
 
 import numpy as np
 
+from track.report import write_reports
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the main job: synthesize default gaits and report",
-                       description=__doc__)
+    p = sub.add_parser("demo", help="run the main job: render, fit, track, evaluate, report",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="dualgait-demo", metavar="DIR",
                    help="output folder (default ./dualgait-demo)")
-    p.add_argument("--count", type=int, default=12, help="how many gaits (default 12)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--quick", action="store_true", help="fewer gaits, characters and views (about a minute)")
+    p.add_argument("--motions", default=None, metavar="DIR",
+                   help="your own BVH walks (default: the embedded default gaits); the last is held out")
+    p.add_argument("--characters", default=None, metavar="DIR",
+                   help="your own rigged characters (.glb/.gltf/_rig.npz/.fbx/.blend); the last is held out")
+    p.add_argument("--force", action="store_true", help="redo every stage")
+    p.add_argument("--seed", type=int, default=0, help="tracking seed (default 0)")
     p.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from render.errors import DualgaitInputError
-    from render.io import atomic_write_text
-    from render.motion.report import format_report, inspect_motion
-    from render.motion.synth import write_default_gaits
+CHARACTER_SUFFIXES = ("_rig.npz", ".glb", ".gltf", ".fbx", ".blend")
 
-    if args.count < 1:
-        raise DualgaitInputError(None, "--count must be >= 1")
+
+def _inputs(args: argparse.Namespace) -> tuple[list[Path], list[Path]]:
+    from assets import default_motions
+    from render.characters import default_characters
+    from render.errors import DualgaitInputError
+
+    if args.motions:
+        root = Path(args.motions)
+        motions = sorted(root.glob("*.bvh")) if root.is_dir() else []
+        if len(motions) < 4:
+            raise DualgaitInputError(root, "--motions needs a folder of at least 4 BVH walks")
+    else:
+        motions = default_motions()
+    if args.characters:
+        root = Path(args.characters)
+        chars = sorted(p for p in root.iterdir() if p.name.endswith(CHARACTER_SUFFIXES)) \
+            if root.is_dir() else []
+        if len(chars) < 2:
+            raise DualgaitInputError(root, "--characters needs a folder of at least 2 rigged characters")
+    else:
+        chars = default_characters()
+    return motions, chars
+
+
+def _walking(motions: list[Path]) -> list[Path]:
+    """The motions that have a complete walking cycle (the others are reported and left out)."""
+    from render.errors import DualgaitInputError
+    from render.motion.artefacts import drop_artefacts
+    from render.motion.bvh import read_bvh
+    from render.motion.cycles import find_cycles
+
+    keep = []
+    for m in motions:
+        if any(c.ok for c in find_cycles(drop_artefacts(read_bvh(m)))):
+            keep.append(m)
+        else:
+            print(f"demo: {m.name} has no walking cycle; left out")
+    if len(keep) < 4:
+        raise DualgaitInputError(None, "the demo needs at least 4 motions with a walking cycle")
+    return keep
+
+
+class _Stages:
+    """Stage timing, kept in ``stages.json`` so a re-run reports what it reused."""
+
+    def __init__(self, out: Path, force: bool):
+        self.path, self.force = out / "stages.json", force
+        self.done = {} if force or not self.path.is_file() else json.loads(self.path.read_text())
+
+    def run(self, name: str, outputs: list[Path], work, frames: int | None = None) -> bool:
+        """Run ``work`` unless its outputs exist from an earlier run; record its time."""
+        from render.io import atomic_write_text
+
+        if not self.force and name in self.done and all(p.exists() for p in outputs):
+            print(f"demo: {name}: reused ({self.done[name]['seconds']:.1f} s when made)")
+            self.done[name]["reused"] = True
+            return False
+        print(f"demo: {name} ...", flush=True)
+        t0 = time.perf_counter()
+        work()
+        secs = time.perf_counter() - t0
+        self.done[name] = {"seconds": round(secs, 2), "reused": False}
+        if frames:
+            self.done[name]["per_second"] = round(frames / secs, 1)
+        atomic_write_text(self.path, json.dumps(self.done, indent=1) + "\n")
+        return True
+
+
+def run(args: argparse.Namespace) -> int:
+    from model.dual import load_model
+    from model.fit import fit_dual_model
+    from model.lowerbound import lower_bound
+    from model.plots import write_manifold_plots
+    from render.dataset import RenderConfig, load_training, render_training
+    from render.montage import write_training_montage
+    from render.sequence import SequenceCamera, render_sequence
+    from track.evaluate import evaluate, json_safe, load_truth
+    from track.globalmotion import load_camera
+    from track.observe import from_folder
+    from track.plots import plot_errors, plot_latents, plot_skeletons, write_track_plots
+    from track.result import save_result
+    from track.tracker import GaitTracker
+
     out = Path(args.out)
-    paths = write_default_gaits(out / "motions", args.count, np.random.default_rng(args.seed))
-    infos = [inspect_motion(p) for p in paths]
-    for info in infos:
-        print(format_report(info))
-    ok = sum(bool(i["cycles"]) for i in infos)
-    print(f"\n{ok} of {len(infos)} synthesized gaits yield a complete walking cycle; "
-          f"motions in {out / 'motions'}")
-    atomic_write_text(out / "motion_report.json", json.dumps(infos, indent=1) + "\n")
-    return 0 if ok == len(infos) else 1
+    motions, chars = _inputs(args)
+    motions = _walking(motions)
+    n_gaits, n_chars = (6, 2) if args.quick else (min(20, len(motions) - 1), min(5, len(chars) - 1))
+    test_motion, test_char = motions[-1], chars[-1]
+    train_motions, train_chars = motions[:-1][:n_gaits], chars[:-1][:n_chars]
+    views = tuple(float(v) for v in range(0, 360, 45 if args.quick else 30))
+    config = RenderConfig(views=views, n_poses=30)
+    out.mkdir(parents=True, exist_ok=True)
+    stages = _Stages(out, args.force)
+    n_sil = len(train_motions) * len(train_chars) * len(views) * config.n_poses
+    print(f"demo: training {len(train_motions)} gaits x {len(train_chars)} characters x {len(views)} views; "
+          f"held out: gait {test_motion.stem}, character {test_char.name}")
+    stages.run("render training", [out / "training" / "manifest.json"], lambda: render_training(
+        train_motions, train_chars, out / "training", config, workers=2, force=args.force), n_sil)
+    plots = out / "plots"
+    model_path = out / "model.npz"
+
+    def fit() -> None:
+        data = load_training(out / "training")
+        model = fit_dual_model(data)
+        model.save(model_path)
+        write_manifold_plots(model, plots)
+        write_training_montage(data.masks[0, 0], plots / "training_montage.png", scale=2)
+
+    stages.run("fit", [model_path, plots / "training_montage.png"], fit, n_sil)
+    model = load_model(model_path)
+    seq = out / "sequence"
+    stages.run("render sequence", [seq / "truth.npz"], lambda: render_sequence(
+        test_motion, test_char, seq, SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30.0))
+    obs = from_folder(seq / "frames", 30.0)
+    camera = load_camera(seq / "truth.npz", len(obs.masks))
+    truth = load_truth(seq / "truth.npz")
+    reports = {}
+    for alg in ("alg3", "alg1"):
+        folder = out / ("result" if alg == "alg3" else f"result_{alg}")
+
+        def track(alg=alg, folder=folder) -> None:
+            tracker = GaitTracker(alg)
+            result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera)
+            result.meta.update({"model": str(model_path.resolve()), "seed": args.seed})
+            save_result(result, folder, obs.masks)
+            write_track_plots(result, folder / "plots", tracker.trace_)
+            report = evaluate(result, truth, model)
+            (folder / "evaluation.json").write_text(json.dumps(json_safe(report), indent=1) + "\n")
+            plot_latents(result, folder / "plots" / "latents.png", report, truth.view_deg)
+            plot_errors(report, folder / "plots" / "errors.png")
+            from track.evaluate import bone_lengths, map_skeleton
+
+            plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body,
+                           folder / "plots" / "skeletons.png")
+
+        stages.run(f"track {alg}", [folder / "evaluation.json"], track, len(obs.masks))
+        reports[alg] = json.loads((folder / "evaluation.json").read_text())
+    shutil.copyfile(out / "result" / "estimated.bvh", out / "estimated.bvh")
+    bound = lower_bound(model, test_motion)
+    write_reports(out, stages.done, reports, bound, {
+        "training": f"{len(train_motions)} gaits x {len(train_chars)} characters x {len(views)} views x "
+                    f"{config.n_poses} poses = {n_sil} silhouettes",
+        "test_motion": test_motion.name, "test_character": test_char.name, "frames": len(obs.masks),
+        "quick": args.quick})
+    r = reports["alg3"]
+    print(f"demo: ERR-I alg3 {r['err1_mm']:.1f} mm, alg1 {reports['alg1']['err1_mm']:.1f} mm, LEB "
+          f"{r['leb_mm']:.1f} mm, mean-gait oracle {r['oracle_mean_gait_mm']:.1f} mm, view error "
+          f"{r['view_error_deg']:.1f} deg; report in {out / 'report.html'}")
+    return 0

@@ -206,6 +206,17 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
     return out
 
 
+def json_safe(value):
+    """``value`` with every NaN or infinity replaced by None, for strict JSON."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
 def format_evaluation(report: dict) -> str:
     """A short text table of the evaluation."""
     rows = [("ERR-I (mm)", "err1_mm"), ("LEB (mm)", "leb_mm"), ("ERR-I / LEB", "err1_over_leb"),

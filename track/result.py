@@ -38,6 +38,7 @@ from render.motion.rotations import axis_rotation
 
 RESULT_FORMAT = "dualgait-track"
 RESULT_VERSION = 1
+ANKLE_HEIGHT_M = 0.08  # ankle joint above the floor, to stand an in-place estimate on the ground
 _ARRAYS = ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "shape_std", "gait_angle",
            "gait_std", "valid", "rotations", "joints", "hip3d", "heading")
 
@@ -107,8 +108,9 @@ def save_result(result: TrackResult, out: str | os.PathLike, masks: np.ndarray |
         for i, m in enumerate(masks):
             atomic_imwrite(sil / f"{i:05d}.png", m.astype(np.uint8) * 255)
     hip = np.where(np.isfinite(result.hip3d), result.hip3d, 0.0)
-    if not result.calibrated:  # in place: the root at its rest height
-        hip = np.tile(sk.offsets[np.flatnonzero(sk.parents < 0)[0]] * result.unit_m, (result.n_frames, 1))
+    if not result.calibrated:  # in place, the lowest ankle at an ankle's height above the floor
+        hip = np.zeros((result.n_frames, 3))
+        hip[:, 1] = ANKLE_HEIGHT_M - np.min(result.joints[..., 1])
     motion = motion_from_rotations(sk, result.world_rotations(), 1.0 / result.fps,
                                    root_positions=hip / result.unit_m, source="estimated")
     write_bvh(motion, out / "estimated.bvh")

@@ -84,7 +84,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from model.dual import load_model
     from render.errors import DualgaitInputError
     from render.io import atomic_write_text
-    from track.evaluate import bone_lengths, evaluate, format_evaluation, load_truth, map_skeleton
+    from track.evaluate import bone_lengths, evaluate, format_evaluation, json_safe, load_truth, map_skeleton
     from track.plots import plot_errors, plot_latents, plot_skeletons
     from track.result import load_result
 
@@ -99,14 +99,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
     report = evaluate(result, truth, model)
     report["truth"] = str(args.truth)
     out = Path(args.result)
-    atomic_write_text(out / "evaluation.json", json.dumps(report, indent=1) + "\n")
+    atomic_write_text(out / "evaluation.json", json.dumps(json_safe(report), indent=1) + "\n")
     plots = out / "plots"
     plots.mkdir(exist_ok=True)
     plot_errors(report, plots / "errors.png")
     plot_latents(result, plots / "latents.png", report, truth.view_deg)
     plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body, plots / "skeletons.png")
     if args.json:
-        print(json.dumps({k: v for k, v in report.items() if k != "per_frame"}, indent=1))
+        print(json.dumps(json_safe({k: v for k, v in report.items() if k != "per_frame"}), indent=1))
     else:
         print(format_evaluation(report))
     return 0

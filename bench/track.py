@@ -1,0 +1,106 @@
+"""Benchmark: the tracker on new people, new bodies and a moving camera (issue 5's numbers).
+
+    python bench/track.py [--model MODEL] [--trials 02_01,05_01,...] [--data DIR]
+
+Without ``--model`` it renders the paper-size training set (the 20 default
+gaits x the first 5 characters x 12 views x 30 poses) and fits the model.
+Each test sequence is a CMU walk from ``../shared/data/cmu_walk`` (none is
+in training) on the sixth character (not in training), seen by a camera
+orbiting at 20 deg/s from a 60 deg view. It prints, per sequence and in
+mean: the lower error bound (LEB) of the sequence, ERR-I of alg1-alg4
+(calibrated crop), of alg3 with the uncalibrated crop, the mean-gait
+oracle, the view error and the tracker's frames/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from assets import default_motions  # noqa: E402
+from model.dual import load_model  # noqa: E402
+from model.fit import fit_dual_model  # noqa: E402
+from render.characters import default_characters  # noqa: E402
+from render.dataset import load_training, render_training  # noqa: E402
+from render.sequence import SequenceCamera, render_sequence  # noqa: E402
+from track.evaluate import evaluate, load_truth  # noqa: E402
+from track.globalmotion import load_camera  # noqa: E402
+from track.observe import from_folder  # noqa: E402
+from track.tracker import GaitTracker  # noqa: E402
+
+TRIALS = "02_01,05_01,06_01,07_01,07_06,08_01,08_06"
+RUNS = [("alg1", True), ("alg2", True), ("alg3", True), ("alg4", True), ("alg3", False)]
+
+
+def _row(label: str, r) -> str:
+    return (f"{label} " + " ".join(f"{v:5.1f}" for v in r[:5]) + f" {r[5]:10.1f} {r[6]:6.1f} {r[7]:9.1f}"
+            f" {r[8]:4.0f}")
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--trials", default=TRIALS)
+    ap.add_argument("--data", default=os.environ.get("DUALGAIT_DATA", str(
+        Path(__file__).resolve().parents[2] / "shared" / "data")))
+    ap.add_argument("--particles", type=int, default=300)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.model:
+            model = load_model(args.model)
+        else:
+            render_training(default_motions()[:20], default_characters()[:5], Path(tmp) / "train",
+                            workers=2, progress=False)
+            model = fit_dual_model(load_training(Path(tmp) / "train"), progress=False)
+        character = default_characters()[5]
+        print(f"model: {model.n_gaits} gaits x {len(model.shape_names)} shapes x "
+              f"{len(model.view_angles)} views; test character {Path(character).stem}")
+        head = "sequence  frames   LEB  alg1  alg2  alg3  alg4 alg3-uncal oracle view(deg) fps"
+        print(head)
+        rows = []
+        for trial in args.trials.split(","):
+            seq = Path(tmp) / trial
+            render_sequence(Path(args.data) / "cmu_walk" / f"{trial}.bvh", character, seq,
+                            SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30, progress=False)
+            obs = from_folder(seq / "frames", 30)
+            truth = load_truth(seq / "truth.npz")
+            camera = load_camera(seq / "truth.npz", len(obs.masks))
+            errs, frames_s, report = [], [], None
+            for alg, calibrated in RUNS:
+                tracker = GaitTracker(alg, n_particles=args.particles)
+                t0 = time.perf_counter()
+                res = tracker.track(model, obs, np.random.default_rng(0),
+                                    camera=camera if calibrated else None, progress=False)
+                passes = 2 if alg in ("alg2", "alg4") else 1
+                frames_s.append(passes * len(obs.masks) / (time.perf_counter() - t0))
+                r = evaluate(res, truth, model)
+                errs.append(r["err1_mm"])
+                if alg == "alg3" and calibrated:
+                    report = r
+            rows.append([report["leb_mm"], *errs, report["oracle_mean_gait_mm"], report["view_error_deg"],
+                         float(np.median(frames_s))])
+            print(_row(f"{trial:8s} {len(obs.masks):7d}", rows[-1]), flush=True)
+        m = np.mean(rows, axis=0)
+        print(_row(f"{'mean':8s} {'':7s}", m))
+    rows = np.array(rows)
+    print(f"alg3 ERR-I / LEB: mean {np.mean(rows[:, 3] / rows[:, 0]):.2f}, worst "
+          f"{np.max(rows[:, 3] / rows[:, 0]):.2f} (target <= 1.5)")
+    print(f"alg3 vs mean-gait oracle: {m[3]:.1f} vs {m[6]:.1f} mm; alg3 better on "
+          f"{int((rows[:, 3] < rows[:, 6]).sum())} of {len(rows)} sequences")
+    print(f"order alg4 <= alg3 <= alg1 in mean: {m[4]:.1f} <= {m[3]:.1f} <= {m[1]:.1f}")
+    print(f"uncalibrated crop: alg3 {m[5]:.1f} mm ({m[5] / m[3]:.2f} x calibrated)")
+    print(f"view error {m[7]:.1f} deg (target <= 15); tracking {m[8]:.0f} frames/s "
+          f"(target >= 25: {m[8] / 25:.2f} x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

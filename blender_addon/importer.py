@@ -1,0 +1,103 @@
+"""Import a tracking result folder: estimate armature, latents, observation and optional truth."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import estimate, observation, sticks, truth
+from .cleanup import Transaction
+from .errors import AddonInputError
+from .layouts import detect
+from .results import read_bvh_header, read_result
+
+OBSERVATION_MODES = ("NONE", "BACKGROUND", "PLANE", "BOTH")
+
+
+def set_scene_time(scene, fps: float, n_frames: int) -> None:
+    """The scene's frame rate (``fps / fps_base``) and frame range 1..n_frames."""
+    scene.render.fps = max(1, int(round(fps)))
+    scene.render.fps_base = scene.render.fps / fps
+    scene.frame_start, scene.frame_end = 1, n_frames
+    scene.frame_set(1)
+
+
+def load(context, filepath, *, truth_path: str = "", observation_mode: str = "BACKGROUND",
+         add_sticks: bool = True, report=print) -> set[str]:
+    """Import the result at ``filepath`` (its folder or ``result.npz``); ``{'FINISHED'}`` or
+    ``{'CANCELLED'}`` after an error report, leaving the scene as it was."""
+    try:
+        made = _load(context, filepath, truth_path, observation_mode, add_sticks, report)
+    except AddonInputError as err:
+        report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    text = ", ".join(o.name for o in made)
+    report({"INFO"}, f"Dual Gait: imported {text}")
+    return {"FINISHED"}
+
+
+def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
+    if mode not in OBSERVATION_MODES:
+        raise AddonInputError(None, f"observation must be one of {', '.join(OBSERVATION_MODES)}")
+    result = read_result(filepath)  # everything is checked before anything is built
+    _, canonical = detect(read_bvh_header(result.bvh).names, result.bvh)
+    checked_truth = truth.check_truth(truth_path) if truth_path else None
+    if mode != "NONE" and not result.silhouettes:
+        report({"WARNING"}, f"{result.folder}: no silhouettes to show")
+    if mode in ("PLANE", "BOTH") and not result.calibrated:
+        report({"WARNING"}, "uncalibrated result: the silhouettes are the camera's background only")
+    scene = context.scene
+    made = []
+    with Transaction(context):
+        if context.object is not None and context.object.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        set_scene_time(scene, result.fps, result.n_frames)
+        est = estimate.import_estimate(context, result, canonical)
+        made.append(est)
+        if add_sticks:
+            made.append(sticks.add_sticks(est, estimate.ESTIMATE_RGB))
+        cam = observation.add_camera(context, result, est, f"{result.name} camera")
+        made.append(cam)
+        if mode != "NONE" and result.silhouettes:
+            image = observation.silhouette_image(result, f"{result.name} silhouettes")
+            if mode in ("BACKGROUND", "BOTH") or not result.calibrated:
+                observation.add_background(cam, image, result.n_frames)
+            if mode in ("PLANE", "BOTH") and result.calibrated:
+                made.append(observation.add_plane(context, result, cam, image,
+                                                  f"{result.name} silhouettes"))
+        true = None
+        if checked_truth is not None:
+            true = truth.import_truth(context, truth_path, checked_truth, result.n_frames,
+                                      f"{result.name} truth", report)
+            made.append(true)
+            if add_sticks:
+                made.append(sticks.add_sticks(true, truth.TRUTH_RGB))
+        settings = scene.dualgait
+        settings.estimate = est
+        if true is not None:
+            settings.truth = true
+        for ob in context.view_layer.objects:
+            ob.select_set(False)
+        est.select_set(True)
+        context.view_layer.objects.active = est
+        scene.frame_set(1)
+    return made
+
+
+def load_truth(context, filepath, *, report=print) -> set[str]:
+    """Add a truth armature (``truth.npz`` or BVH) beside the scene's estimate."""
+    try:
+        checked = truth.check_truth(filepath)
+        settings = context.scene.dualgait
+        est = settings.estimate
+        n_frames = int(est["dg_frames"]) if est is not None and "dg_frames" in est else \
+            context.scene.frame_end - context.scene.frame_start + 1
+        name = f"{est.name.removesuffix(' estimate')} truth" if est is not None else "truth"
+        with Transaction(context):
+            arm = truth.import_truth(context, filepath, checked, n_frames, name, report)
+            sticks.add_sticks(arm, truth.TRUTH_RGB)
+            settings.truth = arm
+    except AddonInputError as err:
+        report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    report({"INFO"}, f"Dual Gait: imported {arm.name}")
+    return {"FINISHED"}

@@ -1,0 +1,162 @@
+"""The observation: the recorded camera, and the silhouettes behind the walker.
+
+With a calibrated result the camera is the recorded one, frame by frame
+(:func:`axes.blender_cameras`), at the result's image size. The silhouettes
+(``silhouettes/NNNNN.png``, result frame ``f`` at Blender frame ``f + 1``) are
+one image-sequence data-block, shown as the camera's background image
+(viewport only) and/or on a plane that fills the camera's view beyond the
+walker (rendered too), so scrubbing compares the estimate with the image.
+An uncalibrated result gets a camera that circles the walker at the
+estimated view angle; its silhouettes are only the camera's background.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from .animation import Keyer
+from .axes import SENSOR_WIDTH_MM, blender_cameras, continuous_quaternions, look_at_matrix, to_blender
+from .results import Result
+
+VIRTUAL_DISTANCE_M = 5.0
+VIRTUAL_HEIGHT_M = 1.2
+PLANE_BEYOND_M = 2.5  # the silhouette plane is this far beyond the walker's farthest hip depth
+
+
+def _varies(values: np.ndarray) -> bool:
+    return bool(np.ptp(values, axis=0).max() > 1e-9) if len(values) > 1 else False
+
+
+def _image_size(result: Result) -> tuple[int, int]:
+    if "image_size" in result.arrays:
+        w, h = (int(v) for v in result.arrays["image_size"])
+        return w, h
+    if result.silhouettes:
+        img = bpy.data.images.load(str(result.silhouettes[0]), check_existing=False)
+        try:
+            return int(img.size[0]), int(img.size[1])
+        finally:
+            bpy.data.images.remove(img)
+    return 640, 480
+
+
+def add_camera(context, result: Result, estimate, name: str):
+    """The recorded camera (or the virtual one), made the scene camera, at the image size."""
+    scene = context.scene
+    n = result.n_frames
+    width, height = _image_size(result)
+    if result.calibrated:
+        a = result.arrays
+        cams = blender_cameras(a["K"], a["R"], a["t"], (width, height))
+        matrices, lens, shift = cams.matrix_world, cams.lens, np.column_stack([cams.shift_x, cams.shift_y])
+        hips = to_blender(a["hip3d"])
+    else:
+        view = np.radians(result.arrays["view_deg"])
+        hips = to_blender(result.world_joints()[:, 0]) + np.array(estimate.location)
+        eye = hips + VIRTUAL_DISTANCE_M * np.column_stack([np.sin(view), -np.cos(view), np.zeros(n)])
+        eye[:, 2] = VIRTUAL_HEIGHT_M
+        matrices = np.array([look_at_matrix(e, h) for e, h in zip(eye, hips)])
+        lens, shift = np.full(n, 50.0), np.zeros((n, 2))
+    data = bpy.data.cameras.new(name)
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = SENSOR_WIDTH_MM
+    data.lens = float(lens[0])
+    data.shift_x, data.shift_y = (float(v) for v in shift[0])
+    cam = bpy.data.objects.new(name, data)
+    context.collection.objects.link(cam)
+    cam.rotation_mode = "QUATERNION"
+    cam.matrix_world = Matrix(matrices[0].tolist())
+    frames = np.arange(1, n + 1, dtype=float)
+    if _varies(matrices.reshape(n, -1)):
+        quats = continuous_quaternions(np.array([tuple(Matrix(m[:3, :3].tolist()).to_quaternion())
+                                                 for m in matrices]))
+        keyer = Keyer(cam, name=name)
+        keyer.key("location", frames, matrices[:, :3, 3], group="Object Transforms")
+        keyer.key("rotation_quaternion", frames, quats, group="Object Transforms")
+    if _varies(np.column_stack([lens, shift])):
+        keyer = Keyer(data, name=f"{name} lens")
+        keyer.key("lens", frames, lens)
+        keyer.key("shift_x", frames, shift[:, 0])
+        keyer.key("shift_y", frames, shift[:, 1])
+    depth = np.einsum("fi,fi->f", hips - matrices[:, :3, 3], -matrices[:, :3, 2])
+    cam["dg_plane_distance"] = float(np.nanmax(depth) + PLANE_BEYOND_M)
+    data.clip_start = 0.05
+    data.clip_end = float(cam["dg_plane_distance"] * 2 + 10.0)
+    cam["dg_image_size"] = (width, height)
+    cam["dg_role"] = "camera"
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return cam
+
+
+def _sequence_user(user, n_frames: int) -> None:
+    """Frame ``f + 1`` shows ``NNNNN.png`` number ``f``."""
+    user.frame_start = 1
+    user.frame_offset = -1
+    user.frame_duration = n_frames
+    user.use_auto_refresh = True
+    user.use_cyclic = False
+
+
+def silhouette_image(result: Result, name: str):
+    img = bpy.data.images.load(str(result.silhouettes[0]), check_existing=False)
+    img.name = name
+    img.source = "SEQUENCE"
+    return img
+
+
+def add_background(camera, image, n_frames: int, alpha: float = 0.6) -> None:
+    """The silhouettes as the camera's background image (seen in the camera view)."""
+    data = camera.data
+    data.show_background_images = True
+    bg = data.background_images.new()
+    bg.image = image
+    _sequence_user(bg.image_user, n_frames)
+    bg.alpha = alpha
+    bg.display_depth = "BACK"
+    bg.frame_method = "STRETCH"
+
+
+def plane_corners(K: np.ndarray, size: tuple[int, int], distance: float) -> np.ndarray:
+    """The image corners (4, 3) at ``distance`` in front of a Blender camera (its local frame)."""
+    width, height = size
+    uv = np.array([[0.0, height], [width, height], [width, 0.0], [0.0, 0.0]])  # counter-clockwise
+    x = (uv[:, 0] - K[0, 2]) * distance / K[0, 0]
+    y = -(uv[:, 1] - K[1, 2]) * distance / K[1, 1]
+    return np.column_stack([x, y, np.full(4, -distance)])
+
+
+def add_plane(context, result: Result, camera, image, name: str):
+    """A plane beyond the walker filling the camera's view, textured with the silhouettes."""
+    distance = float(camera["dg_plane_distance"])
+    size = tuple(camera["dg_image_size"])
+    corners = plane_corners(result.arrays["K"][0], size, distance)
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(c) for c in corners], [], [(0, 1, 2, 3)])
+    uv = mesh.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32).ravel())
+    mesh.update()
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0):
+        mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    nodes.clear()
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.interpolation = "Closest"
+    _sequence_user(tex.image_user, result.n_frames)
+    emit = nodes.new("ShaderNodeEmission")
+    out = nodes.new("ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(tex.outputs["Color"], emit.inputs["Color"])
+    mat.node_tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    nodes.active = tex  # Workbench's texture colour shows the active image node
+    mesh.materials.append(mat)
+    plane = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(plane)
+    plane.parent = camera  # plane space = camera space
+    plane.hide_select = True
+    plane["dg_role"] = "silhouettes"
+    return plane

@@ -1,0 +1,213 @@
+"""The tracker: Eq. 13's fast evaluation, SJD-MCMC's pieces, tracking accuracy, bad input, the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from assets import default_motions
+from render.characters import default_characters
+from render.motion.bvh import read_bvh
+from render.sequence import SequenceCamera, render_sequence
+from track.appearance import AppearanceModel, observation_loglik
+from track.circular import TAU, periodic_lookup
+from track.cli import main
+from track.evaluate import evaluate, load_truth, map_skeleton, procrustes
+from track.globalmotion import load_camera
+from track.observe import from_folder, from_video
+from track.result import load_result, save_result
+from track.sjd import (
+    GaitModes,
+    SJDSettings,
+    diffusion_log_acceptance,
+    jump_log_acceptance,
+    segmental_probability,
+    sjd_mcmc,
+    wrapped_normal_logpdf,
+)
+from track.tracker import GaitTracker
+
+
+@pytest.fixture(scope="module")
+def observed(tracking_sequence):
+    obs = from_folder(tracking_sequence / "frames", 30)
+    return obs, load_camera(tracking_sequence / "truth.npz", len(obs.masks)), \
+        load_truth(tracking_sequence / "truth.npz")
+
+
+def test_fast_likelihood_equals_direct_synthesis(tracking_model):
+    """Tables and contractions give Eq. 13 of the fully synthesized appearance (float32 rounding)."""
+    model, _ = tracking_model
+    app = AppearanceModel(model, sigma=0.75)
+    rng = np.random.default_rng(0)
+    y = app.synthesize(1.0, 45.0, np.array([0.5, 0.3, 0.2]), 2.0) + rng.normal(0, 1, app.basis.shape[0])
+    obs = app.observe(y)
+    w, nu = np.array([0.2, 0.5, 0.3]), 1.3
+    iv, ip = 7, 11  # grid cell: view 35 deg, phase 11 * 5 deg
+    view, phase = app.view_grid[iv], app.phase_grid[ip]
+
+    def direct(phase, view, w, nu):
+        syn = app.synthesize(phase, view, w, nu)
+        return -np.mean((y - syn) ** 2) / (2 * 0.75 ** 2)
+
+    table = app.pose_view_table(obs, app.given_shape_gait(app.shape_coef(w), app.gait_coef(nu)))
+    assert table[iv, ip] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
+    q = app.given_view_pose(app.view_coef(view), app.pose_features(phase))
+    gait = app.gait_loglik_table(obs, q, app.shape_coef(w))
+    assert gait[100] == pytest.approx(direct(phase, view, w, app.gait_grid[100]), rel=1e-3)
+    shape = app.shape_loglik(obs, q, app.gait_coef(nu), w[None])
+    assert shape[0] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
+    c = obs.y_basis * 0  # Eq. 13 of the zero appearance is -mean(y^2) / (2 sigma^2) within the basis
+    assert observation_loglik(obs, c, 0.75) == pytest.approx(-np.mean(y ** 2) / (2 * 0.75 ** 2), rel=1e-4)
+    # interpolation between cells is exact at the cells and bounded between them
+    mid = periodic_lookup(table, np.array(iv + 0.5), np.array(float(ip)))
+    assert min(table[iv, ip], table[iv + 1, ip]) <= mid <= max(table[iv, ip], table[iv + 1, ip])
+
+
+def test_sjd_pieces():
+    assert segmental_probability(0.0, 0.3) == pytest.approx(1.0)
+    assert segmental_probability(np.pi, 0.3, beta=0.8) == pytest.approx(0.8)
+    assert segmental_probability(np.pi / 2, 0.3) == pytest.approx(np.exp(-(np.pi / 2) ** 2 / 0.18))
+    modes = GaitModes.uniform(4)
+    # Eq. 18 with equal posteriors: the ratio of the proposal densities at the old and new sample
+    expected = float(wrapped_normal_logpdf(0.1, 0.0, modes.delta[0])
+                     - wrapped_normal_logpdf(3.0, modes.mu[2], modes.delta[2]))
+    assert jump_log_acceptance(-1.0, -1.0, 0.1, 0, 3.0, 2, modes) == pytest.approx(expected)
+    assert diffusion_log_acceptance(-1.0, -3.0) == 2.0
+    modes.update(1, modes.mu[1] + 0.4, t=1, c=0.05, delta_min=0.02)
+    assert modes.mu[1] == pytest.approx(np.pi / 2 + 0.2)
+    before = modes.delta[1]
+    modes.update(1, modes.mu[1], t=40, c=0.05, delta_min=0.02)
+    assert 0.02 <= modes.delta[1] < before
+
+
+def test_sjd_mcmc_jumps_to_the_better_mode():
+    """Started in the lesser of two modes at a contact pose, jumps find the greater one."""
+    def logpost(nu):
+        return float(np.logaddexp(-0.5 * ((nu - 1.0) / 0.1) ** 2, 3.0 - 0.5 * ((nu - 4.0) / 0.1) ** 2))
+
+    res = sjd_mcmc(1.0, 0, GaitModes.uniform(4), logpost, p_seg=1.0, delta_d=0.2,
+                   settings=SJDSettings(burn_in=60, thinning=2, n_samples=40), rng=np.random.default_rng(0))
+    assert abs(res.nu_hat - 4.0) < 0.15 and len(res.samples) == 40
+    stay = sjd_mcmc(1.0, 0, GaitModes.uniform(4), logpost, p_seg=0.0, delta_d=0.05,
+                    settings=SJDSettings(), rng=np.random.default_rng(0))
+    assert abs(stay.nu_hat - 1.0) < 0.15  # diffusion alone, far from a contact, stays local
+
+
+def test_tracker_recovers_a_new_walk(tracking_model, observed):
+    """A gait and a body never seen in training, camera orbiting: pose, view and kinematics recovered."""
+    model, _ = tracking_model
+    obs, camera, truth = observed
+    for cam in (camera, None):
+        result = GaitTracker("alg3").track(model, obs, np.random.default_rng(0), camera=cam, progress=False)
+        r = evaluate(result, truth, model)
+        assert r["view_error_deg"] < 15 and r["phase_error_deg"] < 20
+        assert r["err1_mm"] <= 1.5 * r["leb_mm"]  # measured 18.3 vs LEB 16.7 (calibrated)
+        assert r["err1_mm"] < r["oracle_mean_gait_mm"]  # 29.7: the gait estimate carries information
+    assert r["frames"] == len(obs.masks) and np.isfinite(result.joints).all()
+    assert "err2_mm" not in r  # no calibration, no global error
+
+
+def test_results_are_deterministic_for_a_seed(tracking_model, observed):
+    model, _ = tracking_model
+    obs, camera, _ = observed
+    a, b = (GaitTracker("alg1", n_particles=100).track(model, obs, np.random.default_rng(5), camera=camera,
+                                                       progress=False) for _ in range(2))
+    np.testing.assert_array_equal(a.phase, b.phase)
+    np.testing.assert_array_equal(a.gait_angle, b.gait_angle)
+    np.testing.assert_array_equal(a.hip3d, b.hip3d)
+
+
+def test_corrupted_video_is_tracked_with_frames_flagged(tracking_model, tmp_path):
+    """Empty frames, noise blobs and a truncated file: the tracker finishes, the frames flagged."""
+    model, _ = tracking_model
+    render_sequence(default_motions()[12], default_characters()[4], tmp_path / "seq",
+                    SequenceCamera(view_deg=70), fps=30, progress=False)  # a static camera
+    masks = from_folder(tmp_path / "seq" / "frames").masks[:60]
+    h, w = masks.shape[1:]
+    rng = np.random.default_rng(0)
+    background = cv2.GaussianBlur(rng.integers(40, 200, (h, w, 3), dtype=np.uint8), (21, 21), 0)
+    path = tmp_path / "walk.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30, (w, h))
+    for i, m in enumerate(masks):
+        frame = background.copy()
+        if i not in (10, 11):  # 10, 11: nobody in the scene
+            frame[m] = (30, 140, 230)
+        if i in (20, 21):  # a noise blob across the walker
+            rows = np.flatnonzero(m.any(axis=1))
+            y = int(rows.mean())
+            frame[y - 30:y + 30, w // 10: 9 * w // 10] = rng.integers(200, 256, (60, 8 * w // 10, 3))
+        writer.write(frame)
+    writer.release()
+    data = path.read_bytes()
+    path.write_bytes(data[:int(len(data) * 0.8)])  # cut the file: its last frames cannot be decoded
+    obs = from_video(path)
+    assert {10, 11, 20, 21} <= set(obs.flags) and max(obs.flags) == len(obs.masks) - 1
+    result = GaitTracker("alg3", n_particles=100).track(model, obs, np.random.default_rng(0), progress=False)
+    assert result.n_frames == len(obs.masks)
+    assert not result.valid[[10, 11, 20, 21, -1]].any() and result.valid.sum() >= 40
+    for name in ("phase", "view_deg", "gait_angle", "joints", "shape_weights"):
+        assert np.isfinite(getattr(result, name)).all(), name
+    # bridged frames keep walking forward: the phase advances through the gap
+    assert 0 < (result.phase[12] - result.phase[9]) % TAU < np.pi
+
+
+def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path, capsys):
+    _, model_path = tracking_model
+    out = tmp_path / "result"
+    assert main(["track", str(model_path), str(tracking_sequence / "frames"), "--out", str(out),
+                 "--camera", str(tracking_sequence / "truth.npz"), "--particles", "150", "--quiet"]) == 0
+    assert "frames/s" in capsys.readouterr().out
+    for name in ("result.npz", "estimated.bvh", "latents.csv", "plots/latents.png", "plots/sjd.png",
+                 "silhouettes/00000.png"):
+        assert (out / name).is_file(), name
+    result = load_result(out)
+    bvh = read_bvh(out / "estimated.bvh")
+    assert bvh.n_frames == result.n_frames and bvh.fps == pytest.approx(30.0)
+    assert result.calibrated and np.isfinite(result.hip3d).all()
+    assert main(["evaluate", str(out), "--truth", str(tracking_sequence / "truth.npz"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    for key in ("err1_mm", "err2_mm", "mpjpe_mm", "pa_mpjpe_mm", "view_error_deg", "gait_error_deg",
+                "leb_mm", "oracle_mean_gait_mm"):
+        assert np.isfinite(report[key]), key
+    assert len(report["err1_per_joint_mm"]) == 15 and report["pa_mpjpe_mm"] <= report["mpjpe_mm"]
+    saved = json.loads((out / "evaluation.json").read_text())
+    assert len(saved["per_frame"]["err1_mm"]) == result.n_frames
+    assert (out / "plots" / "skeletons.png").is_file() and (out / "plots" / "errors.png").is_file()
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["track", "MISSING.npz", "FRAMES", "--out", "OUT"], "MISSING.npz"),
+    (["track", "MODEL", "nowhere.txt", "--out", "OUT"], "nowhere.txt"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--particles", "2"], "--particles"),
+    (["evaluate", "FRAMES", "--truth", "TRUTH"], "no result.npz"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, what, tracking_model, tracking_sequence, tmp_path, capsys):
+    subst = {"MODEL": str(tracking_model[1]), "FRAMES": str(tracking_sequence / "frames"),
+             "OUT": str(tmp_path / "out"), "TRUTH": str(tracking_sequence / "truth.npz"),
+             "MISSING.npz": str(tmp_path / "MISSING.npz"), "nowhere.txt": str(tmp_path / "nowhere.txt")}
+    assert main([subst.get(a, a) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and what in err[0] and "Traceback" not in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_result_roundtrip_and_metrics(tracking_model, observed, tmp_path):
+    model, _ = tracking_model
+    obs, camera, truth = observed
+    result = GaitTracker("alg1", n_particles=60).track(model, obs, np.random.default_rng(1), camera=camera,
+                                                       progress=False)
+    save_result(result, tmp_path / "r")
+    back = load_result(tmp_path / "r")
+    np.testing.assert_allclose(back.joints_world, result.joints_world)
+    assert back.meta["algorithm"] == "alg1" and back.camera is not None
+    # the skeleton mapping keeps directions and sets lengths; Procrustes aligns a turned, scaled copy
+    lengths = np.linspace(0, 0.5, 15)
+    mapped = map_skeleton(result.joints, lengths)
+    assert np.linalg.norm(mapped[:, 2] - mapped[:, 1], axis=-1) == pytest.approx(lengths[2])
+    turn = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])
+    np.testing.assert_allclose(procrustes(1.3 * result.joints @ turn.T + 0.2, result.joints),
+                               result.joints, atol=1e-9)
