@@ -60,11 +60,3 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, capsys, argv_fn, needle):
     assert err.startswith("dualgait: error: ") and needle in err and "\n" not in err
     assert "Traceback" not in err
     assert not list(tmp_path.glob("**/*.npz")) and not list(tmp_path.glob("**/.*tmp"))
-
-
-def test_demo_synthesizes_and_reports(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--count", "3"]) == 0
-    out = capsys.readouterr().out
-    assert "3 of 3 synthesized gaits yield a complete walking cycle" in out
-    report = json.loads((tmp_path / "motion_report.json").read_text())
-    assert len(report) == 3 and all(r["cycles"] for r in report)

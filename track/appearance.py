@@ -40,6 +40,23 @@ def observation_loglik(obs: Appearance, c: np.ndarray, sigma: float) -> np.ndarr
     return -np.maximum(sq, 0.0) / (d * 2.0 * sigma ** 2)
 
 
+@dataclass(frozen=True, eq=False)
+class CropGeometry:
+    """Where training silhouettes have the hip: ``hip_ratio`` of the box height above its bottom,
+    the box ``height_ratio`` of the stature, and per view the hip's horizontal offset from the
+    upper body's centroid, in box heights (the upper body leans forward of the hip when seen
+    from the side)."""
+
+    hip_ratio: float
+    height_ratio: float
+    view_deg: np.ndarray
+    offsets: np.ndarray
+
+    def offset(self, view_deg: np.ndarray) -> np.ndarray:
+        """The horizontal hip offset (box heights) at views in degrees, periodic interpolation."""
+        return np.interp(np.mod(view_deg, 360.0), self.view_deg, self.offsets, period=360.0)
+
+
 class AppearanceModel:
     """VGGM of a fitted model with its core laid out for coordinate-wise contraction.
 
@@ -127,29 +144,37 @@ class AppearanceModel:
         qs = np.tensordot(q, gait, axes=(1, 0))  # (r_s, r_d)
         return observation_loglik(obs, self.shape_coef(weights) @ qs, self.sigma)
 
-    def geometry(self, n_views: int = 12, n_phases: int = 8) -> tuple[float, float]:
-        """The training silhouettes' hip height and bounding-box height, as the crop needs them.
+    def geometry(self, n_views: int = 12, n_phases: int = 8) -> CropGeometry:
+        """How training framed a person, read off the model's own appearances.
 
-        Returns (hip height over box height, box height over stature), read off
-        the model's own appearances (positive signed distance) at the mean
-        shape, a few gaits, ``n_views`` views and ``n_phases`` poses; the crop
-        of uncalibrated frames uses them so it frames people as training did.
+        Positive signed distance is the silhouette; measured at the mean
+        shape, every fourth training gait, ``n_views`` views and ``n_phases``
+        poses, with the same definitions :func:`track.globalmotion.measure`
+        uses on observed silhouettes.
         """
         h, _ = self.model.appearance_shape
-        views = self.model.view_manifold(np.arange(n_views) * 360.0 / n_views)
+        view_deg = np.arange(n_views) * 360.0 / n_views
+        views = self.model.view_manifold(view_deg)
         psi = self.pose_features(np.arange(n_phases) * TAU / n_phases)
         shape = self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
-        ratios = []
+        ratios, offsets = [], []
         for nu in self.model.visual_manifold.knots[::4]:
             a = np.tensordot(views, self.given_shape_gait(shape, self.gait_coef(nu)), axes=(1, 0))
-            inside = ((psi @ a) @ self.basis.T).reshape(-1, h, self.basis.shape[0] // h) > 0
+            inside = ((psi @ a) @ self.basis.T).reshape(n_views * n_phases, h, -1) > 0
             rows = inside.any(axis=2)
+            top = rows.argmax(axis=1)
+            bottom = h - rows[:, ::-1].argmax(axis=1)
+            box = np.maximum(bottom - top, 1)
+            upper = inside & (np.arange(h)[None, :, None] <= (top + box // 2)[:, None, None])
+            cols = np.arange(inside.shape[2]) + 0.5
+            centroid = (upper.sum(axis=1) @ cols) / np.maximum(upper.sum(axis=(1, 2)), 1)
             ok = rows.any(axis=1)
-            top = rows[ok].argmax(axis=1)
-            bottom = h - rows[ok][:, ::-1].argmax(axis=1)
-            ratios.append(np.stack([(bottom - h / 2) / (bottom - top), (bottom - top) * WINDOW / h], 1))
+            ratios.append(np.stack([(bottom - h / 2) / box, box * WINDOW / h], 1)[ok])
+            offsets.append(np.where(ok, (inside.shape[2] / 2 - centroid) / box, np.nan).reshape(
+                n_views, n_phases))
         hip_ratio, height_ratio = np.concatenate(ratios).mean(axis=0)
-        return float(hip_ratio), float(height_ratio)
+        return CropGeometry(float(hip_ratio), float(height_ratio), view_deg,
+                            np.nanmean(np.concatenate(offsets, axis=1), axis=1))
 
     def synthesize(self, phase: float, view_deg: float, weights: np.ndarray, nu: float) -> np.ndarray:
         """The model's appearance (d,) at a state, for plots and checks."""

@@ -88,7 +88,11 @@ class _Stages:
         self.done = {} if force or not self.path.is_file() else json.loads(self.path.read_text())
 
     def run(self, name: str, outputs: list[Path], work, frames: int | None = None) -> bool:
-        """Run ``work`` unless its outputs exist from an earlier run; record its time."""
+        """Run ``work`` unless its outputs exist from an earlier run; record its time.
+
+        ``frames / seconds`` is recorded as the stage's rate; ``work`` may
+        return the seconds of its core part to rate that instead.
+        """
         from render.io import atomic_write_text
 
         if not self.force and name in self.done and all(p.exists() for p in outputs):
@@ -97,11 +101,12 @@ class _Stages:
             return False
         print(f"demo: {name} ...", flush=True)
         t0 = time.perf_counter()
-        work()
+        core = work()
         secs = time.perf_counter() - t0
         self.done[name] = {"seconds": round(secs, 2), "reused": False}
         if frames:
-            self.done[name]["per_second"] = round(frames / secs, 1)
+            core = core if isinstance(core, float) else secs
+            self.done[name]["per_second"] = round(frames / core, 1)
         atomic_write_text(self.path, json.dumps(self.done, indent=1) + "\n")
         return True
 
@@ -114,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from render.dataset import RenderConfig, load_training, render_training
     from render.montage import write_training_montage
     from render.sequence import SequenceCamera, render_sequence
-    from track.evaluate import evaluate, json_safe, load_truth
+    from track.evaluate import bone_lengths, evaluate, json_safe, load_truth, map_skeleton
     from track.globalmotion import load_camera
     from track.observe import from_folder
     from track.plots import plot_errors, plot_latents, plot_skeletons, write_track_plots
@@ -158,9 +163,11 @@ def run(args: argparse.Namespace) -> int:
     for alg in ("alg3", "alg1"):
         folder = out / ("result" if alg == "alg3" else f"result_{alg}")
 
-        def track(alg=alg, folder=folder) -> None:
+        def track(alg=alg, folder=folder) -> float:
             tracker = GaitTracker(alg)
+            t0 = time.perf_counter()
             result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera)
+            secs = time.perf_counter() - t0
             result.meta.update({"model": str(model_path.resolve()), "seed": args.seed})
             save_result(result, folder, obs.masks)
             write_track_plots(result, folder / "plots", tracker.trace_)
@@ -168,10 +175,9 @@ def run(args: argparse.Namespace) -> int:
             (folder / "evaluation.json").write_text(json.dumps(json_safe(report), indent=1) + "\n")
             plot_latents(result, folder / "plots" / "latents.png", report, truth.view_deg)
             plot_errors(report, folder / "plots" / "errors.png")
-            from track.evaluate import bone_lengths, map_skeleton
-
             plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body,
                            folder / "plots" / "skeletons.png")
+            return secs
 
         stages.run(f"track {alg}", [folder / "evaluation.json"], track, len(obs.masks))
         reports[alg] = json.loads((folder / "evaluation.json").read_text())

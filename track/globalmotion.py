@@ -113,11 +113,15 @@ class HipTrack:
 
 
 def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
-                 hip_ratio: float, height_ratio: float, n_particles: int = 500) -> HipTrack:
+                 hip_ratio: float, height_ratio: float, n_particles: int = 500,
+                 x_offset: np.ndarray | None = None, stature: float | None = None) -> HipTrack:
     """The hip particle filter: constant speed and turning rate on the ground, random-walk height.
 
     ``hip_ratio`` and ``height_ratio`` are the hip height over the silhouette's
-    box height and the box height over the stature, as in training.
+    box height and the box height over the stature, as in training;
+    ``x_offset`` (F,) pixels moves the measured hip from the upper body's
+    centroid to where training has it at the frame's view. Given the
+    ``stature`` (e.g. from a first pass), the box height measures depth too.
     """
     valid = np.flatnonzero(np.isfinite(meas.height_px))
     if valid.size == 0:
@@ -150,11 +154,16 @@ def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng:
             pts = np.stack([np.stack([x[:, 0], x[:, 2], x[:, 1]], -1),
                             np.stack([x[:, 0], np.zeros(n), x[:, 1]], -1)], axis=1)  # hip, ground
             cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
-            uv, _ = cam.project(pts.reshape(1, -1, 3))
+            uv, depth = cam.project(pts.reshape(1, -1, 3))
             uv = uv.reshape(n, 2, 2)
-            r_hip = (uv[:, 0] - meas.hip2d[i]) / (np.array([0.04, 0.03]) * h)
+            hip2d = meas.hip2d[i] + (0.0 if x_offset is None else np.array([x_offset[i], 0.0]))
+            r_hip = (uv[:, 0] - hip2d) / (np.array([0.04, 0.03]) * h)
             r_foot = (uv[:, 1] - meas.foot2d[i]) / (np.array([0.12, 0.02]) * h)
-            w = normalized(-0.5 * ((r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)))
+            chi2 = (r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)
+            if stature is not None:  # the box is height_ratio of the stature, within ~3 %
+                box = camera.K[i, 1, 1] * stature * height_ratio / depth.reshape(n, 2)[:, 0]
+                chi2 = chi2 + ((box - h) / (0.03 * h)) ** 2
+            w = normalized(-0.5 * chi2)
             est = w @ x
             x = x[systematic_resample(w, rng)]
         else:

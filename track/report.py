@@ -46,7 +46,8 @@ def _markdown(stages: dict, reports: dict, bound: dict, info: dict) -> str:
     for name, s in stages.items():
         lines.append(f"| {name} | {s['seconds']:.1f} | {s.get('per_second', '')} | "
                      f"{'reused' if s.get('reused') else ''} |")
-    lines += ["", "Per second: silhouettes rendered or fitted, frames tracked.", "", "## Figures", ""]
+    lines += ["", "Per second: silhouettes rendered or fitted; frames tracked (the tracker alone, without "
+              "evaluation and plots).", "", "## Figures", ""]
     lines += [f"![{caption}]({path})\n\n{caption}\n" for path, caption in FIGURES]
     lines += ["## Open the result in Blender", "", "```sh",
               "dualgait addon build --out dualgait.zip",

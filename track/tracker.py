@@ -143,16 +143,19 @@ class GaitTracker:
         app = AppearanceModel(model, self.sigma)
         valid = observation.valid.copy()
         hip_track = None
-        hip_ratio, height_ratio = app.geometry()
-        if camera is not None:
+        geo = app.geometry()
+        if camera is not None:  # the hip filter twice: the second with the view's hip offset and the stature
             camera = camera.for_frames(len(observation.masks))
-            hip_track = localize_hip(measure(observation.masks, valid, hip_ratio), camera, observation.fps,
-                                     rng, hip_ratio, height_ratio)
+            meas = measure(observation.masks, valid, geo.hip_ratio)
+            hip_track = localize_hip(meas, camera, observation.fps, rng, geo.hip_ratio, geo.height_ratio)
+            shift = geo.offset(geometric_view_deg(hip_track, camera)) * meas.height_px
+            hip_track = localize_hip(meas, camera, observation.fps, rng, geo.hip_ratio, geo.height_ratio,
+                                     x_offset=np.nan_to_num(shift), stature=hip_track.stature)
             centres, heights = calibrated_crops(hip_track, camera)
             view_prior = geometric_view_deg(hip_track, camera)
         else:
             view_prior = None
-            centres, heights = extent_crops(observation.masks, valid, hip_ratio, height_ratio)
+            centres, heights = extent_crops(observation.masks, valid, geo.hip_ratio, geo.height_ratio)
         valid &= np.isfinite(heights)
         obs = [app.observe(signed_distance(normalize_silhouette(m, c, h, model.appearance_shape)))
                if ok else None for m, c, h, ok in zip(observation.masks, centres, heights, valid)]
