@@ -10,14 +10,15 @@ import pytest
 
 from assets import default_motions
 from render.characters import default_characters
+from render.errors import DualgaitInputError
 from render.motion.bvh import read_bvh
 from render.sequence import SequenceCamera, render_sequence
 from track.appearance import AppearanceModel, observation_loglik
 from track.circular import TAU, periodic_lookup
 from track.cli import main
 from track.evaluate import evaluate, load_truth, map_skeleton, procrustes
-from track.globalmotion import load_camera
-from track.observe import from_folder, from_video
+from track.globalmotion import CameraTrack, load_camera
+from track.observe import from_arrays, from_folder, from_video
 from track.result import load_result, save_result
 from track.sjd import (
     GaitModes,
@@ -60,8 +61,9 @@ def test_fast_likelihood_equals_direct_synthesis(tracking_model):
     assert gait[100] == pytest.approx(direct(phase, view, w, app.gait_grid[100]), rel=1e-3)
     shape = app.shape_loglik(obs, q, app.gait_coef(nu), w[None])
     assert shape[0] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
-    c = obs.y_basis * 0  # Eq. 13 of the zero appearance is -mean(y^2) / (2 sigma^2) within the basis
-    assert observation_loglik(obs, c, 0.75) == pytest.approx(-np.mean(y ** 2) / (2 * 0.75 ** 2), rel=1e-4)
+    c = rng.normal(0, 5, obs.y_basis.shape)  # Eq. 13 of any coefficients: the basis expansion's MSE
+    assert observation_loglik(obs, c, 0.75) == pytest.approx(
+        -np.mean((y - app.basis @ c) ** 2) / (2 * 0.75 ** 2), rel=1e-9)
     # interpolation between cells is exact at the cells and bounded between them
     mid = periodic_lookup(table, np.array(iv + 0.5), np.array(float(ip)))
     assert min(table[iv, ip], table[iv + 1, ip]) <= mid <= max(table[iv, ip], table[iv + 1, ip])
@@ -111,14 +113,47 @@ def test_tracker_recovers_a_new_walk(tracking_model, observed):
     assert "err2_mm" not in r  # no calibration, no global error
 
 
-def test_results_are_deterministic_for_a_seed(tracking_model, observed):
+def _first(camera: CameraTrack, n: int) -> CameraTrack:
+    return CameraTrack(camera.K[:n], camera.R[:n], camera.t[:n], camera.image_size)
+
+
+@pytest.mark.parametrize("algorithm", ["alg1", "alg2", "alg3", "alg4"])
+def test_every_algorithm_runs_and_repeats_for_a_seed(algorithm, tracking_model, observed):
     model, _ = tracking_model
     obs, camera, _ = observed
-    a, b = (GaitTracker("alg1", n_particles=100).track(model, obs, np.random.default_rng(5), camera=camera,
-                                                       progress=False) for _ in range(2))
-    np.testing.assert_array_equal(a.phase, b.phase)
-    np.testing.assert_array_equal(a.gait_angle, b.gait_angle)
-    np.testing.assert_array_equal(a.hip3d, b.hip3d)
+    short, camera = from_arrays(obs.masks[:40], 30), _first(camera, 40)
+    a, b = (GaitTracker(algorithm, n_particles=60).track(model, short, np.random.default_rng(5),
+                                                         camera=camera, progress=False) for _ in range(2))
+    for name in ("phase", "view_deg", "shape_weights", "gait_angle", "hip3d", "joints"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert np.isfinite(getattr(a, name)).all(), name
+    if algorithm == "alg2":  # offline, with the gait fixed
+        assert np.ptp(a.gait_angle) == 0 and (a.gait_std == 0).all()
+    if algorithm in ("alg3", "alg4"):
+        assert a.meta["modes"] is not None and 1 <= len(a.meta["modes"]["mu"]) <= 4
+    else:
+        assert a.meta["modes"] is None
+
+
+def test_alg4_uses_the_modes_alg3_learned(tracking_model, observed):
+    model, _ = tracking_model
+    obs, camera, _ = observed
+    short, camera = from_arrays(obs.masks[:40], 30), _first(camera, 40)
+    t3, t4 = GaitTracker("alg3", n_particles=60), GaitTracker("alg4", n_particles=60)
+    t3.track(model, short, np.random.default_rng(5), camera=camera, progress=False)
+    t4.track(model, short, np.random.default_rng(5), camera=camera, progress=False)
+    np.testing.assert_array_equal(t3.modes_.mu, t4.modes_.mu)  # alg4's first pass is alg3's
+    used = t3.modes_.visits > 0
+    assert used.any() and t3.modes_.visits.sum() == 40  # one mode per frame took the estimate
+    assert (t3.modes_.delta[used] < GaitModes.uniform(4).delta[used]).all()  # and narrowed
+    assert (t3.modes_.delta[~used] == GaitModes.uniform(4).delta[~used]).all()
+
+
+def test_no_usable_frame_is_an_input_error(tracking_model):
+    model, _ = tracking_model
+    blank = from_arrays(np.zeros((6, 120, 80), bool), 30, source="blank.mp4")
+    with pytest.raises(DualgaitInputError, match="blank.mp4.*no usable silhouette"):
+        GaitTracker("alg3").track(model, blank, np.random.default_rng(0), progress=False)
 
 
 def test_corrupted_video_is_tracked_with_frames_flagged(tracking_model, tmp_path):
@@ -183,12 +218,26 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     (["track", "MISSING.npz", "FRAMES", "--out", "OUT"], "MISSING.npz"),
     (["track", "MODEL", "nowhere.txt", "--out", "OUT"], "nowhere.txt"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--particles", "2"], "--particles"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--fps", "-5"], "--fps"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--init", "nan", "90"], "--init"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--camera", "BADCAM"], "badcam.npz"),
+    (["track", "MODEL", "BLANK", "--out", "OUT"], "no usable silhouette"),
     (["evaluate", "FRAMES", "--truth", "TRUTH"], "no result.npz"),
+    (["evaluate", "RESULT", "--truth", "BADCAM"], "not a sequence truth file"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, what, tracking_model, tracking_sequence, tmp_path, capsys):
+    np.savez(tmp_path / "badcam.npz", K=np.eye(2), R=np.eye(3), t=np.zeros(3))
+    (tmp_path / "blank").mkdir()
+    for i in range(4):
+        cv2.imwrite(str(tmp_path / "blank" / f"{i:03d}.png"), np.zeros((60, 40), np.uint8))
+    result = tmp_path / "result"
+    save_result(GaitTracker("alg1", n_particles=20).track(
+        tracking_model[0], from_folder(tracking_sequence / "frames"), np.random.default_rng(0),
+        progress=False), result)
     subst = {"MODEL": str(tracking_model[1]), "FRAMES": str(tracking_sequence / "frames"),
              "OUT": str(tmp_path / "out"), "TRUTH": str(tracking_sequence / "truth.npz"),
-             "MISSING.npz": str(tmp_path / "MISSING.npz"), "nowhere.txt": str(tmp_path / "nowhere.txt")}
+             "MISSING.npz": str(tmp_path / "MISSING.npz"), "nowhere.txt": str(tmp_path / "nowhere.txt"),
+             "BADCAM": str(tmp_path / "badcam.npz"), "BLANK": str(tmp_path / "blank"), "RESULT": str(result)}
     assert main([subst.get(a, a) for a in argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and what in err[0] and "Traceback" not in err[0]

@@ -48,11 +48,10 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.nda
 
 def mode_estimate(angles: np.ndarray, centre: float, window: float,
                   period: float = TAU) -> tuple[float, float]:
-    """Mean and spread of the samples within ``window`` of ``centre`` (the MAP sample's angle).
+    """Mean and spread of the samples within ``window`` of ``centre`` (e.g. the MAP sample's angle).
 
-    A posterior over a pose or view angle can have several modes (a walker
-    seen from the side looks alike half a cycle apart); the estimate is the
-    mode the MAP sample sits in, not the mean of all modes.
+    A posterior over an angle can have several modes; the estimate is the
+    mode around ``centre``, not the mean of all modes.
     """
     near = np.abs(angle_diff(angles, centre, period)) <= window
     return circular_mean(angles[near], period=period), circular_std(angles[near], period=period)

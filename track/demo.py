@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 CHARACTER_SUFFIXES = ("_rig.npz", ".glb", ".gltf", ".fbx", ".blend")
+SEQUENCE_CAMERA = {"view_deg": 60.0, "orbit_deg_s": 20.0}  # the test camera orbits the walker
+SEQUENCE_FPS = 30.0
 
 
 def _inputs(args: argparse.Namespace) -> tuple[list[Path], list[Path]]:
@@ -87,15 +89,20 @@ class _Stages:
         self.path, self.force = out / "stages.json", force
         self.done = {} if force or not self.path.is_file() else json.loads(self.path.read_text())
 
-    def run(self, name: str, outputs: list[Path], work, frames: int | None = None) -> bool:
-        """Run ``work`` unless its outputs exist from an earlier run; record its time.
+    def changed(self, name: str, key: str) -> bool:
+        """Whether an earlier run did stage ``name`` with other inputs."""
+        return name in self.done and self.done[name].get("key") != key
+
+    def run(self, name: str, outputs: list[Path], work, frames: int | None = None, key: str = "") -> bool:
+        """Run ``work`` unless an earlier run with the same ``key`` left its outputs; record its time.
 
         ``frames / seconds`` is recorded as the stage's rate; ``work`` may
         return the seconds of its core part to rate that instead.
         """
         from render.io import atomic_write_text
 
-        if not self.force and name in self.done and all(p.exists() for p in outputs):
+        same = name in self.done and self.done[name].get("key") == key
+        if not self.force and same and all(p.exists() for p in outputs):
             print(f"demo: {name}: reused ({self.done[name]['seconds']:.1f} s when made)")
             self.done[name]["reused"] = True
             return False
@@ -103,7 +110,7 @@ class _Stages:
         t0 = time.perf_counter()
         core = work()
         secs = time.perf_counter() - t0
-        self.done[name] = {"seconds": round(secs, 2), "reused": False}
+        self.done[name] = {"seconds": round(secs, 2), "reused": False, "key": key}
         if frames:
             core = core if isinstance(core, float) else secs
             self.done[name]["per_second"] = round(frames / core, 1)
@@ -119,11 +126,10 @@ def run(args: argparse.Namespace) -> int:
     from render.dataset import RenderConfig, load_training, render_training
     from render.montage import write_training_montage
     from render.sequence import SequenceCamera, render_sequence
-    from track.evaluate import bone_lengths, evaluate, json_safe, load_truth, map_skeleton
+    from track.evaluate import load_truth, write_evaluation
     from track.globalmotion import load_camera
     from track.observe import from_folder
-    from track.plots import plot_errors, plot_latents, plot_skeletons, write_track_plots
-    from track.result import save_result
+    from track.track_cli import write_result_folder
     from track.tracker import GaitTracker
 
     out = Path(args.out)
@@ -139,8 +145,11 @@ def run(args: argparse.Namespace) -> int:
     n_sil = len(train_motions) * len(train_chars) * len(views) * config.n_poses
     print(f"demo: training {len(train_motions)} gaits x {len(train_chars)} characters x {len(views)} views; "
           f"held out: gait {test_motion.stem}, character {test_char.name}")
+    train_key = json.dumps([[str(p) for p in train_motions], [str(p) for p in train_chars], views])
+    seq_key = train_key + json.dumps([str(test_motion), str(test_char), SEQUENCE_CAMERA, SEQUENCE_FPS])
+    rebuild = args.force or stages.changed("render training", train_key)  # else resume
     stages.run("render training", [out / "training" / "manifest.json"], lambda: render_training(
-        train_motions, train_chars, out / "training", config, workers=2, force=args.force), n_sil)
+        train_motions, train_chars, out / "training", config, workers=2, force=rebuild), n_sil, train_key)
     plots = out / "plots"
     model_path = out / "model.npz"
 
@@ -151,12 +160,12 @@ def run(args: argparse.Namespace) -> int:
         write_manifold_plots(model, plots)
         write_training_montage(data.masks[0, 0], plots / "training_montage.png", scale=2)
 
-    stages.run("fit", [model_path, plots / "training_montage.png"], fit, n_sil)
+    stages.run("fit", [model_path, plots / "training_montage.png"], fit, n_sil, train_key)
     model = load_model(model_path)
     seq = out / "sequence"
     stages.run("render sequence", [seq / "truth.npz"], lambda: render_sequence(
-        test_motion, test_char, seq, SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30.0))
-    obs = from_folder(seq / "frames", 30.0)
+        test_motion, test_char, seq, SequenceCamera(**SEQUENCE_CAMERA), fps=SEQUENCE_FPS), key=seq_key)
+    obs = from_folder(seq / "frames", SEQUENCE_FPS)
     camera = load_camera(seq / "truth.npz", len(obs.masks))
     truth = load_truth(seq / "truth.npz")
     reports = {}
@@ -169,17 +178,12 @@ def run(args: argparse.Namespace) -> int:
             result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera)
             secs = time.perf_counter() - t0
             result.meta.update({"model": str(model_path.resolve()), "seed": args.seed})
-            save_result(result, folder, obs.masks)
-            write_track_plots(result, folder / "plots", tracker.trace_)
-            report = evaluate(result, truth, model)
-            (folder / "evaluation.json").write_text(json.dumps(json_safe(report), indent=1) + "\n")
-            plot_latents(result, folder / "plots" / "latents.png", report, truth.view_deg)
-            plot_errors(report, folder / "plots" / "errors.png")
-            plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body,
-                           folder / "plots" / "skeletons.png")
+            write_result_folder(result, folder, obs.masks, tracker.trace_)
+            write_evaluation(result, truth, model, folder, seq / "truth.npz")
             return secs
 
-        stages.run(f"track {alg}", [folder / "evaluation.json"], track, len(obs.masks))
+        stages.run(f"track {alg}", [folder / "evaluation.json"], track, len(obs.masks),
+                   seq_key + str(args.seed))
         reports[alg] = json.loads((folder / "evaluation.json").read_text())
     shutil.copyfile(out / "result" / "estimated.bvh", out / "estimated.bvh")
     bound = lower_bound(model, test_motion)
@@ -187,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
         "training": f"{len(train_motions)} gaits x {len(train_chars)} characters x {len(views)} views x "
                     f"{config.n_poses} poses = {n_sil} silhouettes",
         "test_motion": test_motion.name, "test_character": test_char.name, "frames": len(obs.masks),
+        "fps": SEQUENCE_FPS, **SEQUENCE_CAMERA,
         "quick": args.quick})
     r = reports["alg3"]
     print(f"demo: ERR-I alg3 {r['err1_mm']:.1f} mm, alg1 {reports['alg1']['err1_mm']:.1f} mm, LEB "

@@ -18,6 +18,7 @@ like :func:`model.lowerbound.lower_bound` on the truth itself.
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,16 +67,24 @@ class Truth:
 
 
 def load_truth(path: str | os.PathLike) -> Truth:
+    """A sequence's ``truth.npz``; shapes checked, at least one true gait cycle."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as d:
-            names = [str(n) for n in d["joint_names"]]
-            if tuple(names) != CANONICAL_JOINTS:
-                raise DualgaitInputError(path, "joints are not the 15 canonical joints")
-            return Truth(d["joints"], d["hip3d"], d["heading"], d["view_deg"], d["cycles"].reshape(-1, 2),
-                         float(d["fps"]), d["source_body"] if "source_body" in d.files else None)
+            names = tuple(str(n) for n in d["joint_names"])
+            truth = Truth(d["joints"], d["hip3d"], d["heading"], d["view_deg"], d["cycles"].reshape(-1, 2),
+                          float(d["fps"]), d["source_body"] if "source_body" in d.files else None)
     except (OSError, ValueError, KeyError) as err:
         raise DualgaitInputError(path, f"not a sequence truth file ({err})") from None
+    n = len(truth.joints)
+    if names != CANONICAL_JOINTS or truth.joints.shape != (n, 15, 3):
+        raise DualgaitInputError(path, "joints are not the 15 canonical joints")
+    if truth.hip3d.shape != (n, 3) or truth.heading.shape != (n,) or truth.view_deg.shape != (n,) or (
+            truth.source_body is not None and truth.source_body.shape != (n, 15, 3)):
+        raise DualgaitInputError(path, "per-frame arrays disagree in length")
+    if len(truth.cycles) == 0:
+        raise DualgaitInputError(path, "holds no true gait cycle")
+    return truth
 
 
 def to_body_frame(joints: np.ndarray, hip: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -159,10 +168,11 @@ def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: 
             "per_frame_mm": flat.min(axis=0) * 1000.0}
 
 
-def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None) -> dict:
+def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None,
+             truth_path: str | os.PathLike | None = None) -> dict:
     """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error."""
     if truth.joints.shape[0] != result.n_frames:
-        raise DualgaitInputError(None, f"the truth has {truth.joints.shape[0]} frames, the result "
+        raise DualgaitInputError(truth_path, f"the truth has {truth.joints.shape[0]} frames, the result "
                                  f"{result.n_frames}")
     tb = truth.body
     lengths = bone_lengths(tb)
@@ -204,6 +214,25 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
                           "gait_angle_kinematic": est_angle})
     out["per_frame"] = {k: np.asarray(v, float).round(4).tolist() for k, v in per_frame.items()}
     return out
+
+
+def write_evaluation(result: TrackResult, truth: Truth, model: DualGaitModel | None,
+                     folder: str | os.PathLike, truth_path: str | os.PathLike | None = None) -> dict:
+    """Evaluate, write ``evaluation.json`` and the plots that need the truth into a result folder."""
+    from render.io import atomic_write_text
+    from track.plots import plot_errors, plot_latents, plot_skeletons
+
+    report = evaluate(result, truth, model, truth_path)
+    if truth_path is not None:
+        report["truth"] = str(truth_path)
+    folder = Path(folder)
+    plots = folder / "plots"
+    plots.mkdir(parents=True, exist_ok=True)
+    plot_errors(report, plots / "errors.png")
+    plot_latents(result, plots / "latents.png", report, truth.view_deg)
+    plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body, plots / "skeletons.png")
+    atomic_write_text(folder / "evaluation.json", json.dumps(json_safe(report), indent=1) + "\n")
+    return report
 
 
 def json_safe(value):

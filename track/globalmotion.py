@@ -58,9 +58,9 @@ def load_camera(path: str | os.PathLike, n_frames: int) -> CameraTrack:
         with np.load(path, allow_pickle=False) as d:
             K, R, t = (np.asarray(d[k], float) for k in ("K", "R", "t"))
             size = np.asarray(d["image_size"]) if "image_size" in d.files else np.array([0, 0])
+        K, R, t = K.reshape(-1, 3, 3), R.reshape(-1, 3, 3), t.reshape(-1, 3)
     except (OSError, ValueError, KeyError) as err:
         raise DualgaitInputError(path, f"not a camera file with K, R and t ({err})") from None
-    K, R, t = K.reshape(-1, 3, 3), R.reshape(-1, 3, 3), t.reshape(-1, 3)
     if not len(K) == len(R) == len(t) or len(K) not in (1, n_frames):
         raise DualgaitInputError(path, f"holds {len(K)} cameras for {n_frames} frames")
     return CameraTrack(K, R, t, size).for_frames(n_frames)

@@ -33,8 +33,9 @@ def _markdown(stages: dict, reports: dict, bound: dict, info: dict) -> str:
     r3, r1 = reports["alg3"], reports["alg1"]
     lines = ["# dualgait demo report", "",
              f"Training set: {info['training']}. Test sequence: {info['test_motion']} on "
-             f"{info['test_character']} (both held out of training), {info['frames']} frames at 30 fps, "
-             "camera orbiting the walker at 20 deg/s from a 60 deg view" +
+             f"{info['test_character']} (both held out of training), {info['frames']} frames at "
+             f"{info['fps']:g} fps, camera orbiting the walker at {info['orbit_deg_s']:g} deg/s from a "
+             f"{info['view_deg']:g} deg view" +
              (" (--quick)." if info["quick"] else "."), "",
              "## Lower error bound of KGGM (Table I)", "", "```", format_table(bound), "```", "",
              "## Tracking (Table II)", "",

@@ -28,8 +28,10 @@ def segmental_probability(phase: float, sigma_p: float, beta: float = 1.0,
 
 def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
                           delta: np.ndarray | float) -> np.ndarray:
-    """log N(x; mu, delta^2) on the circle (nearest image; delta well below pi)."""
-    return -0.5 * (angle_diff(x, mu) / delta) ** 2 - np.log(np.sqrt(TAU) * delta)
+    """log of the wrapped normal density of x around mu with spread delta (three images)."""
+    d = angle_diff(x, mu)
+    terms = [-0.5 * ((d + k * TAU) / delta) ** 2 for k in (-1, 0, 1)]
+    return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - np.log(np.sqrt(TAU) * delta)
 
 
 @dataclass
@@ -38,15 +40,21 @@ class GaitModes:
 
     mu: np.ndarray
     delta: np.ndarray
+    visits: np.ndarray  # frames whose estimate each mode took (line 21)
 
     @classmethod
     def uniform(cls, n_modes: int, delta: float | None = None) -> "GaitModes":
         """Modes spread evenly around the manifold, wide enough to cover it."""
         mu = np.arange(n_modes) * TAU / n_modes
-        return cls(mu, np.full(n_modes, TAU / n_modes if delta is None else delta))
+        return cls(mu, np.full(n_modes, TAU / n_modes if delta is None else delta), np.zeros(n_modes, int))
 
     def copy(self) -> "GaitModes":
-        return GaitModes(self.mu.copy(), self.delta.copy())
+        return GaitModes(self.mu.copy(), self.delta.copy(), self.visits.copy())
+
+    def learned(self) -> "GaitModes":
+        """The modes that took at least one estimate (all, if none did): what alg4 jumps among."""
+        keep = self.visits > 0 if self.visits.any() else np.ones(len(self.mu), bool)
+        return GaitModes(self.mu[keep].copy(), self.delta[keep].copy(), self.visits[keep].copy())
 
     def most_likely(self, nu: float) -> int:
         """Algorithm 2, line 21: the mode of maximum likelihood for ``nu``."""
@@ -60,6 +68,7 @@ class GaitModes:
         and delta kept above ``delta_min`` (radians) so diffusion stays alive.
         """
         self.mu[mode] = wrap(self.mu[mode] + 0.5 * angle_diff(nu_hat, self.mu[mode]))
+        self.visits[mode] += 1
         power = min(1.0, 1.0 / (c * max(t, 1)))
         self.delta[mode] = max(delta_min, np.radians(np.degrees(self.delta[mode]) ** power))
 
@@ -129,7 +138,7 @@ def sjd_mcmc(nu0: float, m0: int, modes: GaitModes, logpost: Callable[[float], f
             log_alpha = diffusion_log_acceptance(lp_new, lp)
             diffusion = True
         proposed.append(nu_new)
-        if np.log(max(rng.random(), 1e-300)) <= min(0.0, log_alpha):
+        if np.isfinite(log_alpha) and np.log(max(rng.random(), 1e-300)) <= min(0.0, log_alpha):
             nu, m, lp = nu_new, m_new, lp_new
             if diffusion:
                 delta_d = max(settings.delta_min, settings.diffusion_decay * delta_d)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -53,12 +54,17 @@ def run_track(args: argparse.Namespace) -> int:
     from render.errors import DualgaitInputError
     from track.globalmotion import load_camera
     from track.observe import load_observation
-    from track.plots import write_track_plots
-    from track.result import save_result
     from track.tracker import GaitTracker
 
     if args.particles < 10:
         raise DualgaitInputError(None, "--particles must be >= 10")
+    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
+        raise DualgaitInputError(None, "--fps must be a positive number")
+    if args.init is not None and not all(math.isfinite(v) for v in args.init):
+        raise DualgaitInputError(None, "--init takes two finite angles in degrees")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DualgaitInputError(out, "--out exists and is not a folder")
     model = load_model(args.model)
     obs = load_observation(args.input, args.fps, args.subtractor)
     camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
@@ -71,21 +77,62 @@ def run_track(args: argparse.Namespace) -> int:
     result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed,
                         "camera": str(Path(args.camera).resolve()) if args.camera else None,
                         "seconds": round(secs, 3)})
-    out = save_result(result, args.out, obs.masks)
-    write_track_plots(result, out / "plots", tracker.trace_)
+    write_result_folder(result, out, obs.masks, tracker.trace_)
     for frame, why in obs.flags.items():
         print(f"frame {frame}: {why} (bridged by prediction)")
-    print(f"{args.out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
+    print(f"{out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
           f"in {secs:.1f} s ({result.n_frames / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
     return 0
+
+
+def write_result_folder(result, out: Path, masks, trace) -> None:
+    """The whole result folder (arrays, BVH, silhouettes, plots), built beside ``out`` then moved in.
+
+    A failure leaves ``out`` as it was; a finished folder replaces an earlier
+    result there (and its stale evaluation) in one rename.
+    """
+    import shutil
+    import tempfile
+
+    from render.errors import DualgaitInputError
+    from track.plots import write_track_plots
+    from track.result import save_result
+
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    except OSError as err:
+        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
+    try:
+        save_result(result, tmp, masks)
+        write_track_plots(result, tmp / "plots", trace)
+        tmp.chmod(0o777 & ~_umask())
+        if out.exists():
+            old = out.parent / f"{tmp.name}.old"
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(out)
+    except OSError as err:
+        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from model.dual import load_model
     from render.errors import DualgaitInputError
-    from render.io import atomic_write_text
-    from track.evaluate import bone_lengths, evaluate, format_evaluation, json_safe, load_truth, map_skeleton
-    from track.plots import plot_errors, plot_latents, plot_skeletons
+    from track.evaluate import format_evaluation, json_safe, load_truth, write_evaluation
     from track.result import load_result
 
     result = load_result(args.result)
@@ -96,15 +143,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         model = load_model(model_path)
     elif args.model:
         raise DualgaitInputError(args.model, "no such model file")
-    report = evaluate(result, truth, model)
-    report["truth"] = str(args.truth)
-    out = Path(args.result)
-    atomic_write_text(out / "evaluation.json", json.dumps(json_safe(report), indent=1) + "\n")
-    plots = out / "plots"
-    plots.mkdir(exist_ok=True)
-    plot_errors(report, plots / "errors.png")
-    plot_latents(result, plots / "latents.png", report, truth.view_deg)
-    plot_skeletons(map_skeleton(result.joints, bone_lengths(truth.body)), truth.body, plots / "skeletons.png")
+    report = write_evaluation(result, truth, model, args.result, args.truth)
     if args.json:
         print(json.dumps(json_safe({k: v for k, v in report.items() if k != "per_frame"}), indent=1))
     else:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from model.dual import DualGaitModel
+from render.errors import DualgaitInputError
 from render.motion.skeletons import CANONICAL_JOINTS
 from render.silhouette import normalize_silhouette, signed_distance
 from track.appearance import Appearance, AppearanceModel
@@ -109,7 +110,8 @@ class GaitTracker:
     Attributes
     ----------
     modes_ : GaitModes
-        The modes after tracking (learned by alg3; alg4 uses alg3's).
+        The modes after tracking (learned by alg3; alg4 jumps among those alg3
+        used, starting from the one it used most).
     trace_ : PassTrace
         The final pass, with the SJD samples for plots.
     """
@@ -145,6 +147,9 @@ class GaitTracker:
         hip_track = None
         geo = app.geometry()
         if camera is not None:  # the hip filter twice: the second with the view's hip offset and the stature
+            if len(camera.K) not in (1, len(observation.masks)):
+                raise DualgaitInputError(observation.source, f"{len(observation.masks)} frames but "
+                                         f"{len(camera.K)} cameras")
             camera = camera.for_frames(len(observation.masks))
             meas = measure(observation.masks, valid, geo.hip_ratio)
             hip_track = localize_hip(meas, camera, observation.fps, rng, geo.hip_ratio, geo.height_ratio)
@@ -157,6 +162,8 @@ class GaitTracker:
             view_prior = None
             centres, heights = extent_crops(observation.masks, valid, geo.hip_ratio, geo.height_ratio)
         valid &= np.isfinite(heights)
+        if not valid.any():
+            raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
         obs = [app.observe(signed_distance(normalize_silhouette(m, c, h, model.appearance_shape)))
                if ok else None for m, c, h, ok in zip(observation.masks, centres, heights, valid)]
         fps = observation.fps
@@ -172,7 +179,8 @@ class GaitTracker:
             trace = first.run(obs, progress, "alg3")
             self.modes_ = first.modes
             if self.algorithm == "alg4":
-                trace = _Pass(*args, "sjd", modes=first.modes.copy(), learn=False).run(obs, progress, "alg4")
+                offline = _Pass(*args, "sjd", modes=first.modes.learned(), learn=False)
+                trace = offline.run(obs, progress, "alg4")
         self.trace_ = trace
         return self._result(model, observation, trace, valid, hip_track, camera)
 
@@ -191,7 +199,8 @@ class GaitTracker:
                 "shape_names": list(model.shape_names), "gait_names": list(model.gait_names),
                 "flags": {str(k): v for k, v in sorted(flags.items())}, "input": observation.source,
                 "stature_m": hip_track.stature if hip_track is not None else None,
-                "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}}
+                "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
+                if self.algorithm in ("alg3", "alg4") else None}
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
                            trace.shape, trace.shape_std, trace.gait, trace.gait_std, valid, rotations,
                            positions[:, idx], hip3d, heading, model.space.skeleton, model.space.unit_m,
@@ -229,22 +238,27 @@ class _Pass:
         mean_shape = self.app.shape_coef(np.full(self.n_shapes, 1.0 / self.n_shapes))
         model = self.app.model
         candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
-        if cfg.init_phase is not None and cfg.init_view_deg is not None or obs is None:
-            self.phase = wrap(rng.normal(cfg.init_phase or 0.0, 0.3, n))
-            self.view = wrap(rng.normal(cfg.init_view_deg or 0.0, 15.0, n), 360.0)
-            nu0 = circular_mean(candidates)
+        tables = [self._table(obs, self.app.given_shape_gait(mean_shape, self.app.gait_coef(nu)))
+                  for nu in candidates]
+        if cfg.init_phase is not None and cfg.init_view_deg is not None:  # around the rough guess
+            self.phase = wrap(rng.normal(cfg.init_phase, 0.3, n))
+            self.view = wrap(rng.normal(cfg.init_view_deg, 15.0, n), 360.0)
+            at = [self._lookup(t, np.array(cfg.init_view_deg), np.array(cfg.init_phase)) for t in tables]
+            nu0 = float(candidates[int(np.argmax(at))])
         else:  # search pose x view over the training gaits, keep the best cells of the best gait
-            tables = [self._table(obs, self.app.given_shape_gait(
-                mean_shape, self.app.gait_coef(nu))) for nu in candidates]
             best = int(np.argmax([t.max() for t in tables]))
             nu0, table = float(candidates[best]), tables[best]
             top = np.argsort(table.ravel())[-max(8, table.size // 20):]
             cells = rng.choice(top, n)
-            nv, nph = table.shape
-            self.view = wrap((cells // nph + rng.random(n)) * 360.0 / nv, 360.0)
-            self.phase = wrap((cells % nph + rng.random(n)) * TAU / nph)
+            nv, nph = table.shape  # table values sit at the grid points: jitter half a cell each way
+            self.view = wrap((cells // nph + rng.random(n) - 0.5) * 360.0 / nv, 360.0)
+            self.phase = wrap((cells % nph + rng.random(n) - 0.5) * TAU / nph)
         self.gait_particles = wrap(rng.normal(nu0, 0.3, cfg.n_gait))
-        self.nu = float(self.fixed_gait if self.gait_kind == "fixed" else nu0)
+        if self.gait_kind == "fixed":
+            nu0 = self.fixed_gait
+        elif self.modes is not None and not self.learn and self.modes.visits.any():
+            nu0 = float(self.modes.mu[int(np.argmax(self.modes.visits))])  # offline: the main mode
+        self.nu = float(nu0)
         if self.modes is not None:
             self.mode = self.modes.most_likely(self.nu)
             self.delta_d = float(self.modes.delta[self.mode])
@@ -258,8 +272,8 @@ class _Pass:
         R = len(self.modes.mu) if self.modes is not None else 1
         trace = PassTrace(*(np.zeros(F) for _ in range(4)), np.zeros((F, S)), np.zeros((F, S)),
                           np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan))
-        first = next((o for o in obs if o is not None), None)
-        self.t_frame = next((t for t, o in enumerate(obs) if o is not None), 0)
+        first = next(o for o in obs if o is not None)
+        self.t_frame = next(t for t, o in enumerate(obs) if o is not None)
         self._init(first)
         started = False
         for t in tqdm(range(F), desc=f"track {label}", unit="frame", disable=not progress):
@@ -272,19 +286,22 @@ class _Pass:
             else:
                 trace.proposed.append(np.empty(0))
                 trace.accepted.append(np.empty(0))
+                if self.gait_kind == "sjd":  # no gait samples on a bridged frame
+                    self._gait_std = np.nan
             self._record(trace, t)
         return trace
 
     def _predict(self) -> None:
+        """Draw from the dynamics; keep their noise-free part as the centres of the MCMC priors."""
         cfg, rng = self.cfg, self.rng
+        self.pred_view, self.pred_logits, self.pred_gait = self.view, self.logits, self.gait_particles
+        phase = self.phase
         self.phase, self.speed = predict_pose(self.phase, self.speed, cfg.noise, rng, self.min_speed)
+        self.pred_phase = wrap(phase + self.speed)
         self.view = predict_view(self.view, cfg.noise, rng)
         self.logits = predict_shape(self.logits, cfg.noise, rng)
         if self.gait_kind == "walk":
             self.gait_particles = predict_gait(self.gait_particles, cfg.noise, rng)
-        self.pred_phase, self.pred_view, self.pred_logits = self.phase.copy(), self.view.copy(), \
-            self.logits.copy()
-        self.pred_gait = self.gait_particles.copy()
 
     def _update(self, o: Appearance, trace: PassTrace, t: int) -> None:
         """Algorithm 1, steps 3-9, for one observed frame."""
@@ -300,7 +317,7 @@ class _Pass:
         q = app.given_view_pose(app.view_coef(v2), app.pose_features(p2))
         self.shape_lp = self._weigh_shape(o, q, None)  # step 5
         shape_w = self._shape_estimate()
-        self._estimate_gait(o, q, app.shape_coef(shape_w), p2, trace, t)  # step 6
+        self._estimate_gait(o, q, app.shape_coef(shape_w), p2, trace)  # step 6
         table2 = self._table(o, app.given_shape_gait(app.shape_coef(shape_w),
                                                              app.gait_coef(self.nu)))
         self.pv_lp = self._weigh_pose_view(table2, self.pv_lp)  # steps 7-8
@@ -345,7 +362,6 @@ class _Pass:
                 ok = np.log(rng.random(n)) < new - post
                 self.phase, self.view = np.where(ok, phase, self.phase), np.where(ok, view, self.view)
                 self.pv_lp, post = np.where(ok, lp, self.pv_lp), np.where(ok, new, post)
-        self._pv_post = post
 
     def _pose_view_estimate(self) -> tuple[float, float]:
         """The mean of the heaviest (pose, view) mode: the window holding the most particles.
@@ -386,7 +402,7 @@ class _Pass:
 
     # -- gait ---------------------------------------------------------------------------------------
     def _estimate_gait(self, o: Appearance, q: np.ndarray, shape: np.ndarray, phase: float,
-                       trace: PassTrace, t: int) -> None:
+                       trace: PassTrace) -> None:
         """Algorithm 1 step 6: a random walk (alg1), fixed (alg2), or SJD-MCMC (Algorithm 2)."""
         if self.gait_kind == "fixed":
             trace.proposed.append(np.empty(0))
@@ -404,10 +420,11 @@ class _Pass:
         prev = self.nu
         p_seg = segmental_probability(phase, self.cfg.sjd.sigma_p, self.cfg.sjd.beta)
         self.gait_evidence = self.cfg.gait_memory * (1 - p_seg) * self.gait_evidence + table
+        spread = self.cfg.gait_prior / np.sqrt(max(1.0 - p_seg, 1e-3))  # the prior opens at contacts
 
         def logpost(nu: float) -> float:
             return float(periodic_lookup(self.gait_evidence, np.asarray(nu) * n / TAU)) + \
-                float(wrapped_normal_logpdf(nu, prev, self.cfg.gait_prior))
+                float(wrapped_normal_logpdf(nu, prev, spread))
 
         res = sjd_mcmc(self.nu, self.mode, self.modes, logpost, p_seg, self.delta_d, self.cfg.sjd, self.rng)
         self.nu, self._gait_std = res.nu_hat, res.spread
@@ -438,8 +455,6 @@ class _Pass:
 
     # -- bookkeeping --------------------------------------------------------------------------------
     def _record(self, trace: PassTrace, t: int) -> None:
-        if not hasattr(self, "_pv_post"):
-            self._pv_post = np.zeros(len(self.phase))
         p, v = self._pose_view_estimate()
         near = self._near
         trace.phase[t], trace.view[t] = p, v
