@@ -1,6 +1,6 @@
 """Benchmark: the tracker on new people, new bodies and a moving camera (issue 5's numbers).
 
-    python bench/track.py [--model MODEL] [--trials 02_01,05_01,...] [--data DIR]
+    python bench/track.py [--model MODEL] [--trials 02_01,05_01,...] [--seeds 3] [--data DIR]
 
 Without ``--model`` it renders the paper-size training set (the 20 default
 gaits x the first 5 characters x 12 views x 30 poses) and fits the model.
@@ -9,7 +9,9 @@ in training) on the sixth character (not in training), seen by a camera
 orbiting at 20 deg/s from a 60 deg view. It prints, per sequence and in
 mean: the lower error bound (LEB) of the sequence, ERR-I of alg1-alg4
 (calibrated crop), of alg3 with the uncalibrated crop, the mean-gait
-oracle, the view error and the tracker's frames/s.
+oracle, the view error and the tracker's frames/s, each the mean over
+``--seeds`` seeds (one seed's ERR-I varies by a few mm on a short walk).
+Trials marked * were looked at while the tracker's defaults were chosen.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ from track.globalmotion import load_camera  # noqa: E402
 from track.observe import from_folder  # noqa: E402
 from track.tracker import GaitTracker  # noqa: E402
 
-TRIALS = "02_01,05_01,06_01,07_01,07_06,08_01,08_06"
+TRIALS = "02_01,02_02,05_01,06_01,07_01,07_03,07_06,08_01,08_03,08_06"
+DEVELOPMENT = {"02_01", "07_01", "08_01"}
 RUNS = [("alg1", True), ("alg2", True), ("alg3", True), ("alg4", True), ("alg3", False)]
 
 
@@ -52,6 +55,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--data", default=os.environ.get("DUALGAIT_DATA", str(
         Path(__file__).resolve().parents[2] / "shared" / "data")))
     ap.add_argument("--particles", type=int, default=300)
+    ap.add_argument("--seeds", type=int, default=3)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         if args.model:
@@ -73,21 +77,25 @@ def main(argv: list[str]) -> int:
             obs = from_folder(seq / "frames", 30)
             truth = load_truth(seq / "truth.npz")
             camera = load_camera(seq / "truth.npz", len(obs.masks))
-            errs, frames_s, report = [], [], None
+            errs, frames_s, views, report = [], [], [], None
             for alg, calibrated in RUNS:
-                tracker = GaitTracker(alg, n_particles=args.particles)
-                t0 = time.perf_counter()
-                res = tracker.track(model, obs, np.random.default_rng(0),
-                                    camera=camera if calibrated else None, progress=False)
-                passes = 2 if alg in ("alg2", "alg4") else 1
-                frames_s.append(passes * len(obs.masks) / (time.perf_counter() - t0))
-                r = evaluate(res, truth, model)
-                errs.append(r["err1_mm"])
-                if alg == "alg3" and calibrated:
-                    report = r
-            rows.append([report["leb_mm"], *errs, report["oracle_mean_gait_mm"], report["view_error_deg"],
+                per_seed = []
+                for seed in range(args.seeds):
+                    tracker = GaitTracker(alg, n_particles=args.particles)
+                    t0 = time.perf_counter()
+                    res = tracker.track(model, obs, np.random.default_rng(seed),
+                                        camera=camera if calibrated else None, progress=False)
+                    passes = 2 if alg in ("alg2", "alg4") else 1
+                    frames_s.append(passes * len(obs.masks) / (time.perf_counter() - t0))
+                    report = evaluate(res, truth, model)
+                    per_seed.append(report["err1_mm"])
+                    if alg == "alg3" and calibrated:
+                        views.append(report["view_error_deg"])
+                errs.append(float(np.mean(per_seed)))
+            rows.append([report["leb_mm"], *errs, report["oracle_mean_gait_mm"], float(np.mean(views)),
                          float(np.median(frames_s))])
-            print(_row(f"{trial:8s} {len(obs.masks):7d}", rows[-1]), flush=True)
+            mark = "*" if trial in DEVELOPMENT else " "
+            print(_row(f"{trial + mark:8s} {len(obs.masks):7d}", rows[-1]), flush=True)
         m = np.mean(rows, axis=0)
         print(_row(f"{'mean':8s} {'':7s}", m))
     rows = np.array(rows)
@@ -96,6 +104,12 @@ def main(argv: list[str]) -> int:
     print(f"alg3 vs mean-gait oracle: {m[3]:.1f} vs {m[6]:.1f} mm; alg3 better on "
           f"{int((rows[:, 3] < rows[:, 6]).sum())} of {len(rows)} sequences")
     print(f"order alg4 <= alg3 <= alg1 in mean: {m[4]:.1f} <= {m[3]:.1f} <= {m[1]:.1f}")
+    held = np.array([t not in DEVELOPMENT for t in args.trials.split(",")])
+    if held.any() and not held.all():
+        h = rows[held].mean(axis=0)
+        ratio = np.mean(rows[held, 3] / rows[held, 0])
+        print(f"trials not looked at in development: alg3 ERR-I / LEB {ratio:.2f}, "
+              f"alg3 {h[3]:.1f} vs oracle {h[6]:.1f} mm")
     print(f"uncalibrated crop: alg3 {m[5]:.1f} mm ({m[5] / m[3]:.2f} x calibrated)")
     print(f"view error {m[7]:.1f} deg (target <= 15); tracking {m[8]:.0f} frames/s "
           f"(target >= 25: {m[8] / 25:.2f} x)")

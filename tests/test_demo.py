@@ -49,3 +49,19 @@ def test_demo_refuses_too_few_motions(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--motions" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_on_your_own_motions(tmp_path, cmu_dir, capsys):
+    """``--motions``: CMU walks in, the last one held out as the test walk, the rest trained on."""
+    own = tmp_path / "walks"
+    own.mkdir()
+    trials = ["02_01", "05_01", "06_01", "07_01", "08_01", "08_07"]  # 08_07 has no whole cycle
+    for t in trials:
+        (own / f"{t}.bvh").symlink_to(cmu_dir / f"{t}.bvh")
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--out", str(out), "--motions", str(own)]) == 0
+    printed = capsys.readouterr().out
+    assert "08_07.bvh has no walking cycle; left out" in printed
+    assert "held out: gait 08_01" in printed and "4 gaits x 2 characters" in printed
+    md = (out / "report.md").read_text()
+    assert "08_01.bvh on" in md and "4 gaits x 2 characters x 8 views" in md

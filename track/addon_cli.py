@@ -12,7 +12,6 @@ camera, the estimate over the silhouette, to a PNG. Both need ``bpy``
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib.util
 import os
 import shutil
@@ -20,7 +19,6 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import Iterator
 
 from render.errors import DualgaitInputError
 
@@ -116,25 +114,6 @@ def run_build(args: argparse.Namespace) -> int:
     return 0
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence what Blender prints on fd 1 from C (render progress, importer chatter)."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), fd)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, fd)
-        os.close(saved)
-
 
 def enable_addon():
     """Register the add-on through Blender's own add-on loader (``addon_utils.enable``)."""
@@ -163,10 +142,10 @@ def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int
     blender_root()
     import bpy
 
-    from render.backends.blender import choose_engine
+    from render.backends.blender import choose_engine, quiet_stdout
 
     engine_id = choose_engine(None if engine == "auto" else engine)
-    with _quiet_stdout():
+    with quiet_stdout():
         bpy.ops.wm.read_factory_settings(use_empty=True)
         enable_addon()
         _operator(bpy.ops.import_anim.dualgait_result, filepath=os.fspath(result),

@@ -19,7 +19,7 @@ from track.circular import TAU, wrap
 class DynamicsNoise:
     """Per-frame process noise of each latent variable (standard deviations)."""
 
-    phase: float = 0.06  # rad
+    phase: float = 0.03  # rad; stiff enough that the pose does not slip half a cycle
     speed: float = 0.004  # rad/frame
     view_deg: float = 4.0
     shape_logit: float = 0.1

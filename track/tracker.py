@@ -118,7 +118,7 @@ class GaitTracker:
 
     def __init__(self, algorithm: str = "alg3", *, n_particles: int = 300, n_shape: int = 40,
                  n_gait: int = 60, mcmc_steps: int = 2, sigma: float = 0.75, n_modes: int = 4,
-                 gait_prior: float = 0.3, gait_memory: float = 0.97, view_prior_deg: float = 20.0,
+                 gait_prior: float = 0.3, gait_memory: float = 0.97, view_prior_deg: float = 10.0,
                  noise: DynamicsNoise = DynamicsNoise(),
                  sjd: SJDSettings = SJDSettings(), init_phase: float | None = None,
                  init_view_deg: float | None = None):

@@ -233,8 +233,8 @@ def _place_camera(stage: _Stage, camera: Camera, vertices: np.ndarray) -> None:
 
 
 @contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence Blender's per-frame "Fra:", "Saved:" and "Time:" lines (written to fd 1 from C)."""
+def quiet_stdout() -> Iterator[None]:
+    """Silence what Blender prints on fd 1 from C (render progress, "Fra:", "Saved:", importer chatter)."""
     try:
         fd = sys.stdout.fileno()
     except (AttributeError, OSError, ValueError):
@@ -247,6 +247,7 @@ def _quiet_stdout() -> Iterator[None]:
             os.dup2(null.fileno(), fd)
         yield
     finally:
+        sys.stdout.flush()
         os.dup2(saved, fd)
         os.close(saved)
 
@@ -275,7 +276,7 @@ def render_masks(vertices: np.ndarray, faces: np.ndarray, cameras: Sequence[Came
     stage = _stage(faces, vertices.shape[1])
     _configure(stage.scene, choose_engine(engine))
     position = stage.mesh.attributes["position"].data  # much faster than vertices' "co"
-    with _quiet_stdout():
+    with quiet_stdout():
         for f, camera in enumerate(cameras):
             co = np.ascontiguousarray(vertices[f], dtype=np.float32)
             position.foreach_set("vector", co.ravel())
