@@ -190,6 +190,19 @@ def test_corrupted_video_is_tracked_with_frames_flagged(tracking_model, tmp_path
     assert 0 < (result.phase[12] - result.phase[9]) % TAU < np.pi
 
 
+def test_frames_before_the_first_usable_one_walk_backwards(tracking_model, observed):
+    model, _ = tracking_model
+    obs, _, _ = observed
+    masks = obs.masks[:40].copy()
+    masks[:5] = False  # nobody in the first five frames
+    result = GaitTracker("alg1", n_particles=60).track(model, from_arrays(masks, 30),
+                                                       np.random.default_rng(0), progress=False)
+    assert not result.valid[:5].any() and result.valid[5:].all()
+    step = (np.diff(result.phase[:6]) + np.pi) % TAU - np.pi  # the same positive step each frame
+    assert (step > 0).all() and np.ptp(step) < 1e-9
+    assert (result.view_deg[:5] == result.view_deg[5]).all()
+
+
 def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path, capsys):
     _, model_path = tracking_model
     out = tmp_path / "result"

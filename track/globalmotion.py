@@ -199,7 +199,12 @@ def calibrated_crops(track: HipTrack, camera: CameraTrack) -> tuple[np.ndarray, 
 
 def extent_crops(masks: np.ndarray, valid: np.ndarray, hip_ratio: float,
                  height_ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Crop centres and statures in pixels without calibration, from each silhouette's own box."""
+    """Crop centres and statures in pixels without calibration, from each silhouette's own box.
+
+    The centre column is the whole silhouette's centroid: without a view it is
+    nearer the hip than the upper body's (1.0 vs 1.5 % of the box height,
+    mean over the default training silhouettes).
+    """
     centre, height = np.full((len(masks), 2), np.nan), np.full(len(masks), np.nan)
     for i in np.flatnonzero(valid):
         ext = silhouette_extent(masks[i], hip_ratio)

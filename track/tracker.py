@@ -273,7 +273,7 @@ class _Pass:
         trace = PassTrace(*(np.zeros(F) for _ in range(4)), np.zeros((F, S)), np.zeros((F, S)),
                           np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan))
         first = next(o for o in obs if o is not None)
-        self.t_frame = next(t for t, o in enumerate(obs) if o is not None)
+        self.t_first = self.t_frame = next(t for t, o in enumerate(obs) if o is not None)
         self._init(first)
         started = False
         for t in tqdm(range(F), desc=f"track {label}", unit="frame", disable=not progress):
@@ -289,7 +289,18 @@ class _Pass:
                 if self.gait_kind == "sjd":  # no gait samples on a bridged frame
                     self._gait_std = np.nan
             self._record(trace, t)
+        self._extrapolate_back(trace, self.t_first)
         return trace
+
+    def _extrapolate_back(self, trace: PassTrace, first: int) -> None:
+        """Frames before the first usable one: the walk run backwards at the estimated speed."""
+        if first == 0:
+            return
+        speed = float(np.median(self.speed))
+        back = np.arange(first, 0, -1)
+        trace.phase[:first] = wrap(trace.phase[first] - speed * back)
+        for name in ("view", "gait", "shape", "phase_std", "view_std", "gait_std", "shape_std"):
+            getattr(trace, name)[:first] = getattr(trace, name)[first]
 
     def _predict(self) -> None:
         """Draw from the dynamics; keep their noise-free part as the centres of the MCMC priors."""
