@@ -22,9 +22,16 @@ from model.vggm import VGGM
 from render.errors import DualgaitInputError
 from render.io import atomic_savez
 from render.motion.bvh import Skeleton
+from render.motion.skeletons import CANONICAL_JOINTS
 
 MODEL_FORMAT = "dualgait-model"
 MODEL_VERSION = 1
+
+
+def canonical_indices(model: "KinematicModel | DualGaitModel") -> list[int]:
+    """Where the 15 canonical joints stand in the model's training skeleton."""
+    names = model.space.skeleton.names
+    return [names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
 
 
 @dataclass(eq=False)

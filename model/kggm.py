@@ -126,12 +126,16 @@ class KinematicSpace:
         rot = decode_rotations(flat, self.skeleton, self.form, self.reference)
         return rot.reshape(z.shape[:-1] + rot.shape[-3:])
 
-    def positions(self, z: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
-        """Hip-relative joint positions (..., J, 3) in metres of ``z`` on a skeleton's offsets."""
-        rot = self.decode(z)
-        flat = rot.reshape(-1, *rot.shape[-3:])
-        off = self.skeleton.offsets if offsets is None else offsets
-        trans = np.broadcast_to(off * self.unit_m, (flat.shape[0],) + off.shape).copy()
+    def positions(self, z: np.ndarray) -> np.ndarray:
+        """Hip-relative joint positions (..., J, 3) in metres of ``z`` on the training skeleton."""
+        return self.joint_positions(self.decode(z))
+
+    def joint_positions(self, rotations: np.ndarray, offsets_m: np.ndarray | None = None) -> np.ndarray:
+        """Hip-relative joint positions (..., J, 3) of local rotations on offsets in metres
+        (default: the training skeleton's)."""
+        flat = rotations.reshape(-1, *rotations.shape[-3:])
+        off = self.skeleton.offsets * self.unit_m if offsets_m is None else offsets_m
+        trans = np.broadcast_to(off, (flat.shape[0],) + off.shape).copy()
         trans[:, self.skeleton.parents < 0] = 0.0
         _, pos = chain_transforms(self.skeleton, flat, trans)
-        return pos.reshape(rot.shape[:-2] + (3,))
+        return pos.reshape(rotations.shape[:-2] + (3,))

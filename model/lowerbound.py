@@ -13,22 +13,16 @@ import os
 
 import numpy as np
 
-from model.dual import KinematicModel
+from model.dual import KinematicModel, canonical_indices
 from render.errors import DualgaitInputError
-from render.motion.fk import chain_transforms, motion_unit
+from render.motion.fk import motion_unit
 from render.motion.skeletons import CANONICAL_JOINTS
 from render.motion.walks import load_walk
 
 
 def _hip_relative(model: KinematicModel, rot: np.ndarray, offsets_m: np.ndarray) -> np.ndarray:
     """Canonical joint positions (..., 15, 3) of local rotations on given offsets (metres)."""
-    sk = model.space.skeleton
-    flat = rot.reshape(-1, *rot.shape[-3:])
-    trans = np.broadcast_to(offsets_m, (flat.shape[0],) + offsets_m.shape).copy()
-    trans[:, sk.parents < 0] = 0.0
-    _, pos = chain_transforms(sk, flat, trans)
-    idx = [sk.names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
-    return pos[:, idx].reshape(rot.shape[:-3] + (len(idx), 3))
+    return model.space.joint_positions(rot, offsets_m)[..., canonical_indices(model), :]
 
 
 def _errors(syn: np.ndarray, truth: np.ndarray) -> np.ndarray:

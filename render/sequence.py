@@ -75,9 +75,8 @@ def _cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: SequenceCam
     return cams
 
 
-def body_view_deg(hip: np.ndarray, heading: np.ndarray, cams: list[Camera]) -> np.ndarray:
-    """Azimuth of the camera seen from the walker, relative to their heading, in [0, 360)."""
-    eye = np.array([c.center for c in cams])
+def body_view_deg(hip: np.ndarray, heading: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """Azimuth of the camera (centres ``eye``) seen from the walker, less their heading, in [0, 360)."""
     d = eye - hip
     return np.degrees(np.arctan2(d[:, 0], d[:, 2]) - heading) % 360.0
 
@@ -130,7 +129,8 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     truth = {"joints": pose.positions[:, idx], "joint_names": np.array(CANONICAL_JOINTS),
              "K": np.array([c.K for c in cams]), "R": np.array([c.R for c in cams]),
              "t": np.array([c.t for c in cams]), "image_size": np.array(camera.size),
-             "view_deg": body_view_deg(hip, heading, cams), "hip2d": hip2d, "hip3d": hip,
+             "view_deg": body_view_deg(hip, heading, np.array([c.center for c in cams])),
+             "hip2d": hip2d, "hip3d": hip,
              "heading": heading, "source_body": local - local[:, :1], "fps": np.float64(fps),
              "stature": np.float64(character.stature),
              "cycles": np.array([[c.start * scale, c.end * scale] for c in cycles]),

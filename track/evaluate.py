@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from model.dual import DualGaitModel
+from model.dual import DualGaitModel, canonical_indices
 from render.errors import DualgaitInputError
 from render.motion.rotations import axis_rotation
 from render.motion.skeletons import CANONICAL_JOINTS
 from track.circular import TAU, angle_diff
-from track.result import TrackResult
+from track.result import TrackResult, to_world
 
 CANONICAL_PARENTS = {"hip": None, "chest": "hip", "head": "chest",
                      "lshoulder": "chest", "lelbow": "lshoulder", "lhand": "lelbow",
@@ -63,7 +63,7 @@ class Truth:
     @property
     def world(self) -> np.ndarray:
         """World joints (F, 15, 3): :attr:`body` at the true hip and heading."""
-        return np.einsum("fij,fkj->fki", axis_rotation("Y", self.heading), self.body) + self.hip3d[:, None]
+        return to_world(self.body, self.hip3d, self.heading)
 
 
 def load_truth(path: str | os.PathLike) -> Truth:
@@ -138,8 +138,7 @@ def true_phase(cycles: np.ndarray, n_frames: int) -> np.ndarray:
 
 
 def _joints(model: DualGaitModel, z: np.ndarray) -> np.ndarray:
-    idx = [model.space.skeleton.names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
-    return model.space.positions(z)[..., idx, :]
+    return model.space.positions(z)[..., canonical_indices(model), :]
 
 
 def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: np.ndarray,
@@ -183,14 +182,13 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
            "err1_per_joint_mm": err1.mean(axis=0).round(2).tolist()}
     view_err = np.abs(angle_diff(result.view_deg, truth.view_deg, 360.0))
     out["view_error_deg"] = float(view_err.mean())
-    yaw = axis_rotation("Y", result.heading if result.calibrated else truth.heading)
-    est_oriented = np.einsum("fij,fkj->fki", yaw, result.joints)
-    true_rel = truth.world - truth.hip3d[:, None]
+    est_oriented = to_world(result.joints, None, result.heading if result.calibrated else truth.heading)
+    true_rel = to_world(tb, None, truth.heading)
     out["mpjpe_mm"] = float(np.linalg.norm(est_oriented - true_rel, axis=-1).mean() * 1000)
     out["pa_mpjpe_mm"] = float(np.linalg.norm(procrustes(result.joints, tb) - tb, axis=-1).mean() * 1000)
     per_frame = {"err1_mm": err1.mean(axis=1), "view_err_deg": view_err}
     if result.calibrated:
-        world = np.einsum("fij,fkj->fki", axis_rotation("Y", result.heading), est) + result.hip3d[:, None]
+        world = to_world(est, result.hip3d, result.heading)
         err2 = np.linalg.norm(world - truth.world, axis=-1).mean(axis=1) * 1000
         out["err2_mm"] = float(err2.mean())
         out["hip_error_mm"] = float(np.linalg.norm(result.hip3d - truth.hip3d, axis=-1).mean() * 1000)

@@ -21,6 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from render.errors import DualgaitInputError
 from render.motion.local import HEADING_SMOOTHING_S
+from render.sequence import body_view_deg
 from render.silhouette import silhouette_extent
 from track.circular import normalized, systematic_resample
 
@@ -186,9 +187,7 @@ def heading_from_trajectory(hip3d: np.ndarray, fps: float,
 
 def geometric_view_deg(track: HipTrack, camera: CameraTrack) -> np.ndarray:
     """The view angle the calibration implies: the camera's azimuth from the hip, less the heading."""
-    eye = -np.einsum("fji,fj->fi", camera.R, camera.t)
-    d = eye - track.hip3d
-    return np.mod(np.degrees(np.arctan2(d[:, 0], d[:, 2]) - track.heading), 360.0)
+    return body_view_deg(track.hip3d, track.heading, -np.einsum("fji,fj->fi", camera.R, camera.t))
 
 
 def calibrated_crops(track: HipTrack, camera: CameraTrack) -> tuple[np.ndarray, np.ndarray]:

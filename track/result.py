@@ -43,6 +43,13 @@ _ARRAYS = ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "shape
            "gait_std", "valid", "rotations", "joints", "hip3d", "heading")
 
 
+def to_world(body: np.ndarray, hip: np.ndarray | None, heading: np.ndarray) -> np.ndarray:
+    """Body-frame joints (F, J, 3) turned by ``heading`` (F,) about +Y and put at ``hip`` (F, 3),
+    or left hip-relative when ``hip`` is None."""
+    turned = np.einsum("fij,fkj->fki", axis_rotation("Y", heading), body)
+    return turned if hip is None else turned + hip[:, None]
+
+
 @dataclass(eq=False)
 class TrackResult:
     """What the tracker estimated, frame by frame (see the module docstring for units)."""
@@ -78,8 +85,7 @@ class TrackResult:
     @property
     def joints_world(self) -> np.ndarray:
         """Canonical joints (F, 15, 3) in the world: the body frame turned by heading, at the hip."""
-        yaw = axis_rotation("Y", self.heading)
-        return np.einsum("fij,fkj->fki", yaw, self.joints) + self.hip3d[:, None]
+        return to_world(self.joints, self.hip3d, self.heading)
 
     def world_rotations(self) -> np.ndarray:
         """Local rotations with the heading put back into the root (F, J, 3, 3)."""

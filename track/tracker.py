@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from model.dual import DualGaitModel
+from model.dual import DualGaitModel, canonical_indices
 from render.errors import DualgaitInputError
 from render.motion.skeletons import CANONICAL_JOINTS
 from render.silhouette import normalize_silhouette, signed_distance
@@ -188,8 +188,7 @@ class GaitTracker:
                 valid: np.ndarray, hip_track, camera: CameraTrack | None) -> TrackResult:
         z = model.kinematics(trace.gait, trace.phase)
         rotations = model.space.decode(z)
-        positions = model.space.positions(z)
-        idx = [model.space.skeleton.names.index(model.canonical_map[j]) for j in CANONICAL_JOINTS]
+        joints = model.space.joint_positions(rotations)[:, canonical_indices(model)]
         n = len(trace.phase)
         hip3d = hip_track.hip3d if hip_track is not None else np.full((n, 3), np.nan)
         heading = hip_track.heading if hip_track is not None else np.full(n, np.nan)
@@ -203,7 +202,7 @@ class GaitTracker:
                 if self.algorithm in ("alg3", "alg4") else None}
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
                            trace.shape, trace.shape_std, trace.gait, trace.gait_std, valid, rotations,
-                           positions[:, idx], hip3d, heading, model.space.skeleton, model.space.unit_m,
+                           joints, hip3d, heading, model.space.skeleton, model.space.unit_m,
                            CANONICAL_JOINTS, meta, camera.as_arrays() if camera is not None else None)
 
 
