@@ -105,3 +105,21 @@ def test_bone_map_fields_are_checked(tmp_path):
         p.write_text(json.dumps({"name": "m", "joints": joints, **extra}))
         with pytest.raises(DualgaitInputError, match=needle):
             layout_from_json(p)
+
+
+def test_atomic_dir_replaces_whole_or_not_at_all(tmp_path):
+    from render.io import atomic_dir
+
+    out = tmp_path / "result"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_dir(out) as tmp:
+            (tmp / "new.txt").write_text("new")
+            raise RuntimeError("half way")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    with atomic_dir(out) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]
+    assert [p.name for p in out.iterdir()] == ["new.txt"]

@@ -86,47 +86,18 @@ def run_track(args: argparse.Namespace) -> int:
 
 
 def write_result_folder(result, out: Path, masks, trace) -> None:
-    """The whole result folder (arrays, BVH, silhouettes, plots), built beside ``out`` then moved in.
+    """The whole result folder (arrays, BVH, silhouettes, plots), built aside and moved in at once.
 
     A failure leaves ``out`` as it was; a finished folder replaces an earlier
-    result there (and its stale evaluation) in one rename.
+    result there (and its stale evaluation).
     """
-    import shutil
-    import tempfile
-
-    from render.errors import DualgaitInputError
+    from render.io import atomic_dir
     from track.plots import write_track_plots
     from track.result import save_result
 
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    except OSError as err:
-        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
-    try:
+    with atomic_dir(out) as tmp:
         save_result(result, tmp, masks)
         write_track_plots(result, tmp / "plots", trace)
-        tmp.chmod(0o777 & ~_umask())
-        if out.exists():
-            old = out.parent / f"{tmp.name}.old"
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(out)
-    except OSError as err:
-        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
-
-
-def _umask() -> int:
-    import os
-
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
