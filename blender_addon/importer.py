@@ -8,7 +8,7 @@ from . import estimate, observation, sticks, truth
 from .cleanup import Transaction
 from .errors import AddonInputError
 from .layouts import detect
-from .results import read_bvh_header, read_result
+from .results import read_result
 
 OBSERVATION_MODES = ("NONE", "BACKGROUND", "PLANE", "BOTH")
 
@@ -39,7 +39,7 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
     if mode not in OBSERVATION_MODES:
         raise AddonInputError(None, f"observation must be one of {', '.join(OBSERVATION_MODES)}")
     result = read_result(filepath)  # everything is checked before anything is built
-    _, canonical = detect(read_bvh_header(result.bvh).names, result.bvh)
+    _, canonical = detect(result.header.names, result.bvh)
     checked_truth = truth.check_truth(truth_path) if truth_path else None
     if mode != "NONE" and not result.silhouettes:
         report({"WARNING"}, f"{result.folder}: no silhouettes to show")

@@ -10,6 +10,7 @@ no ``bpy`` here.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -118,7 +119,12 @@ def load_map(path: str | os.PathLike) -> BoneMap:
 
 
 def builtin_maps() -> dict[str, BoneMap]:
-    """The shipped maps by name, in detection order."""
+    """The shipped maps by name, in detection order (read once per session)."""
+    return dict(_shipped_maps())
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_maps() -> dict[str, BoneMap]:
     maps = {p.stem: load_map(p) for p in sorted(MAPS_DIR.glob("*.json"))}
     order = [n for n in MAP_ORDER if n in maps] + [n for n in maps if n not in MAP_ORDER]
     return {n: maps[n] for n in order}

@@ -43,6 +43,7 @@ class Result:
     folder: Path
     meta: dict
     arrays: dict[str, np.ndarray]
+    header: "BvhHeader | None" = None  # of estimated.bvh, read once by read_result
     evaluation: dict[str, np.ndarray] = field(default_factory=dict)
     silhouettes: list[Path] = field(default_factory=list)
 
@@ -84,7 +85,7 @@ class Result:
         Read from the file itself, not assumed: the tracker stands an in-place
         estimate on the floor (root at an ankle's height above the lowest joint).
         """
-        return read_bvh_header(self.bvh).root_position * self.unit_m
+        return self.header.root_position * self.unit_m
 
     def world_joints(self) -> np.ndarray:
         """Canonical joints (F, 15, 3), Y up, metres, where ``estimated.bvh`` puts them."""
@@ -128,6 +129,7 @@ def read_result(path: str | os.PathLike) -> Result:
         raise AddonInputError(npz, "a camera K without R, t, image_size and joints_world")
     if not (folder / "estimated.bvh").is_file():
         raise AddonInputError(folder, "the result has no estimated.bvh")
+    result.header = read_bvh_header(result.bvh)
     result.evaluation = read_evaluation(folder / "evaluation.json", n)
     sil = folder / "silhouettes"
     result.silhouettes = sorted(sil.glob("[0-9]*.png")) if sil.is_dir() else []

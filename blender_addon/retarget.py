@@ -140,10 +140,7 @@ def make_plan(source, target, target_canonical: dict[str, str]) -> Plan:
             alignment[target_canonical[a]] = Matrix((rotation_between(d_tgt, d_src) @ q).tolist())
     for end, limb in CARRIED.items():
         if end in target_canonical and limb in target_canonical and end in src_canon:
-            seg = next((s for s in LIMB_SEGMENTS if s[0] == end and s[1] in target_canonical
-                        and s[1] in src_canon), None)
-            if seg is None:
-                alignment[target_canonical[end]] = alignment[target_canonical[limb]].copy()
+            alignment[target_canonical[end]] = alignment[target_canonical[limb]].copy()
     leg_src = _leg_length(hs, src_canon)
     if not leg_src > 0:
         raise AddonInputError(source.name, "the source's legs have no length")
@@ -181,8 +178,9 @@ def sample_source(context, source, plan: Plan, frames: np.ndarray):
     return deltas, middles
 
 
-def pose_bases(target, plan: Plan, deltas: dict[str, Matrix], middle: Vector) -> dict[str, Matrix]:
-    """Local pose matrices (``matrix_basis``) of every target bone for one frame."""
+def pose_bases(target, plan: Plan, deltas: dict[str, Matrix], middle: Vector,
+               order: list) -> dict[str, Matrix]:
+    """Local pose matrices (``matrix_basis``) of every target bone (``order``: parents first), one frame."""
     world = target.matrix_world
     w3 = world.to_3x3().normalized()
     w3_inv = w3.inverted()
@@ -196,7 +194,6 @@ def pose_bases(target, plan: Plan, deltas: dict[str, Matrix], middle: Vector) ->
         return bone.convert_local_to_pose(matrix, bone.matrix_local, parent_matrix=posed[parent.name],
                                           parent_matrix_local=parent.matrix_local, invert=invert)
 
-    order = bone_order(target.data.bones)
     for bone in order:
         inherited = local(bone, identity, False)
         source = plan.pairs.get(bone.name)
@@ -260,14 +257,15 @@ def retarget(context, source, target, bone_map: str = "AUTO", map_path: str = ""
     frames = np.arange(start, end + 1)
     frame_orig = context.scene.frame_current
     deltas, middles = sample_source(context, source, plan, frames)
-    per_frame = [pose_bases(target, plan, d, m) for d, m in zip(deltas, middles)]
+    order = bone_order(target.data.bones)
+    per_frame = [pose_bases(target, plan, d, m, order) for d, m in zip(deltas, middles)]
     for name in plan.pairs:
         pb = target.pose.bones[name]
         if any(not c.mute and c.influence > 0 for c in pb.constraints):
             report({"WARNING"}, f"bone {name!r} has constraints, which may override the baked action")
     keyer = Keyer(target, action=bpy.data.actions.new(f"{target.name} dualgait"))
     times = frames.astype(float)
-    for bone in bone_order(target.data.bones):
+    for bone in order:
         pb = target.pose.bones[bone.name]
         loc, rot_path, rot, scale = _channels([b[bone.name] for b in per_frame], pb.rotation_mode)
         path = f'pose.bones["{bpy.utils.escape_identifier(bone.name)}"]'

@@ -54,11 +54,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(run=run_preview)
 
 
-def blender_root() -> Path:
-    """The installed ``bpy`` package's version folder (``.../bpy/5.0``), found without importing it."""
+def _require_bpy():
+    """The ``bpy`` module's import spec, or the one-line error that it is not installed."""
     spec = importlib.util.find_spec("bpy")
     if spec is None:
         raise DualgaitInputError(None, "the add-on commands need bpy (pip install 'dualgait[blender]')")
+    return spec
+
+
+def blender_root() -> Path:
+    """The installed ``bpy`` package's version folder (``.../bpy/5.0``), found without importing it."""
+    spec = _require_bpy()
     places = list(spec.submodule_search_locations or []) or [os.path.dirname(spec.origin or "")]
     for place in places:
         found = sorted(Path(place).glob(f"*/{TOOL}"))
@@ -139,7 +145,7 @@ def _operator(call, **kwargs) -> None:
 def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int | None = None,
                    truth: str | os.PathLike | None = None, engine: str = "auto") -> tuple[Path, int]:
     """Render result frame ``frame`` (default the middle one) to the PNG ``out``; (out, frame)."""
-    blender_root()
+    _require_bpy()
     import bpy
 
     from render.backends.blender import choose_engine, quiet_stdout
