@@ -6,7 +6,7 @@ import bpy
 
 from . import estimate, observation, sticks, truth
 from .cleanup import Transaction
-from .errors import AddonInputError
+from .errors import AddonInputError, reported
 from .layouts import detect
 from .results import read_result
 
@@ -25,14 +25,8 @@ def load(context, filepath, *, truth_path: str = "", observation_mode: str = "BA
          add_sticks: bool = True, report=print) -> set[str]:
     """Import the result at ``filepath`` (its folder or ``result.npz``); ``{'FINISHED'}`` or
     ``{'CANCELLED'}`` after an error report, leaving the scene as it was."""
-    try:
-        made = _load(context, filepath, truth_path, observation_mode, add_sticks, report)
-    except AddonInputError as err:
-        report({"ERROR"}, str(err))
-        return {"CANCELLED"}
-    text = ", ".join(o.name for o in made)
-    report({"INFO"}, f"Dual Gait: imported {text}")
-    return {"FINISHED"}
+    return reported(report, lambda: "imported " + ", ".join(
+        o.name for o in _load(context, filepath, truth_path, observation_mode, add_sticks, report)))
 
 
 def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
@@ -85,7 +79,7 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
 
 def load_truth(context, filepath, *, report=print) -> set[str]:
     """Add a truth armature (``truth.npz`` or BVH) beside the scene's estimate."""
-    try:
+    def work() -> str:
         checked = truth.check_truth(filepath)
         settings = context.scene.dualgait
         est = settings.estimate
@@ -96,8 +90,6 @@ def load_truth(context, filepath, *, report=print) -> set[str]:
             arm = truth.import_truth(context, filepath, checked, n_frames, name, report)
             sticks.add_sticks(arm, truth.TRUTH_RGB)
             settings.truth = arm
-    except AddonInputError as err:
-        report({"ERROR"}, str(err))
-        return {"CANCELLED"}
-    report({"INFO"}, f"Dual Gait: imported {arm.name}")
-    return {"FINISHED"}
+        return f"imported {arm.name}"
+
+    return reported(report, work)

@@ -19,6 +19,7 @@ from mathutils import Matrix
 from .animation import Keyer
 from .axes import SENSOR_WIDTH_MM, blender_cameras, continuous_quaternions, look_at_matrix, to_blender
 from .results import Result
+from .sticks import emission_material
 
 VIRTUAL_DISTANCE_M = 5.0
 VIRTUAL_HEIGHT_M = 1.2
@@ -139,20 +140,13 @@ def add_plane(context, result: Result, camera, image, name: str):
     uv = mesh.uv_layers.new(name="UVMap")
     uv.data.foreach_set("uv", np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32).ravel())
     mesh.update()
-    mat = bpy.data.materials.new(name)
-    if bpy.app.version < (5, 0):
-        mat.use_nodes = True
-    nodes = mat.node_tree.nodes
-    nodes.clear()
-    tex = nodes.new("ShaderNodeTexImage")
+    mat, emit = emission_material(name)
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
     tex.image = image
     tex.interpolation = "Closest"
     _sequence_user(tex.image_user, result.n_frames)
-    emit = nodes.new("ShaderNodeEmission")
-    out = nodes.new("ShaderNodeOutputMaterial")
     mat.node_tree.links.new(tex.outputs["Color"], emit.inputs["Color"])
-    mat.node_tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
-    nodes.active = tex  # Workbench's texture colour shows the active image node
+    mat.node_tree.nodes.active = tex  # Workbench's texture colour shows the active image node
     mesh.materials.append(mat)
     plane = bpy.data.objects.new(name, mesh)
     context.collection.objects.link(plane)

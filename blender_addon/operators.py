@@ -6,13 +6,11 @@ scene as it was when it fails (:class:`cleanup.Transaction`).
 
 from __future__ import annotations
 
-import os
-
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from .errors import AddonInputError
+from .errors import AddonInputError, atomic_path, reported
 
 OBSERVATION_ITEMS = (
     ("BACKGROUND", "Camera Background", "The silhouettes as the camera's background image"),
@@ -106,15 +104,13 @@ class DUALGAIT_OT_retarget(bpy.types.Operator):
         bone_map = self.bone_map if self.properties.is_property_set("bone_map") or not self.use_panel \
             else settings.bone_map
         map_path = self.map_path or (settings.map_path if self.use_panel else "")
-        try:
+        def work() -> None:
             source = _object(self.source, settings.estimate)
             target = _object(self.target, settings.target)
             with Transaction(context):
                 retarget(context, source, target, bone_map, map_path, report=self.report)
-        except AddonInputError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        return {"FINISHED"}
+
+        return reported(self.report, work)
 
 
 class DUALGAIT_OT_save_bone_map(bpy.types.Operator, ExportHelper):
@@ -136,7 +132,7 @@ class DUALGAIT_OT_save_bone_map(bpy.types.Operator, ExportHelper):
 
         settings = context.scene.dualgait
         bone_map = self.bone_map if self.properties.is_property_set("bone_map") else settings.bone_map
-        try:
+        def work() -> str:
             target = _object(self.target, settings.target)
             if target is None or target.type != "ARMATURE":
                 raise AddonInputError(None, "choose a target armature")
@@ -144,21 +140,11 @@ class DUALGAIT_OT_save_bone_map(bpy.types.Operator, ExportHelper):
             text = map_to_json(target.name, joints, f"bones of {target.name} ({chosen.name} map), "
                                "saved by the Dual Gait add-on")
             path = bpy.path.abspath(self.filepath)
-            tmp = f"{path}.tmp"
-            try:
-                with open(tmp, "w", encoding="utf-8") as fh:
-                    fh.write(text)
-                os.replace(tmp, path)
-            except OSError as err:
-                raise AddonInputError(path, f"cannot write: {err.strerror or err}") from None
-            finally:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
-        except AddonInputError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Dual Gait: bone map of {target.name} saved to {path}")
-        return {"FINISHED"}
+            with atomic_path(path) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+            return f"bone map of {target.name} saved to {path}"
+
+        return reported(self.report, work)
 
 
 class DUALGAIT_OT_render_preview(bpy.types.Operator, ExportHelper):
@@ -177,13 +163,10 @@ class DUALGAIT_OT_render_preview(bpy.types.Operator, ExportHelper):
     def execute(self, context):
         from .preview import render_png
 
-        try:
-            path = render_png(context.scene, self.filepath, self.engine)
-        except AddonInputError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Dual Gait: preview written to {path}")
-        return {"FINISHED"}
+        def work() -> str:
+            return f"preview written to {render_png(context.scene, self.filepath, self.engine)}"
+
+        return reported(self.report, work)
 
 
 classes = (DUALGAIT_OT_import_result, DUALGAIT_OT_import_truth, DUALGAIT_OT_retarget,

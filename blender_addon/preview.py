@@ -10,13 +10,12 @@ back afterwards.
 from __future__ import annotations
 
 import os
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import bpy
 
-from .errors import AddonInputError
+from .errors import AddonInputError, atomic_path
 
 ENGINES = ("BLENDER_WORKBENCH", "CYCLES")
 BACKGROUND_RGB = (0.05, 0.05, 0.08)
@@ -39,22 +38,16 @@ def render_png(scene, path: str | os.PathLike, engine: str = "BLENDER_WORKBENCH"
     if scene.camera is None:
         raise AddonInputError(None, "the scene has no camera (import a result first)")
     path = Path(bpy.path.abspath(str(path)))
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-        os.close(fd)
-    except OSError as err:
-        raise AddonInputError(path, f"cannot write: {err.strerror or err}") from None
     r = scene.render
     img = r.image_settings
-    try:
+    with atomic_path(path) as tmp:
         with _kept(r, ("engine", "filepath", "film_transparent", "use_file_extension")), \
                 _kept(img, ("file_format", "color_mode", "color_depth")), \
                 _kept(scene.view_settings, ("view_transform", "look")), \
                 _kept(scene.display.shading, ("light", "color_type", "background_type",
                                               "background_color")):
             r.engine = engine
-            r.filepath, r.use_file_extension, r.film_transparent = tmp, False, False
+            r.filepath, r.use_file_extension, r.film_transparent = str(tmp), False, False
             img.file_format, img.color_mode, img.color_depth = "PNG", "RGB", "8"
             scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
             if engine == "BLENDER_WORKBENCH":
@@ -66,8 +59,4 @@ def render_png(scene, path: str | os.PathLike, engine: str = "BLENDER_WORKBENCH"
             bpy.ops.render.render(write_still=True, scene=scene.name)
         if not os.path.getsize(tmp):
             raise AddonInputError(path, "Blender wrote no image")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

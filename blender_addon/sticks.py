@@ -15,18 +15,24 @@ BOX = np.array([[x, y, z] for y in (0.0, 1.0) for x, z in ((-1, -1), (1, -1), (1
 BOX_FACES = [(0, 1, 2, 3), (7, 6, 5, 4), (0, 4, 5, 1), (1, 5, 6, 2), (2, 6, 7, 3), (3, 7, 4, 0)]
 
 
-def material(name: str, rgb: tuple[float, float, float]):
-    """A flat colour: ``diffuse_color`` for Workbench, an Emission shader for Cycles and EEVEE."""
+def emission_material(name: str):
+    """A new material whose only shader is an Emission into the output; (material, emission node)."""
     mat = bpy.data.materials.new(name)
-    mat.diffuse_color = (*rgb, 1.0)
     if bpy.app.version < (5, 0):
         mat.use_nodes = True
     nodes = mat.node_tree.nodes
     nodes.clear()
     out = nodes.new("ShaderNodeOutputMaterial")
     emit = nodes.new("ShaderNodeEmission")
-    emit.inputs["Color"].default_value = (*rgb, 1.0)
     mat.node_tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    return mat, emit
+
+
+def material(name: str, rgb: tuple[float, float, float]):
+    """A flat colour: ``diffuse_color`` for Workbench, an Emission shader for Cycles and EEVEE."""
+    mat, emit = emission_material(name)
+    mat.diffuse_color = (*rgb, 1.0)
+    emit.inputs["Color"].default_value = (*rgb, 1.0)
     return mat
 
 
