@@ -30,6 +30,29 @@ def _errors(syn: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.linalg.norm(syn[:, :, None] - truth[None, None], axis=-1)
 
 
+def search_grid(model: KinematicModel, n_angles: int, n_phases: int) -> tuple[np.ndarray, np.ndarray]:
+    """The search's gait angles (``n_angles`` evenly, plus the training gaits' own, so the bound is
+    never above the best training gait) and pose phases."""
+    angles = np.sort(np.concatenate([np.linspace(0, 2 * np.pi, n_angles, endpoint=False),
+                                     model.kinematic_manifold.knots]))
+    return angles, np.linspace(0, 2 * np.pi, n_phases, endpoint=False)
+
+
+def grid_kinematics(model: KinematicModel, kappas: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """KGGM vectors z (A, P, k) of every gait coefficient (A, r) at every phase (P,)."""
+    shape = (len(kappas), len(phases))
+    return model.kggm.synthesize(np.broadcast_to(kappas[:, None], shape + kappas.shape[1:]),
+                                 np.broadcast_to(phases, shape))
+
+
+def best_on_grid(frame_err: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """For errors (A, P, F): the gait whose best phase per frame fits best in mean, the best phase
+    per gait and frame (A, F), and the per-frame optimum over both (F,), as a flat index A x P."""
+    best_phase = frame_err.argmin(axis=1)
+    per_gait = np.take_along_axis(frame_err, best_phase[:, None], axis=1)[:, 0].mean(axis=1)
+    return int(np.argmin(per_gait)), best_phase, frame_err.reshape(-1, frame_err.shape[-1]).argmin(axis=0)
+
+
 def lower_bound(model: KinematicModel, motion: str | os.PathLike, n_angles: int = 180,
                 n_phases: int = 60) -> dict:
     """ERR-I of (a) the best training gait, (b) the manifold optimum (LEB), (c) the mean gait.
@@ -48,27 +71,21 @@ def lower_bound(model: KinematicModel, motion: str | os.PathLike, n_angles: int 
     offsets = walk.motion.skeleton.offsets * unit
     truth = np.concatenate([_hip_relative(model, c.motion.local_rotations(), offsets)
                             for c in walk.cycles])  # (F, 15, 3)
-    angles = np.sort(np.concatenate([np.linspace(0, 2 * np.pi, n_angles, endpoint=False),
-                                     model.kinematic_manifold.knots]))  # the training gaits too
+    angles, phases = search_grid(model, n_angles, n_phases)
     kappas = {"training": model.kggm.gait_coefs_, "manifold": model.kinematic_manifold(angles),
               "mean": model.kggm.gait_coefs_.mean(axis=0, keepdims=True)}
-    phases = np.linspace(0, 2 * np.pi, n_phases, endpoint=False)
     rows, per_frame = {}, None
     for name, kap in kappas.items():
-        z = model.kggm.synthesize(np.broadcast_to(kap[:, None], (len(kap), n_phases, kap.shape[1])),
-                                  np.broadcast_to(phases, (len(kap), n_phases)))
+        z = grid_kinematics(model, kap, phases)
         syn = _hip_relative(model, model.space.decode(z), offsets)  # (A, P, 15, 3)
         err = _errors(syn, truth)  # (A, P, F, J)
         frame_err = err.mean(axis=-1)  # (A, P, F)
-        best_phase = frame_err.argmin(axis=1)  # (A, F)
-        per_gait = np.take_along_axis(frame_err, best_phase[:, None], axis=1)[:, 0].mean(axis=1)
-        a = int(np.argmin(per_gait))
+        a, best_phase, best = best_on_grid(frame_err)
         joints = err[a, best_phase[a], np.arange(truth.shape[0])].mean(axis=0) * 1000
         rows[name] = {"gait": a, "per_joint_mm": joints.round(2).tolist(),
                       "mean_mm": round(float(joints.mean()), 2)}
         if name == "manifold":
             rows[name]["gait_angle"] = float(angles[a])
-            best = frame_err.reshape(-1, truth.shape[0]).argmin(axis=0)
             per_frame = {"gait_angle": angles[best // n_phases].round(4).tolist(),
                          "phase": phases[best % n_phases].round(4).tolist(),
                          "err_mm": (frame_err.reshape(-1, truth.shape[0]).min(axis=0) * 1000)

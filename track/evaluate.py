@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from model.dual import DualGaitModel, canonical_indices
+from model.lowerbound import best_on_grid, grid_kinematics, search_grid
 from render.errors import DualgaitInputError
 from render.motion.rotations import axis_rotation
 from render.motion.skeletons import CANONICAL_JOINTS
@@ -148,23 +149,19 @@ def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: 
     Also the per-frame optimum (angle and phase per frame), whose angle is the
     reference of the gait error.
     """
-    km = model.kinematic_manifold
-    angles = np.sort(np.concatenate([np.linspace(0, TAU, n_angles, endpoint=False), km.knots]))
-    phases = np.linspace(0, TAU, n_phases, endpoint=False)
-    kap = np.broadcast_to(km(angles)[:, None], (len(angles), n_phases, km(0.0).shape[-1]))
-    syn = map_skeleton(_joints(model, model.kggm.synthesize(kap, np.broadcast_to(
-        phases, (len(angles), n_phases)))), lengths).astype(np.float32)  # (A, P, 15, 3)
+    angles, phases = search_grid(model, n_angles, n_phases)
+    z = grid_kinematics(model, model.kinematic_manifold(angles), phases)
+    syn = map_skeleton(_joints(model, z), lengths).astype(np.float32)  # (A, P, 15, 3)
     frame_err = np.empty((len(angles), n_phases, len(truth_body)), np.float32)
-    for s in range(0, len(truth_body), 32):
+    for s in range(0, len(truth_body), 32):  # frames in chunks: (A, P, 32, 15) at a time
         t = truth_body[s:s + 32].astype(np.float32)
         frame_err[:, :, s:s + 32] = np.linalg.norm(syn[:, :, None] - t[None, None], axis=-1).mean(-1)
-    best_phase = frame_err.min(axis=1)  # (A, F)
-    a = int(np.argmin(best_phase.mean(axis=1)))
-    flat = frame_err.reshape(-1, len(truth_body))
-    best = flat.argmin(axis=0)
-    return {"leb_mm": float(best_phase[a].mean() * 1000), "gait_angle": float(angles[a]),
+    a, best_phase, best = best_on_grid(frame_err)
+    frames = np.arange(len(truth_body))
+    return {"leb_mm": float(frame_err[a, best_phase[a], frames].mean() * 1000),
+            "gait_angle": float(angles[a]),
             "per_frame_angle": angles[best // n_phases], "per_frame_phase": phases[best % n_phases],
-            "per_frame_mm": flat.min(axis=0) * 1000.0}
+            "per_frame_mm": frame_err.reshape(-1, len(truth_body))[best, frames] * 1000.0}
 
 
 def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None,
