@@ -18,10 +18,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from assets import default_motions  # noqa: E402
-from model.fit import fit_dual_model  # noqa: E402
-from render.characters import default_characters  # noqa: E402
-from render.dataset import load_training, render_training  # noqa: E402
+from dualgait.assets import default_motions  # noqa: E402
+from dualgait.model.fit import fit_dual_model  # noqa: E402
+from dualgait.render.characters import default_characters  # noqa: E402
+from dualgait.render.dataset import load_training, render_training  # noqa: E402
 
 
 def main(argv: list[str]) -> int:

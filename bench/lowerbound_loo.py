@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.lowerbound import leave_one_gait_out  # noqa: E402
+from dualgait.model.lowerbound import leave_one_gait_out  # noqa: E402
 
 LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in range(1, 13)] + \
     [f"08_{i:02d}" for i in range(1, 12)]

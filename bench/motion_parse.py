@@ -15,8 +15,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from render.motion.bvh import read_bvh  # noqa: E402
-from render.motion.report import inspect_motion  # noqa: E402
+from dualgait.render.motion.bvh import read_bvh  # noqa: E402
+from dualgait.render.motion.report import inspect_motion  # noqa: E402
 
 BUDGET_S = 5.0
 

@@ -22,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from assets import default_motions  # noqa: E402
-from render.characters import default_characters  # noqa: E402
-from render.dataset import RenderConfig, render_training  # noqa: E402
+from dualgait.assets import default_motions  # noqa: E402
+from dualgait.render.characters import default_characters  # noqa: E402
+from dualgait.render.dataset import RenderConfig, render_training  # noqa: E402
 
 TARGETS_S = {"raster": 60.0, "bpy": 600.0}
 

@@ -20,13 +20,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from assets import default_motions  # noqa: E402
-from render.backends.raster import render_masks as raster_masks  # noqa: E402
-from render.camera import DEFAULT_VIEWS, view_camera  # noqa: E402
-from render.characters import default_characters, load_character  # noqa: E402
-from render.motion.walks import load_walk  # noqa: E402
-from render.retarget import retarget  # noqa: E402
-from render.skinning import ground, skin  # noqa: E402
+from dualgait.assets import default_motions  # noqa: E402
+from dualgait.render.backends.raster import render_masks as raster_masks  # noqa: E402
+from dualgait.render.camera import DEFAULT_VIEWS, view_camera  # noqa: E402
+from dualgait.render.characters import default_characters, load_character  # noqa: E402
+from dualgait.render.motion.walks import load_walk  # noqa: E402
+from dualgait.render.retarget import retarget  # noqa: E402
+from dualgait.render.skinning import ground, skin  # noqa: E402
 
 
 def workload(n_frames: int, size: int):
@@ -52,8 +52,8 @@ def main(argv: list[str]) -> int:
                     "workbench, cycles")
     args = ap.parse_args(argv)
     try:
-        from render.backends.blender import choose_engine
-        from render.backends.blender import render_masks as bpy_masks
+        from dualgait.render.backends.blender import choose_engine
+        from dualgait.render.backends.blender import render_masks as bpy_masks
     except ImportError as err:
         print(f"bench: bpy is not available ({err})", file=sys.stderr)
         return 2

@@ -21,13 +21,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from assets import default_motions  # noqa: E402
-from render.backends import get_backend  # noqa: E402
-from render.camera import view_camera  # noqa: E402
-from render.characters import default_characters, load_character  # noqa: E402
-from render.motion.walks import load_walk  # noqa: E402
-from render.retarget import retarget  # noqa: E402
-from render.skinning import ground, skin  # noqa: E402
+from dualgait.assets import default_motions  # noqa: E402
+from dualgait.render.backends import get_backend  # noqa: E402
+from dualgait.render.camera import view_camera  # noqa: E402
+from dualgait.render.characters import default_characters, load_character  # noqa: E402
+from dualgait.render.motion.walks import load_walk  # noqa: E402
+from dualgait.render.retarget import retarget  # noqa: E402
+from dualgait.render.skinning import ground, skin  # noqa: E402
 
 
 def _best(fn, repeats: int) -> float:
@@ -44,7 +44,7 @@ def _gl_renderer() -> str:
     try:
         from OpenGL import GL
 
-        from render.backends import gl
+        from dualgait.render.backends import gl
 
         ctx = next(iter(gl._contexts.values()))
         ctx.renderer._platform.make_current()
@@ -74,7 +74,7 @@ def main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     gl_fn = get_backend("pyrender")
     t_import = time.perf_counter() - t0
-    from render.backends import gl
+    from dualgait.render.backends import gl
 
     t0 = time.perf_counter()
     gl_masks = gl_fn(V[:1], c.faces, cams[:1])

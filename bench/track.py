@@ -27,16 +27,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from assets import default_motions  # noqa: E402
-from model.dual import load_model  # noqa: E402
-from model.fit import fit_dual_model  # noqa: E402
-from render.characters import default_characters  # noqa: E402
-from render.dataset import load_training, render_training  # noqa: E402
-from render.sequence import SequenceCamera, render_sequence  # noqa: E402
-from track.evaluate import evaluate, load_truth  # noqa: E402
-from track.globalmotion import load_camera  # noqa: E402
-from track.observe import from_folder  # noqa: E402
-from track.tracker import GaitTracker  # noqa: E402
+from dualgait.assets import default_motions  # noqa: E402
+from dualgait.model.dual import load_model  # noqa: E402
+from dualgait.model.fit import fit_dual_model  # noqa: E402
+from dualgait.render.characters import default_characters  # noqa: E402
+from dualgait.render.dataset import load_training, render_training  # noqa: E402
+from dualgait.render.sequence import SequenceCamera, render_sequence  # noqa: E402
+from dualgait.track.evaluate import evaluate, load_truth  # noqa: E402
+from dualgait.track.globalmotion import load_camera  # noqa: E402
+from dualgait.track.observe import from_folder  # noqa: E402
+from dualgait.track.tracker import GaitTracker  # noqa: E402
 
 TRIALS = "02_01,02_02,05_01,06_01,07_01,07_03,07_06,08_01,08_03,08_06"
 DEVELOPMENT = {"02_01", "07_01", "08_01"}

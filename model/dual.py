@@ -15,14 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from model.gait_map import RBFGaitMap, project_to_manifold
-from model.kggm import KGGM, KinematicSpace
-from model.manifold import ViewManifold, closed_spline_manifold, enforce_topology, shortest_gait_tour
-from model.vggm import VGGM
-from render.errors import DualgaitInputError
-from render.io import atomic_savez
-from render.motion.bvh import Skeleton
-from render.motion.skeletons import CANONICAL_JOINTS
+from dualgait.model.gait_map import RBFGaitMap, project_to_manifold
+from dualgait.model.kggm import KGGM, KinematicSpace
+from dualgait.model.manifold import ViewManifold, closed_spline_manifold, enforce_topology, shortest_gait_tour
+from dualgait.model.vggm import VGGM
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_savez
+from dualgait.render.motion.bvh import Skeleton
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 
 MODEL_FORMAT = "dualgait-model"
 MODEL_VERSION = 1

@@ -7,16 +7,16 @@ from typing import Sequence
 
 import numpy as np
 
-from model.dual import DualGaitModel, KinematicModel
-from model.kggm import KGGM, KinematicSpace
-from model.vggm import VGGM
-from render.dataset import TrainingSet, training_skeleton
-from render.errors import DualgaitInputError
-from render.motion.bvh import Skeleton
-from render.motion.cycles import GaitCycle
-from render.motion.fk import motion_unit
-from render.motion.skeletons import detect_layout
-from render.silhouette import signed_distance
+from dualgait.model.dual import DualGaitModel, KinematicModel
+from dualgait.model.kggm import KGGM, KinematicSpace
+from dualgait.model.vggm import VGGM
+from dualgait.render.dataset import TrainingSet, training_skeleton
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Skeleton
+from dualgait.render.motion.cycles import GaitCycle
+from dualgait.render.motion.fk import motion_unit
+from dualgait.render.motion.skeletons import detect_layout
+from dualgait.render.silhouette import signed_distance
 
 
 def select(names: Sequence[str], wanted: Sequence[str] | int | None, what: str) -> list[int]:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.kggm import _check_fitted
-from model.manifold import ClosedCurve
+from dualgait.model.kggm import _check_fitted
+from dualgait.model.manifold import ClosedCurve
 
 
 class RBFGaitMap:

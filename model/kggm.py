@@ -6,11 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from model.kernels import rbf_pose_kernel
-from model.tensor import left_singular
-from render.motion.bvh import Skeleton
-from render.motion.fk import chain_transforms
-from render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
+from dualgait.model.kernels import rbf_pose_kernel
+from dualgait.model.tensor import left_singular
+from dualgait.render.motion.bvh import Skeleton
+from dualgait.render.motion.fk import chain_transforms
+from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
 
 
 def fit_gait_mappings(Z: np.ndarray, psi: np.ndarray, reg: float) -> np.ndarray:

@@ -13,11 +13,11 @@ import os
 
 import numpy as np
 
-from model.dual import KinematicModel, canonical_indices
-from render.errors import DualgaitInputError
-from render.motion.fk import motion_unit
-from render.motion.skeletons import CANONICAL_JOINTS
-from render.motion.walks import load_walk
+from dualgait.model.dual import KinematicModel, canonical_indices
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.fk import motion_unit
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS
+from dualgait.render.motion.walks import load_walk
 
 
 def _hip_relative(model: KinematicModel, rot: np.ndarray, offsets_m: np.ndarray) -> np.ndarray:
@@ -114,7 +114,7 @@ def leave_one_gait_out(paths: list[str | os.PathLike]) -> tuple[list[str], np.nd
 
     Returns the held-out names and their (a), (b), (c) mean ERR-I rows (n, 3) in mm.
     """
-    from model.fit import fit_kinematic_model
+    from dualgait.model.fit import fit_kinematic_model
 
     walks = {os.fspath(p): load_walk(p) for p in paths}
     names = [p for p, w in walks.items() if w.cycles]

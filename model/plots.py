@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.dual import DualGaitModel
+from dualgait.model.dual import DualGaitModel
 
 
 def _plane(points: np.ndarray) -> np.ndarray:

@@ -6,9 +6,9 @@ from typing import Sequence
 
 import numpy as np
 
-from model.kernels import rbf_pose_kernel
-from model.kggm import _check_fitted
-from model.tensor import left_singular, mode_dot, randomized_left_singular
+from dualgait.model.kernels import rbf_pose_kernel
+from dualgait.model.kggm import _check_fitted
+from dualgait.model.tensor import left_singular, mode_dot, randomized_left_singular
 
 
 class VGGM:

@@ -32,9 +32,9 @@ from typing import Sequence
 
 import numpy as np
 
-from render.characters import Character
-from render.errors import DualgaitInputError
-from render.retarget import PosedSkeleton
+from dualgait.render.characters import Character
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.retarget import PosedSkeleton
 
 #: glTF (Y up) to Blender (Z up), as the glTF importer converts.
 GLTF_TO_BLENDER = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
@@ -70,7 +70,7 @@ def ours_to_blender(glb_path: str | os.PathLike, character: Character) -> np.nda
     vertices to ``character.vertices`` (same vertex order, as both come from
     the same file or the same rig export).
     """
-    from render.gltf import read_skinned_gltf
+    from dualgait.render.gltf import read_skinned_gltf
 
     raw = read_skinned_gltf(glb_path)["vertices"]
     if raw.shape != character.vertices.shape:

@@ -73,3 +73,9 @@ def view_camera(view_deg: float, target: np.ndarray, distance: float = 5.0,
     R, t = look_at(eye, target)
     f = focal_px if focal_px is not None else 100.0 * distance
     return Camera(intrinsics(width, height, f), R, t, width, height)
+
+
+def body_view_deg(hip: np.ndarray, heading: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """Azimuth of the camera (centres ``eye``) seen from the walker, less their heading, in [0, 360)."""
+    d = eye - hip
+    return np.degrees(np.arctan2(d[:, 0], d[:, 2]) - heading) % 360.0

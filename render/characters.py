@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.motion.rotations import axis_rotation
-from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layout_from_json
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.rotations import axis_rotation
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layout_from_json
 
 CHARACTER_SUFFIXES = (".npz", ".glb", ".gltf", ".fbx", ".blend")
 
@@ -86,7 +86,7 @@ def _via_blender(path: Path) -> dict:
     """FBX and .blend characters: Blender converts them to glTF, which is read as usual."""
     import tempfile
 
-    from render.gltf import read_skinned_gltf
+    from dualgait.render.gltf import read_skinned_gltf
     try:
         import bpy
     except ImportError:
@@ -136,7 +136,7 @@ def load_character(path: str | os.PathLike, bone_map: str | os.PathLike | Layout
     :class:`Layout` or a JSON file, see :func:`layout_from_json`); without one
     the known layouts (CMU, Daz, Mixamo, Rigify) are tried.
     """
-    from render.gltf import read_skinned_gltf
+    from dualgait.render.gltf import read_skinned_gltf
 
     path = Path(path)
     if not path.is_file():

@@ -38,16 +38,16 @@ from typing import Sequence
 
 import numpy as np
 
-from render.camera import DEFAULT_VIEWS, view_camera
-from render.characters import Character, load_character
-from render.errors import DualgaitInputError
-from render.io import atomic_savez, atomic_write_text
-from render.motion.bvh import Motion, Skeleton
-from render.motion.cycles import GaitCycle
-from render.motion.fk import canonical_positions
-from render.motion.skeletons import CANONICAL_JOINTS
-from render.motion.walks import load_walk
-from render.silhouette import NORMALIZED_SHAPE, normalize_silhouette, signed_distance
+from dualgait.render.camera import DEFAULT_VIEWS, view_camera
+from dualgait.render.characters import Character, load_character
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_savez, atomic_write_text
+from dualgait.render.motion.bvh import Motion, Skeleton
+from dualgait.render.motion.cycles import GaitCycle
+from dualgait.render.motion.fk import canonical_positions
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS
+from dualgait.render.motion.walks import load_walk
+from dualgait.render.silhouette import NORMALIZED_SHAPE, normalize_silhouette, signed_distance
 
 FORMAT = "dualgait-training"
 VERSION = 1
@@ -100,9 +100,9 @@ def shard_name(gait: int, shape: int) -> str:
 
 def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> dict[str, np.ndarray]:
     """Normalized silhouettes (V, N, H, W) of one gait on one character, with their cameras."""
-    from render.backends import get_backend
-    from render.retarget import retarget
-    from render.skinning import ground, skin
+    from dualgait.render.backends import get_backend
+    from dualgait.render.retarget import retarget
+    from dualgait.render.skinning import ground, skin
 
     pose = ground(character, retarget(cycle, character))
     verts = skin(character, pose)
@@ -145,7 +145,7 @@ def _shard_ok(path: Path, config: RenderConfig) -> bool:
 
 def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict[str, np.ndarray]:
     """The ``kinematics.npz`` arrays for the training gaits (see the module docstring)."""
-    from render.motion.fk import motion_unit
+    from dualgait.render.motion.fk import motion_unit
 
     sk = cycles[0].motion.skeleton
     if any(c.motion.skeleton.names != sk.names for c in cycles):
@@ -171,7 +171,7 @@ def _versions(backend: str) -> dict[str, str]:
     import cv2
     import scipy
 
-    from render.io import package_version
+    from dualgait.render.io import package_version
 
     out = {"dualgait": package_version(), "python": platform.python_version(),
            "numpy": np.__version__, "scipy": scipy.__version__, "opencv": cv2.__version__}

@@ -11,7 +11,7 @@ from typing import Iterator
 
 import numpy as np
 
-from render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError
 
 
 @contextmanager

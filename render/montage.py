@@ -7,7 +7,7 @@ import os
 import cv2
 import numpy as np
 
-from render.io import atomic_imwrite
+from dualgait.render.io import atomic_imwrite
 
 
 def montage(masks: np.ndarray, columns: int, pad: int = 2) -> np.ndarray:

@@ -16,9 +16,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.io import atomic_path
-from render.silhouette import opengait_silhouette
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_path
+from dualgait.render.silhouette import opengait_silhouette
 
 
 def _write(path: Path, frames: np.ndarray) -> None:
@@ -29,7 +29,7 @@ def _write(path: Path, frames: np.ndarray) -> None:
 
 def export_training(dataset: str | os.PathLike, out: str | os.PathLike) -> int:
     """Write every (gait, shape, view) pose sequence of a training set; returns files written."""
-    from render.dataset import load_training
+    from dualgait.render.dataset import load_training
 
     data = load_training(dataset)
     gaits = [str(g) for g in data.kinematics["gait_names"]]

@@ -18,11 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.characters import Character
-from render.errors import DualgaitInputError
-from render.motion.bvh import Motion
-from render.motion.fk import chain_transforms, forward_kinematics
-from render.motion.skeletons import detect_layout
+from dualgait.render.characters import Character
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Motion
+from dualgait.render.motion.fk import chain_transforms, forward_kinematics
+from dualgait.render.motion.skeletons import detect_layout
 
 LIMB_SEGMENTS = [(f"{s}{a}", f"{s}{b}") for s in "lr" for a, b in
                  (("thigh", "knee"), ("knee", "foot"), ("foot", "toe"), ("shoulder", "elbow"),
@@ -126,7 +126,7 @@ def retarget(motion: Motion, character: Character, bone_map: BoneMap | None = No
 
 
 def _skeleton_of(character: Character):
-    from render.motion.bvh import Skeleton
+    from dualgait.render.motion.bvh import Skeleton
 
     return Skeleton(character.joint_names, character.joint_parents, character.joint_heads,
                     tuple(() for _ in character.joint_names))

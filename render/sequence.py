@@ -21,16 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from render.camera import Camera, intrinsics, look_at
-from render.characters import load_character
-from render.errors import DualgaitInputError
-from render.io import atomic_imwrite, atomic_savez
-from render.motion.artefacts import drop_artefacts
-from render.motion.bvh import read_bvh
-from render.motion.cycles import find_cycles, resample_motion
-from render.motion.fk import canonical_positions
-from render.motion.local import to_local, walking_heading
-from render.motion.skeletons import CANONICAL_JOINTS
+from dualgait.render.camera import Camera, body_view_deg, intrinsics, look_at
+from dualgait.render.characters import load_character
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_imwrite, atomic_savez
+from dualgait.render.motion.artefacts import drop_artefacts
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.cycles import find_cycles, resample_motion
+from dualgait.render.motion.fk import canonical_positions
+from dualgait.render.motion.local import to_local, walking_heading
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 
 
 @dataclass(frozen=True)
@@ -75,12 +75,6 @@ def _cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: SequenceCam
     return cams
 
 
-def body_view_deg(hip: np.ndarray, heading: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """Azimuth of the camera (centres ``eye``) seen from the walker, less their heading, in [0, 360)."""
-    d = eye - hip
-    return np.degrees(np.arctan2(d[:, 0], d[:, 2]) - heading) % 360.0
-
-
 def render_sequence(motion_path: str | os.PathLike, character_path: str | os.PathLike,
                     out: str | os.PathLike, camera: SequenceCamera = SequenceCamera(),
                     fps: float = 30.0, backend: str = "raster", progress: bool = True,
@@ -88,9 +82,9 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``."""
     from tqdm import tqdm
 
-    from render.backends import get_backend
-    from render.retarget import retarget
-    from render.skinning import ground, skin
+    from dualgait.render.backends import get_backend
+    from dualgait.render.retarget import retarget
+    from dualgait.render.skinning import ground, skin
 
     if not fps > 0:
         raise DualgaitInputError(None, "--fps must be > 0")
@@ -140,6 +134,6 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
 
 
 def _slice(pose, sl: slice):
-    from render.retarget import PosedSkeleton
+    from dualgait.render.retarget import PosedSkeleton
 
     return PosedSkeleton(pose.rotations[sl], pose.positions[sl])

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
-from render.characters import Character
-from render.retarget import PosedSkeleton
+from dualgait.render.characters import Character
+from dualgait.render.retarget import PosedSkeleton
 
 
 def skin_matrix(character: Character) -> sparse.csr_matrix:

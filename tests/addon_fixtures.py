@@ -13,15 +13,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from assets import default_motions
-from render.characters import default_characters
-from render.motion.bvh import read_bvh, write_bvh
-from render.sequence import SequenceCamera, render_sequence
-from track.evaluate import evaluate, json_safe, load_truth
-from track.globalmotion import load_camera
-from track.observe import from_arrays
-from track.result import save_result
-from track.tracker import GaitTracker
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters
+from dualgait.render.motion.bvh import read_bvh, write_bvh
+from dualgait.render.sequence import SequenceCamera, render_sequence
+from dualgait.track.evaluate import evaluate, json_safe, load_truth
+from dualgait.track.globalmotion import load_camera
+from dualgait.track.observe import from_arrays
+from dualgait.track.result import save_result
+from dualgait.track.tracker import GaitTracker
 
 FPS = 30.0
 SOURCE_FRAMES = 240  # 2 s of the 120 fps default gait: one whole cycle, 60 frames at 30 fps

@@ -53,8 +53,8 @@ RUNS = ["02_03"] + [f"09_{i:02d}" for i in range(1, 12)]
 @pytest.fixture(scope="session")
 def default_walk():
     """The first embedded default gait (no shared data needed)."""
-    from assets import default_motions
-    from render.motion.bvh import read_bvh
+    from dualgait.assets import default_motions
+    from dualgait.render.motion.bvh import read_bvh
 
     return read_bvh(default_motions()[0])
 
@@ -67,10 +67,10 @@ def cmu_dir_or_none(cmu_dir):
 @pytest.fixture(scope="session")
 def tracking_model(tmp_path_factory):
     """A small dual model (8 default gaits x 3 characters x 12 views) and its file, for tracking tests."""
-    from assets import default_motions
-    from model.fit import fit_dual_model
-    from render.characters import default_characters
-    from render.dataset import load_training, render_training
+    from dualgait.assets import default_motions
+    from dualgait.model.fit import fit_dual_model
+    from dualgait.render.characters import default_characters
+    from dualgait.render.dataset import load_training, render_training
 
     out = tmp_path_factory.mktemp("tracking_model")
     render_training(default_motions()[:8], default_characters()[:3], out / "train", workers=2, progress=False)
@@ -82,9 +82,9 @@ def tracking_model(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tracking_sequence(tmp_path_factory):
     """A default gait and a character that the tracking model never saw, orbiting camera, 30 fps."""
-    from assets import default_motions
-    from render.characters import default_characters
-    from render.sequence import SequenceCamera, render_sequence
+    from dualgait.assets import default_motions
+    from dualgait.render.characters import default_characters
+    from dualgait.render.sequence import SequenceCamera, render_sequence
 
     out = tmp_path_factory.mktemp("tracking_sequence")
     render_sequence(default_motions()[12], default_characters()[4], out,

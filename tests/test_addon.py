@@ -16,7 +16,7 @@ import pytest
 
 from tests.addon_fixtures import FLAGGED, make_result
 from tests.helpers import CHAIN_BVH
-from track.cli import main
+from dualgait.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 GODOT = "characters/extra/godot_male_base_mesh/male_base_mesh.glb"
@@ -41,7 +41,7 @@ def arrays(tracked):
 @pytest.fixture
 def blank(bpy):
     """An empty scene with the add-on registered."""
-    import blender_addon
+    from dualgait import blender_addon
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blender_addon.register()
@@ -64,7 +64,7 @@ def _import_rig(bpy, path):
 
 def _sample(bpy, armatures, joints, times):
     """World joint positions (T, J, 3), Blender frame, per armature: ``joints(ob, name)`` gives one."""
-    from blender_addon.layouts import CANONICAL_JOINTS
+    from dualgait.blender_addon.layouts import CANONICAL_JOINTS
 
     scene = bpy.context.scene
     out = [[] for _ in armatures]
@@ -92,7 +92,7 @@ def _snapshot(bpy):
 
 
 def test_bone_maps_are_a_copy_of_the_projects(bpy):
-    from blender_addon.layouts import MAPS_DIR, builtin_maps
+    from dualgait.blender_addon.layouts import MAPS_DIR, builtin_maps
 
     ours = sorted(p.name for p in MAPS_DIR.glob("*.json"))
     assert ours == sorted(p.name for p in (REPO / "assets" / "bone_maps").glob("*.json"))
@@ -103,8 +103,8 @@ def test_bone_maps_are_a_copy_of_the_projects(bpy):
 
 
 def test_bone_maps_resolve_as_the_render_package(bpy):
-    from blender_addon.layouts import detect
-    from render.motion.skeletons import detect_layout
+    from dualgait.blender_addon.layouts import detect
+    from dualgait.render.motion.skeletons import detect_layout
 
     cmu = ["Hips", "LHipJoint", "RHipJoint", "Spine1", "Head", "LeftArm", "LeftForeArm", "LeftHand",
            "RightArm", "RightForeArm", "RightHand", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg",
@@ -135,7 +135,7 @@ def test_import_gives_an_action_with_the_results_frames_and_fps(blank, tracked, 
 
 
 def test_bones_sit_on_the_results_joints_within_a_centimetre(blank, tracked, arrays):
-    from blender_addon.truth import joint_position
+    from dualgait.blender_addon.truth import joint_position
 
     settings = _import(blank, tracked)
     frames = np.arange(0, len(arrays["phase"]), 4)
@@ -148,7 +148,7 @@ def test_bones_sit_on_the_results_joints_within_a_centimetre(blank, tracked, arr
 
 def test_a_bvh_truth_is_timed_to_the_scene(blank, tracked):
     """The 120 fps source walk as the truth: its 240 frames span the result's 60 at 30 fps."""
-    from blender_addon.truth import joint_position
+    from dualgait.blender_addon.truth import joint_position
 
     settings = _import(blank, tracked, truth_path="")
     assert blank.ops.dualgait.import_truth(filepath=str(tracked[0].parent / "walk.bvh")) == {"FINISHED"}
@@ -162,7 +162,7 @@ def test_a_bvh_truth_is_timed_to_the_scene(blank, tracked):
 
 
 def test_latents_are_keyed_per_frame_and_summarised(blank, tracked, arrays):
-    from blender_addon.panel import frame_summary
+    from dualgait.blender_addon.panel import frame_summary
 
     est = _import(blank, tracked).estimate
     err1 = json.loads((tracked[0] / "evaluation.json").read_text())["per_frame"]["err1_mm"]
@@ -194,7 +194,7 @@ def test_latents_are_keyed_per_frame_and_summarised(blank, tracked, arrays):
 
 def test_a_null_error_is_keyed_as_not_evaluated(blank, tracked, tmp_path):
     """Strict JSON writes a NaN error as null: keyed -1, shown "not evaluated", left out of the mean."""
-    from blender_addon.panel import frame_summary
+    from dualgait.blender_addon.panel import frame_summary
 
     result = tmp_path / "result"
     shutil.copytree(tracked[0], result)
@@ -213,7 +213,7 @@ def test_a_null_error_is_keyed_as_not_evaluated(blank, tracked, tmp_path):
 
 
 def test_panel_draws(blank, tracked):
-    from blender_addon.panel import DUALGAIT_PT_panel
+    from dualgait.blender_addon.panel import DUALGAIT_PT_panel
 
     class Layout:  # records what draw() asks for
         def __init__(self):
@@ -264,11 +264,11 @@ def test_camera_reproduces_the_recorded_one(blank, tracked, arrays):
 
 def _retarget_and_compare(bpy, tracked, rig_path, bone_map):
     """Retarget the estimate onto the rig at ``rig_path``; return the measures the tests check."""
-    from blender_addon.truth import joint_position
-    from render.characters import load_character
-    from render.motion.bvh import read_bvh
-    from render.motion.fk import forward_kinematics
-    from render.retarget import build_bone_map, retarget
+    from dualgait.blender_addon.truth import joint_position
+    from dualgait.render.characters import load_character
+    from dualgait.render.motion.bvh import read_bvh
+    from dualgait.render.motion.fk import forward_kinematics
+    from dualgait.render.retarget import build_bone_map, retarget
 
     settings = _import(bpy, tracked, truth_path="", observation="NONE", sticks=False)
     rig = _import_rig(bpy, rig_path)
@@ -358,7 +358,7 @@ def test_retarget_onto_the_rigify_character(blank, tracked, shared_data):
 
 def test_retarget_onto_a_copy_of_itself_is_the_identity(blank, tracked):
     """A BVH-imported target (Euler channels in each joint's order) reproduces the source exactly."""
-    from blender_addon.truth import joint_position
+    from dualgait.blender_addon.truth import joint_position
 
     settings = _import(blank, tracked, truth_path="", observation="NONE", sticks=False)
     est = settings.estimate
@@ -374,8 +374,8 @@ def test_retarget_onto_a_copy_of_itself_is_the_identity(blank, tracked):
 
 
 def test_bone_map_saved_as_json_loads_back(blank, tracked, shared_data, tmp_path):
-    from blender_addon.layouts import load_map
-    from render.motion.skeletons import layout_from_json
+    from dualgait.blender_addon.layouts import load_map
+    from dualgait.render.motion.skeletons import layout_from_json
 
     settings = _import(blank, tracked, truth_path="", observation="NONE", sticks=False)
     rig = _import_rig(blank, shared_data / GODOT)
@@ -414,9 +414,9 @@ def test_bad_inputs_are_operator_errors_and_leave_the_scene_as_it_was(blank, tra
 
 
 def test_a_failure_half_way_removes_what_was_built(blank, tracked, monkeypatch):
-    import blender_addon.importer as importer
-    import blender_addon.retarget as retarget
-    from blender_addon.errors import AddonInputError
+    import dualgait.blender_addon.importer as importer
+    import dualgait.blender_addon.retarget as retarget
+    from dualgait.blender_addon.errors import AddonInputError
 
     real_truth, real_channels = importer.truth.import_truth, retarget._channels
 
@@ -449,9 +449,9 @@ def test_a_failure_half_way_removes_what_was_built(blank, tracked, monkeypatch):
 
 
 def test_an_uncalibrated_result_walks_in_place_with_a_virtual_camera(blank, tmp_path, tracking_model):
-    from blender_addon.estimate import ANKLE_HEIGHT_M
-    from blender_addon.truth import joint_position
-    from render.motion.bvh import read_bvh
+    from dualgait.blender_addon.estimate import ANKLE_HEIGHT_M
+    from dualgait.blender_addon.truth import joint_position
+    from dualgait.render.motion.bvh import read_bvh
 
     result, _ = make_result(tmp_path, tracking_model[0], calibrated=False)
     with np.load(result / "result.npz") as d:
@@ -478,7 +478,7 @@ def test_an_uncalibrated_result_walks_in_place_with_a_virtual_camera(blank, tmp_
 
 
 def test_unregister_then_register_twice(blank, tracked):
-    import blender_addon
+    from dualgait import blender_addon
 
     menu = blank.types.TOPBAR_MT_file_import
     blender_addon.unregister()
@@ -495,7 +495,7 @@ def test_unregister_then_register_twice(blank, tracked):
 
 
 def test_addon_build_makes_a_zip_blenders_validator_accepts(bpy, tmp_path, capsys):
-    from track.addon_cli import TAGS, TOOL, blender_root
+    from dualgait.cli.addon import TAGS, TOOL, blender_root
 
     out = tmp_path / "dualgait.zip"
     assert main(["addon", "build", "--out", str(out)]) == 0

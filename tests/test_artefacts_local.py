@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.motion.artefacts import artefact_frames, drop_artefacts
-from render.motion.bvh import Motion, read_bvh
-from render.motion.fk import canonical_positions, forward_kinematics
-from render.motion.local import root_channels, to_local
-from render.motion.rotations import axis_rotation, euler_to_matrix, heading_angle, matrix_to_euler
+from dualgait.render.motion.artefacts import artefact_frames, drop_artefacts
+from dualgait.render.motion.bvh import Motion, read_bvh
+from dualgait.render.motion.fk import canonical_positions, forward_kinematics
+from dualgait.render.motion.local import root_channels, to_local
+from dualgait.render.motion.rotations import axis_rotation, euler_to_matrix, heading_angle, matrix_to_euler
 
 
 def test_mb_tpose_frame_and_daz_blend_are_detected(cmu_dir):

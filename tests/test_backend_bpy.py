@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.camera import Camera, view_camera
-from render.characters import default_characters, load_character
-from render.motion.walks import load_walk
-from render.retarget import retarget
-from render.skinning import ground, skin
+from dualgait.assets import default_motions
+from dualgait.render.camera import Camera, view_camera
+from dualgait.render.characters import default_characters, load_character
+from dualgait.render.motion.walks import load_walk
+from dualgait.render.retarget import retarget
+from dualgait.render.skinning import ground, skin
 
 VIEWS = (0, 90, 210)
 FRAME = 5
@@ -38,7 +38,7 @@ def scene():
 
 def _both(vertices, faces, cameras, engine=None):
     """bpy and raster masks of one pose seen by each camera (bpy through ``get_backend``)."""
-    from render.backends import get_backend
+    from dualgait.render.backends import get_backend
 
     frames = np.repeat(vertices[None], len(cameras), axis=0)
     return get_backend("bpy")(frames, faces, cameras, closed=True, engine=engine), \
@@ -73,7 +73,7 @@ def test_off_centre_principal_point_and_wide_image(bpy, scene):
 
 def test_survives_a_reset_of_blenders_data_and_new_triangles(bpy, scene):
     """The cached private scene is rebuilt after read_factory_settings and for another mesh."""
-    from render.backends.blender import render_masks
+    from dualgait.render.backends.blender import render_masks
 
     vertices, faces, cameras, _ = scene
     render_masks(vertices[None], faces, cameras[:1])
@@ -86,7 +86,7 @@ def test_survives_a_reset_of_blenders_data_and_new_triangles(bpy, scene):
 
 
 def test_rejects_non_square_pixels(bpy, scene):
-    from render.backends.blender import blender_camera
+    from dualgait.render.backends.blender import blender_camera
 
     c = scene[2][0]
     K = c.K.copy()

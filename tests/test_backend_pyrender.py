@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from render.backends.raster import render_masks as raster_masks
-from render.camera import Camera, view_camera
+from dualgait.render.backends.raster import render_masks as raster_masks
+from dualgait.render.camera import Camera, view_camera
 
 REPO = Path(__file__).resolve().parents[1]
 MIN_IOU = 0.97
@@ -34,7 +34,7 @@ def gl():
     if importlib.util.find_spec("pyrender") is None:
         _missing("pyrender (pip install 'dualgait[pyrender]')")
     try:
-        from render.backends import gl as module
+        from dualgait.render.backends import gl as module
     except ImportError as err:
         _missing(f"the pyrender backend ({err})")
     return module
@@ -42,11 +42,11 @@ def gl():
 
 @pytest.fixture(scope="module")
 def walker():
-    from assets import default_motions
-    from render.characters import default_characters, load_character
-    from render.motion.walks import load_walk
-    from render.retarget import retarget
-    from render.skinning import ground, skin
+    from dualgait.assets import default_motions
+    from dualgait.render.characters import default_characters, load_character
+    from dualgait.render.motion.walks import load_walk
+    from dualgait.render.retarget import retarget
+    from dualgait.render.skinning import ground, skin
 
     c = load_character(default_characters()[3])
     cyc = load_walk(default_motions()[0]).cycles[0].motion
@@ -121,7 +121,7 @@ def _import_in_child(platform: str | None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
     if platform is not None:
         env["PYOPENGL_PLATFORM"] = platform
-    code = "import os, render.backends.gl as g; print(g.PLATFORM, os.environ['PYOPENGL_PLATFORM'])"
+    code = "import os, dualgait.render.backends.gl as g; print(g.PLATFORM, os.environ['PYOPENGL_PLATFORM'])"
     return subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
                           text=True, timeout=60)
 

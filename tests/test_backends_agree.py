@@ -6,22 +6,22 @@ import os
 
 import pytest
 
-from assets import default_motions
-from render.camera import view_camera
-from render.characters import default_characters, load_character
-from render.retarget import retarget
-from render.skinning import ground, skin
+from dualgait.assets import default_motions
+from dualgait.render.camera import view_camera
+from dualgait.render.characters import default_characters, load_character
+from dualgait.render.retarget import retarget
+from dualgait.render.skinning import ground, skin
 
 
 def test_bpy_and_pyrender_masks_agree(bpy):
     try:
-        from render.backends.gl import render_masks as gl_masks
+        from dualgait.render.backends.gl import render_masks as gl_masks
     except ImportError as err:
         if os.environ.get("DUALGAIT_REQUIRE_PYRENDER") == "1":
             pytest.fail(f"pyrender is required here: {err}")
         pytest.skip(f"pyrender not available: {err}")
-    from render.backends.blender import render_masks as bpy_masks
-    from render.motion.bvh import read_bvh
+    from dualgait.render.backends.blender import render_masks as bpy_masks
+    from dualgait.render.motion.bvh import read_bvh
 
     c = load_character(default_characters()[2])
     pose = ground(c, retarget(read_bvh(default_motions()[1]), c))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.motion.bvh import read_bvh
-from render.motion.fk import forward_kinematics
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.fk import forward_kinematics
 
 FILES = ["07_01", "02_01", "08_05", "09_03", "05_01"]
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters, load_character
-from render.motion.walks import load_walk
-from render.retarget import retarget
-from render.skinning import ground, skin
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters, load_character
+from dualgait.render.motion.walks import load_walk
+from dualgait.render.retarget import retarget
+from dualgait.render.skinning import ground, skin
 
 CHARACTERS = ["male_average", "female_short_heavy"]
 FRAMES = [0, 7, 15, 22]  # of a 30-pose cycle: both double supports and both swings
@@ -23,7 +23,7 @@ def cycle():
 
 def _pose_and_skins(character, motion):
     """numpy and Blender skinned vertices (len(FRAMES), V, 3) of the cycle on ``character``."""
-    from render.blender_rig import blender_skin, character_glb
+    from dualgait.render.blender_rig import blender_skin, character_glb
 
     pose = ground(character, retarget(motion, character))
     ours = skin(character, pose, dtype=np.float64)[FRAMES]
@@ -55,7 +55,7 @@ def test_rotated_glb_character_agrees(bpy, cycle, shared_data):
 
 
 def test_glb_of_an_npz_character():
-    from render.blender_rig import character_glb
+    from dualgait.render.blender_rig import character_glb
 
     path = default_characters()[0]
     assert character_glb(load_character(path)) == path.with_name(

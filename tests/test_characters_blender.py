@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.characters import default_characters, load_character
+from dualgait.render.characters import default_characters, load_character
 
 
 def test_fbx_and_blend_characters_load_like_their_gltf(bpy, tmp_path):

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from assets import default_motions
-from track.cli import main
+from dualgait.assets import default_motions
+from dualgait.cli import main
 
 
 def test_help_on_every_subcommand(capsys):

@@ -12,9 +12,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from render.errors import DualgaitInputError
-from render.motion.download import ALREADY_THERE, DOWNLOADED, FAILED, download_cmu, url_template
-from track.cli import main
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.download import ALREADY_THERE, DOWNLOADED, FAILED, download_cmu, url_template
+from dualgait.cli import main
 
 
 def _path(trial: str) -> str:

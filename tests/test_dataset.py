@@ -11,13 +11,13 @@ import cv2
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters
-from render.dataset import RenderConfig, load_training, render_training, shard_name
-from render.errors import DualgaitInputError
-from render.motion.bvh import Motion, read_bvh, write_bvh
-from render.sequence import SequenceCamera, render_sequence
-from track.cli import main
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters
+from dualgait.render.dataset import RenderConfig, load_training, render_training, shard_name
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Motion, read_bvh, write_bvh
+from dualgait.render.sequence import SequenceCamera, render_sequence
+from dualgait.cli import main
 
 SMALL = RenderConfig(views=(0.0, 90.0, 210.0), n_poses=8)
 MOTIONS = [str(p) for p in default_motions()[:2]]
@@ -61,9 +61,9 @@ def test_silhouettes_are_hip_centred_and_height_normalized(clean):
 def test_resume_after_a_kill_equals_a_clean_run(clean, tmp_path):
     _, ref = clean
     out = tmp_path / "killed"
-    code = ("import sys; sys.path.insert(0, %r); from render.dataset import *; "
+    code = ("from dualgait.render.dataset import *; "
             "render_training(%r, %r, %r, RenderConfig(views=(0.0, 90.0, 210.0), n_poses=8), "
-            "progress=False)") % (str(Path(__file__).resolve().parents[1]), MOTIONS, CHARS, str(out))
+            "progress=False)") % (MOTIONS, CHARS, str(out))
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 60
     while time.time() < deadline and not list((out / "shards").glob("*.npz")):

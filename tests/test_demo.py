@@ -7,9 +7,9 @@ import re
 
 import numpy as np
 
-from render.motion.bvh import read_bvh
-from track.cli import main
-from track.report import FIGURES
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.cli import main
+from dualgait.report import FIGURES
 
 
 def test_quick_demo_end_to_end(tmp_path, capsys):

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.errors import DualgaitInputError
-from render.motion.bvh import Motion, Skeleton, parse_bvh, read_bvh
-from render.motion.fk import canonical_positions, forward_kinematics, motion_unit
-from render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layouts, register_layout
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Motion, Skeleton, parse_bvh, read_bvh
+from dualgait.render.motion.fk import canonical_positions, forward_kinematics, motion_unit
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layouts, register_layout
 from tests.helpers import CHAIN_BVH
 
 
@@ -49,7 +49,7 @@ def test_unknown_units_are_guessed_from_leg_length(cmu_dir):
         try:
             assert motion_unit(Motion(renamed, mb.values[:2], mb.frame_time)) == unit
         finally:
-            from render.motion import skeletons
+            from dualgait.render.motion import skeletons
             skeletons._LAYOUTS[:] = [lay for lay in layouts() if lay.name != "test_unknown_units"]
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.motion.bvh import read_bvh
-from render.motion.fk import forward_kinematics
-from render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations, motion_from_rotations
-from render.motion.local import root_trajectory
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.fk import forward_kinematics
+from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations, motion_from_rotations
+from dualgait.render.motion.local import root_trajectory
 
 
 @pytest.mark.parametrize("form", ["euler", "rotvec", "sixd"])
@@ -30,7 +30,7 @@ def test_euler_curves_are_unwrapped_and_rotvecs_stay_small(default_walk):
 
 
 def test_rotations_back_to_bvh_reproduce_the_motion(default_walk, tmp_path):
-    from render.motion.bvh import write_bvh
+    from dualgait.render.motion.bvh import write_bvh
 
     motion = motion_from_rotations(default_walk.skeleton, default_walk.local_rotations(),
                                    default_walk.frame_time, root_trajectory(default_walk))
@@ -48,6 +48,6 @@ def test_sixd_decoding_accepts_any_nondegenerate_vector():
 
 
 def _one_joint():
-    from render.motion.bvh import Skeleton
+    from dualgait.render.motion.bvh import Skeleton
 
     return Skeleton(("j",), np.array([-1]), np.zeros((1, 3)), (("Zrotation", "Xrotation", "Yrotation"),))

@@ -8,15 +8,15 @@ import json
 import numpy as np
 import pytest
 
-from assets import default_motions
-from model.dual import DualGaitModel, load_model
-from model.fit import fit_dual_model
-from model.kernels import rbf_pose_kernel
-from model.manifold import _held_karp, _ilp_tour, _tour_length, closed_spline_manifold, shortest_gait_tour
-from model.tensor import hosvd, mode_dot
-from render.characters import default_characters
-from render.dataset import RenderConfig, first_cycle, load_training, render_shard, render_training
-from render.errors import DualgaitInputError
+from dualgait.assets import default_motions
+from dualgait.model.dual import DualGaitModel, load_model
+from dualgait.model.fit import fit_dual_model
+from dualgait.model.kernels import rbf_pose_kernel
+from dualgait.model.manifold import _held_karp, _ilp_tour, _tour_length, closed_spline_manifold, shortest_gait_tour
+from dualgait.model.tensor import hosvd, mode_dot
+from dualgait.render.characters import default_characters
+from dualgait.render.dataset import RenderConfig, first_cycle, load_training, render_shard, render_training
+from dualgait.render.errors import DualgaitInputError
 
 VIEWS = tuple(float(v) for v in range(0, 360, 30))
 
@@ -71,7 +71,7 @@ def test_vggm_reconstructs_training_silhouettes(training, model):
 
 def test_view_manifold_interpolates_unseen_views(training, model):
     cycle = first_cycle(default_motions()[2], 30).motion
-    from render.characters import load_character
+    from dualgait.render.characters import load_character
     char = load_character(default_characters()[1])
     real = render_shard(cycle, char, RenderConfig(views=(15.0,), n_poses=30))
     real15 = np.unpackbits(real["masks"], axis=-1, count=60).astype(bool)[0]
@@ -154,7 +154,7 @@ def test_model_file_roundtrip_and_refusals(model, tmp_path):
 
 
 def test_leave_one_gait_out_lower_bound_beats_training_gaits(cmu_dir):
-    from model.lowerbound import leave_one_gait_out
+    from dualgait.model.lowerbound import leave_one_gait_out
     from tests.conftest import LEVEL_WALKS
 
     names, a = leave_one_gait_out([cmu_dir / f"{n}.bvh" for n in LEVEL_WALKS])
@@ -166,7 +166,7 @@ def test_leave_one_gait_out_lower_bound_beats_training_gaits(cmu_dir):
 
 
 def test_fit_and_lowerbound_commands(training, tmp_path, capsys, cmu_dir):
-    from track.cli import main
+    from dualgait.cli import main
 
     ds = tmp_path / "ds"
     render_training([str(p) for p in default_motions()[:4]], [str(default_characters()[0])], ds,

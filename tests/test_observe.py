@@ -6,11 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters
-from render.errors import DualgaitInputError
-from render.sequence import SequenceCamera, render_sequence
-from track.observe import from_arrays, from_folder, from_video, load_observation
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.sequence import SequenceCamera, render_sequence
+from dualgait.track.observe import from_arrays, from_folder, from_video, load_observation
 
 
 @pytest.fixture(scope="module")

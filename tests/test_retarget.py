@@ -7,15 +7,15 @@ import json
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters, load_character
-from render.errors import DualgaitInputError
-from render.motion.artefacts import drop_artefacts
-from render.motion.bvh import read_bvh
-from render.motion.cycles import detect_events
-from render.motion.fk import canonical_positions
-from render.retarget import build_bone_map, retarget
-from render.skinning import foot_vertices, ground, skin
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters, load_character
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.artefacts import drop_artefacts
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.cycles import detect_events
+from dualgait.render.motion.fk import canonical_positions
+from dualgait.render.retarget import build_bone_map, retarget
+from dualgait.render.skinning import foot_vertices, ground, skin
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def test_bad_characters_are_input_errors(tmp_path, characters):
 def test_shipped_bone_maps_are_the_built_in_layouts():
     from pathlib import Path
 
-    from render.motion.skeletons import layout_from_json, layout_to_json, layouts
+    from dualgait.render.motion.skeletons import layout_from_json, layout_to_json, layouts
     root = Path(__file__).resolve().parents[1] / "assets" / "bone_maps"
     for lay in layouts():
         assert (root / f"{lay.name}.json").read_text() == layout_to_json(lay)

@@ -8,22 +8,22 @@ import os
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters
-from render.dataset import RenderConfig, load_training, render_training
-from render.errors import DualgaitInputError
-from render.io import atomic_write_text
-from render.motion.bvh import Motion, parse_bvh, read_bvh, write_bvh
-from render.sequence import SequenceCamera, render_sequence
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters
+from dualgait.render.dataset import RenderConfig, load_training, render_training
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_write_text
+from dualgait.render.motion.bvh import Motion, parse_bvh, read_bvh, write_bvh
+from dualgait.render.sequence import SequenceCamera, render_sequence
 from tests.helpers import CHAIN_BVH
-from track.cli import main
-from track.observe import from_arrays, from_folder
+from dualgait.cli import main
+from dualgait.track.observe import from_arrays, from_folder
 
 TINY = RenderConfig(views=(0.0, 180.0), n_poses=4)
 
 
 def test_damaged_zip_files_are_input_errors(tmp_path):
-    from model.dual import load_model
+    from dualgait.model.dual import load_model
 
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"PK\x03\x04" + bytes(50))
@@ -96,7 +96,7 @@ def test_numpy_scalar_frame_time_still_writes_valid_bvh(tmp_path):
 
 
 def test_bone_map_fields_are_checked(tmp_path):
-    from render.motion.skeletons import CANONICAL_JOINTS, layout_from_json
+    from dualgait.render.motion.skeletons import CANONICAL_JOINTS, layout_from_json
 
     joints = {c: c for c in CANONICAL_JOINTS}
     for extra, needle in (({"prefixes": "DEF-"}, "prefixes"), ({"unit_m": -1}, "unit_m"),
@@ -108,7 +108,7 @@ def test_bone_map_fields_are_checked(tmp_path):
 
 
 def test_atomic_dir_replaces_whole_or_not_at_all(tmp_path):
-    from render.io import atomic_dir
+    from dualgait.render.io import atomic_dir
 
     out = tmp_path / "result"
     out.mkdir()

@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from assets import default_motions, motions_dir
-from render.motion.bvh import read_bvh
-from render.motion.cycles import find_cycles
-from render.motion.fk import canonical_positions
-from render.motion.report import inspect_motion
-from render.motion.synth import write_default_gaits
-from render.motion.walks import load_walk
+from dualgait.assets import default_motions, motions_dir
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.cycles import find_cycles
+from dualgait.render.motion.fk import canonical_positions
+from dualgait.render.motion.report import inspect_motion
+from dualgait.render.motion.synth import write_default_gaits
+from dualgait.render.motion.walks import load_walk
 from tests.conftest import LEVEL_WALKS
 
 

@@ -8,19 +8,19 @@ import cv2
 import numpy as np
 import pytest
 
-from assets import default_motions
-from render.characters import default_characters
-from render.errors import DualgaitInputError
-from render.motion.bvh import read_bvh
-from render.sequence import SequenceCamera, render_sequence
-from track.appearance import AppearanceModel, observation_loglik
-from track.circular import TAU, periodic_lookup
-from track.cli import main
-from track.evaluate import evaluate, load_truth, map_skeleton, procrustes
-from track.globalmotion import CameraTrack, load_camera
-from track.observe import from_arrays, from_folder, from_video
-from track.result import load_result, save_result
-from track.sjd import (
+from dualgait.assets import default_motions
+from dualgait.render.characters import default_characters
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.sequence import SequenceCamera, render_sequence
+from dualgait.track.appearance import AppearanceModel, observation_loglik
+from dualgait.track.circular import TAU, periodic_lookup
+from dualgait.cli import main
+from dualgait.track.evaluate import evaluate, load_truth, map_skeleton, procrustes
+from dualgait.track.globalmotion import CameraTrack, load_camera
+from dualgait.track.observe import from_arrays, from_folder, from_video
+from dualgait.track.result import load_result, save_result
+from dualgait.track.sjd import (
     GaitModes,
     SJDSettings,
     diffusion_log_acceptance,
@@ -29,7 +29,7 @@ from track.sjd import (
     sjd_mcmc,
     wrapped_normal_logpdf,
 )
-from track.tracker import GaitTracker
+from dualgait.track.tracker import GaitTracker
 
 
 @pytest.fixture(scope="module")

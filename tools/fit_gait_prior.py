@@ -15,10 +15,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from render.motion.fk import motion_unit  # noqa: E402
-from render.motion.gait_prior import DEFAULT_PRIOR, fit_gait_prior  # noqa: E402
-from render.motion.skeletons import detect_layout  # noqa: E402
-from render.motion.walks import load_walk  # noqa: E402
+from dualgait.render.motion.fk import motion_unit  # noqa: E402
+from dualgait.render.motion.gait_prior import DEFAULT_PRIOR, fit_gait_prior  # noqa: E402
+from dualgait.render.motion.skeletons import detect_layout  # noqa: E402
+from dualgait.render.motion.walks import load_walk  # noqa: E402
 
 
 def main() -> int:
@@ -39,7 +39,7 @@ def main() -> int:
     prior = fit_gait_prior(cycles, unit)
     prior.save(args.out)
     print(f"{args.out}: {prior.n_cycles} cycles from {len(args.files)} files")
-    for name, lo, mu, hi in zip(__import__("render.motion.gait_prior", fromlist=["x"]).PARAMETERS,
+    for name, lo, mu, hi in zip(__import__("dualgait.render.motion.gait_prior", fromlist=["x"]).PARAMETERS,
                                 prior.param_min, prior.param_mean, prior.param_max):
         print(f"  {name:16s} {lo:8.3f} {mu:8.3f} {hi:8.3f}")
     return 0

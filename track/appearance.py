@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from model.dual import DualGaitModel
-from model.kernels import rbf_pose_kernel
-from render.silhouette import WINDOW
-from track.circular import TAU
+from dualgait.model.dual import DualGaitModel
+from dualgait.model.kernels import rbf_pose_kernel
+from dualgait.render.silhouette import WINDOW
+from dualgait.track.circular import TAU
 
 
 @dataclass(frozen=True, eq=False)

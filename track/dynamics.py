@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from track.circular import TAU, wrap
+from dualgait.track.circular import TAU, wrap
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ sequence's truth), as the paper's is HumanEva's motion capture; the
 rendered character only carries it into the images. The skeleton mapping:
 the estimate lives on the model's reference skeleton;
 before ERR-I and ERR-II every canonical bone (each of the 15 joints to its
-parent in :data:`CANONICAL_PARENTS`) keeps the estimated direction and takes
+parent in :data:`render.motion.skeletons.CANONICAL_PARENTS`) keeps the estimated direction and takes
 the subject's length (the median over the true frames), as the paper's
 "scale/skeleton mappings". ERR-I is the mean joint distance, in mm, with the
 hips aligned and both in their body frames (the walker facing +Z); ERR-II
@@ -25,22 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from model.dual import DualGaitModel, canonical_indices
-from model.lowerbound import best_on_grid, grid_kinematics, search_grid
-from render.errors import DualgaitInputError
-from render.motion.rotations import axis_rotation
-from render.motion.skeletons import CANONICAL_JOINTS
-from track.circular import TAU, angle_diff
-from track.result import TrackResult, to_world
-
-CANONICAL_PARENTS = {"hip": None, "chest": "hip", "head": "chest",
-                     "lshoulder": "chest", "lelbow": "lshoulder", "lhand": "lelbow",
-                     "rshoulder": "chest", "relbow": "rshoulder", "rhand": "relbow",
-                     "lthigh": "hip", "lknee": "lthigh", "lfoot": "lknee",
-                     "rthigh": "hip", "rknee": "rthigh", "rfoot": "rknee"}
-_PARENT_INDEX = [CANONICAL_JOINTS.index(p) if p else -1 for p in
-                 (CANONICAL_PARENTS[j] for j in CANONICAL_JOINTS)]
-
+from dualgait.model.dual import DualGaitModel, canonical_indices
+from dualgait.model.lowerbound import best_on_grid, grid_kinematics, search_grid
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.rotations import axis_rotation
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS, CANONICAL_PARENT_INDEX
+from dualgait.track.circular import TAU, angle_diff
+from dualgait.track.result import TrackResult, to_world
 
 @dataclass(frozen=True, eq=False)
 class Truth:
@@ -96,7 +87,7 @@ def to_body_frame(joints: np.ndarray, hip: np.ndarray, heading: np.ndarray) -> n
 
 def bone_lengths(joints: np.ndarray) -> np.ndarray:
     """Median length (15,) of each canonical bone over the frames (0 for the hip)."""
-    parent = np.array(_PARENT_INDEX)
+    parent = np.array(CANONICAL_PARENT_INDEX)
     d = np.linalg.norm(joints - joints[:, np.maximum(parent, 0)], axis=-1)
     return np.where(parent < 0, 0.0, np.median(d, axis=0))
 
@@ -104,7 +95,7 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
 def map_skeleton(joints: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """The skeleton mapping: each bone keeps its direction and takes ``lengths`` (..., 15, 3)."""
     out = np.zeros_like(joints)
-    for j, p in enumerate(_PARENT_INDEX):  # parents come first in CANONICAL_JOINTS
+    for j, p in enumerate(CANONICAL_PARENT_INDEX):  # parents come first in CANONICAL_JOINTS
         if p < 0:
             out[..., j, :] = joints[..., j, :]
             continue
@@ -214,8 +205,8 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
 def write_evaluation(result: TrackResult, truth: Truth, model: DualGaitModel | None,
                      folder: str | os.PathLike, truth_path: str | os.PathLike | None = None) -> dict:
     """Evaluate, write ``evaluation.json`` and the plots that need the truth into a result folder."""
-    from render.io import atomic_write_text
-    from track.plots import plot_errors, plot_latents, plot_skeletons
+    from dualgait.render.io import atomic_write_text
+    from dualgait.track.plots import plot_errors, plot_latents, plot_skeletons
 
     report = evaluate(result, truth, model, truth_path)
     if truth_path is not None:

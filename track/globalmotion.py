@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from render.errors import DualgaitInputError
-from render.motion.local import HEADING_SMOOTHING_S
-from render.sequence import body_view_deg
-from render.silhouette import silhouette_extent
-from track.circular import normalized, systematic_resample
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.local import HEADING_SMOOTHING_S
+from dualgait.render.camera import body_view_deg
+from dualgait.render.silhouette import silhouette_extent
+from dualgait.track.circular import normalized, systematic_resample
 
 
 @dataclass(frozen=True, eq=False)

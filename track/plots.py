@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from track.result import TrackResult
+from dualgait.track.result import TrackResult
 
 
 def _plt():
@@ -109,14 +109,14 @@ def plot_errors(evaluation: dict, out: Path) -> Path:
 
 def plot_skeletons(estimate: np.ndarray, truth: np.ndarray, out: Path, n: int = 6) -> Path:
     """Estimated (green) and true (red) body-frame skeletons, side view, on ``n`` frames (Fig. 12)."""
-    from track.evaluate import _PARENT_INDEX
+    from dualgait.render.motion.skeletons import CANONICAL_PARENT_INDEX
 
     plt = _plt()
     frames = np.linspace(0, len(estimate) - 1, n).astype(int)
     fig, axes = plt.subplots(1, n, figsize=(1.6 * n, 3.2))
     for ax, f in zip(np.atleast_1d(axes), frames):
         for joints, colour in ((truth[f], "tab:red"), (estimate[f], "tab:green")):
-            for j, p in enumerate(_PARENT_INDEX):
+            for j, p in enumerate(CANONICAL_PARENT_INDEX):
                 if p >= 0:
                     ax.plot(joints[[p, j], 2], joints[[p, j], 1], "-", color=colour, lw=1.5)
         ax.set_title(f"frame {f}", fontsize=8)

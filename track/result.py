@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.io import atomic_imwrite, atomic_savez, atomic_write_text, package_version
-from render.motion.bvh import Skeleton, write_bvh
-from render.motion.kinematics import motion_from_rotations
-from render.motion.rotations import axis_rotation
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_imwrite, atomic_savez, atomic_write_text, package_version
+from dualgait.render.motion.bvh import Skeleton, write_bvh
+from dualgait.render.motion.kinematics import motion_from_rotations
+from dualgait.render.motion.rotations import axis_rotation
 
 RESULT_FORMAT = "dualgait-track"
 RESULT_VERSION = 1

@@ -19,12 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from model.dual import DualGaitModel, canonical_indices
-from render.errors import DualgaitInputError
-from render.motion.skeletons import CANONICAL_JOINTS
-from render.silhouette import normalize_silhouette, signed_distance
-from track.appearance import Appearance, AppearanceModel
-from track.circular import (
+from dualgait.model.dual import DualGaitModel, canonical_indices
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS
+from dualgait.render.silhouette import normalize_silhouette, signed_distance
+from dualgait.track.appearance import Appearance, AppearanceModel
+from dualgait.track.circular import (
     TAU,
     angle_diff,
     circular_mean,
@@ -35,7 +35,7 @@ from track.circular import (
     systematic_resample,
     wrap,
 )
-from track.dynamics import (
+from dualgait.track.dynamics import (
     DynamicsNoise,
     predict_gait,
     predict_pose,
@@ -43,7 +43,7 @@ from track.dynamics import (
     predict_view,
     shape_weights,
 )
-from track.globalmotion import (
+from dualgait.track.globalmotion import (
     CameraTrack,
     calibrated_crops,
     extent_crops,
@@ -51,9 +51,9 @@ from track.globalmotion import (
     localize_hip,
     measure,
 )
-from track.observe import Observation
-from track.result import TrackResult
-from track.sjd import GaitModes, SJDSettings, segmental_probability, sjd_mcmc, wrapped_normal_logpdf
+from dualgait.track.observe import Observation
+from dualgait.track.result import TrackResult
+from dualgait.track.sjd import GaitModes, SJDSettings, segmental_probability, sjd_mcmc, wrapped_normal_logpdf
 
 ALGORITHMS = ("alg1", "alg2", "alg3", "alg4")
 CYCLE_S = (0.8, 1.6)  # gait cycle durations the initial speeds cover (adult walking)

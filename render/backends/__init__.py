@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError
 
 BACKENDS = ("raster", "pyrender", "bpy")
 
@@ -23,11 +23,11 @@ RenderFn = Callable[..., np.ndarray]  # (vertices, faces, cameras, *, closed=Fal
 def get_backend(name: str) -> RenderFn:
     """The ``render_masks`` function of a backend, importing it only when asked for."""
     if name == "raster":
-        from render.backends.raster import render_masks
+        from dualgait.render.backends.raster import render_masks
     elif name == "pyrender":
-        from render.backends.gl import render_masks
+        from dualgait.render.backends.gl import render_masks
     elif name == "bpy":
-        from render.backends.blender import render_masks
+        from dualgait.render.backends.blender import render_masks
     else:
         raise DualgaitInputError(None, f"--backend must be one of {', '.join(BACKENDS)}, not {name!r}")
     return render_masks

@@ -47,7 +47,7 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from render.camera import Camera
+from dualgait.render.camera import Camera
 
 SCENE_NAME = "dualgait_masks"
 ENGINES = {"workbench": "BLENDER_WORKBENCH", "cycles": "CYCLES"}

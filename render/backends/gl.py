@@ -48,7 +48,7 @@ from typing import Sequence
 
 import numpy as np
 
-from render.camera import Camera
+from dualgait.render.camera import Camera
 
 PLATFORMS = ("osmesa", "egl")
 _LIBRARIES = {

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from render.camera import Camera
+from dualgait.render.camera import Camera
 
 
 def rasterize(tri: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.motion.bvh import Motion
-from render.motion.fk import forward_kinematics
+from dualgait.render.motion.bvh import Motion
+from dualgait.render.motion.fk import forward_kinematics
 
 ARTEFACT_SPEED_FACTOR = 3.0  # times the trial's median joint speed
 MAX_ARTEFACT_SECONDS = 0.25  # longer runs of fast frames are motion, not a converter artefact

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.motion.rotations import euler_to_matrix
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.rotations import euler_to_matrix
 
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 
@@ -334,7 +334,7 @@ def format_bvh(motion: Motion) -> str:
 
 def write_bvh(motion: Motion, path: str | os.PathLike) -> None:
     """Write a BVH file atomically (a temporary file, then ``os.replace``)."""
-    from render.io import atomic_write_text
+    from dualgait.render.io import atomic_write_text
 
     if motion.skeleton.names != tuple(_ordered_names(motion.skeleton)):
         raise ValueError("joints must be in depth-first order to be written as BVH")

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Iterable
 
-from render.errors import DualgaitInputError
-from render.io import package_version
-from render.motion.bvh import read_bvh
-from render.motion.skeletons import detect_layout
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import package_version
+from dualgait.render.motion.bvh import read_bvh
+from dualgait.render.motion.skeletons import detect_layout
 
 MIRROR = "https://raw.githubusercontent.com/una-dinosauria/cmu-mocap/master/data"
 TRIAL_PATH = "{subject:03d}/{trial}.bvh"  # appended to a base URL that has no placeholders

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.motion.bvh import Motion, Skeleton
-from render.motion.skeletons import CANONICAL_JOINTS, detect_layout, guess_unit
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Motion, Skeleton
+from dualgait.render.motion.skeletons import CANONICAL_JOINTS, detect_layout, guess_unit
 
 
 def chain_transforms(skeleton: Skeleton, local_rot: np.ndarray,

@@ -20,11 +20,11 @@ from typing import Sequence
 
 import numpy as np
 
-from render.errors import DualgaitInputError
-from render.motion.bvh import Skeleton
-from render.motion.cycles import GaitCycle
-from render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
-from render.motion.rotations import axis_rotation, matrix_to_rotvec, rotvec_to_matrix
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.bvh import Skeleton
+from dualgait.render.motion.cycles import GaitCycle
+from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
+from dualgait.render.motion.rotations import axis_rotation, matrix_to_rotvec, rotvec_to_matrix
 
 PRIOR_VERSION = 1
 N_HARMONICS = 6
@@ -96,7 +96,7 @@ class GaitPrior:
         return dict(zip(PARAMETERS, map(float, draw)))
 
     def save(self, path: str | os.PathLike) -> None:
-        from render.io import atomic_write_text
+        from dualgait.render.io import atomic_write_text
 
         sk = self.skeleton
         data = {"version": PRIOR_VERSION, "parameters": list(PARAMETERS), "n_cycles": self.n_cycles,
@@ -131,7 +131,7 @@ class GaitPrior:
 
 def _rot_index(skeleton: Skeleton) -> dict[str, int]:
     """Joint name -> its slot among the rotating joints."""
-    from render.motion.kinematics import rotating_joints
+    from dualgait.render.motion.kinematics import rotating_joints
 
     return {skeleton.names[j]: k for k, j in enumerate(rotating_joints(skeleton))}
 

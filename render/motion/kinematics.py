@@ -13,8 +13,8 @@ from typing import Literal
 
 import numpy as np
 
-from render.motion.bvh import Motion, Skeleton
-from render.motion.rotations import (
+from dualgait.render.motion.bvh import Motion, Skeleton
+from dualgait.render.motion.rotations import (
     euler_to_matrix,
     matrix_to_6d,
     matrix_to_euler,

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from render.motion.bvh import Motion
-from render.motion.rotations import axis_rotation, euler_to_matrix, heading_angle, matrix_to_euler
+from dualgait.render.motion.bvh import Motion
+from dualgait.render.motion.rotations import axis_rotation, euler_to_matrix, heading_angle, matrix_to_euler
 
 HEADING_SMOOTHING_S = 0.5  # Gaussian sigma; attenuates the ~0.9 Hz pelvis yaw by about 50x
 

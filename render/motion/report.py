@@ -7,13 +7,13 @@ import os
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from render.errors import DualgaitInputError
-from render.motion.artefacts import drop_artefacts
-from render.motion.bvh import Motion, read_bvh
-from render.motion.cycles import classify_gait, detect_events, find_cycles, no_cycle_reason, step_intervals
-from render.motion.fk import motion_unit
-from render.motion.local import root_trajectory
-from render.motion.skeletons import detect_layout
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.motion.artefacts import drop_artefacts
+from dualgait.render.motion.bvh import Motion, read_bvh
+from dualgait.render.motion.cycles import classify_gait, detect_events, find_cycles, no_cycle_reason, step_intervals
+from dualgait.render.motion.fk import motion_unit
+from dualgait.render.motion.local import root_trajectory
+from dualgait.render.motion.skeletons import detect_layout
 
 
 def walking_speed(motion: Motion) -> float:

@@ -17,13 +17,23 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError
 
 CANONICAL_JOINTS: tuple[str, ...] = (
     "hip", "chest", "head",
     "lshoulder", "lelbow", "lhand", "rshoulder", "relbow", "rhand",
     "lthigh", "lknee", "lfoot", "rthigh", "rknee", "rfoot",
 )
+# Each canonical joint's parent (the hip is the root); parents come first in CANONICAL_JOINTS.
+CANONICAL_PARENTS: dict[str, str | None] = {
+    "hip": None, "chest": "hip", "head": "chest",
+    "lshoulder": "chest", "lelbow": "lshoulder", "lhand": "lelbow",
+    "rshoulder": "chest", "relbow": "rshoulder", "rhand": "relbow",
+    "lthigh": "hip", "lknee": "lthigh", "lfoot": "lknee",
+    "rthigh": "hip", "rknee": "rthigh", "rfoot": "rknee",
+}
+CANONICAL_PARENT_INDEX: tuple[int, ...] = tuple(
+    CANONICAL_JOINTS.index(p) if p else -1 for p in (CANONICAL_PARENTS[j] for j in CANONICAL_JOINTS))
 OPTIONAL_JOINTS: tuple[str, ...] = ("ltoe", "rtoe")
 LEG_CHAINS = {"l": ("lthigh", "lknee", "lfoot"), "r": ("rthigh", "rknee", "rfoot")}
 

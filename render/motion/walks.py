@@ -5,9 +5,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from render.motion.artefacts import drop_artefacts
-from render.motion.bvh import Motion, read_bvh
-from render.motion.cycles import Cycle, GaitCycle, find_cycles, resample_cycle
+from dualgait.render.motion.artefacts import drop_artefacts
+from dualgait.render.motion.bvh import Motion, read_bvh
+from dualgait.render.motion.cycles import Cycle, GaitCycle, find_cycles, resample_cycle
 
 
 @dataclass(eq=False)

@@ -8,7 +8,7 @@ import math
 import time
 from pathlib import Path
 
-from track.tracker import ALGORITHMS
+from dualgait.track.tracker import ALGORITHMS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -50,11 +50,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run_track(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from model.dual import load_model
-    from render.errors import DualgaitInputError
-    from track.globalmotion import load_camera
-    from track.observe import load_observation
-    from track.tracker import GaitTracker
+    from dualgait.model.dual import load_model
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import load_observation
+    from dualgait.track.tracker import GaitTracker
 
     if args.particles < 10:
         raise DualgaitInputError(None, "--particles must be >= 10")
@@ -91,9 +91,9 @@ def write_result_folder(result, out: Path, masks, trace) -> None:
     A failure leaves ``out`` as it was; a finished folder replaces an earlier
     result there (and its stale evaluation).
     """
-    from render.io import atomic_dir
-    from track.plots import write_track_plots
-    from track.result import save_result
+    from dualgait.render.io import atomic_dir
+    from dualgait.track.plots import write_track_plots
+    from dualgait.track.result import save_result
 
     with atomic_dir(out) as tmp:
         save_result(result, tmp, masks)
@@ -101,10 +101,10 @@ def write_result_folder(result, out: Path, masks, trace) -> None:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from model.dual import load_model
-    from render.errors import DualgaitInputError
-    from track.evaluate import format_evaluation, json_safe, load_truth, write_evaluation
-    from track.result import load_result
+    from dualgait.model.dual import load_model
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.track.evaluate import format_evaluation, json_safe, load_truth, write_evaluation
+    from dualgait.track.result import load_result
 
     result = load_result(args.result)
     truth = load_truth(args.truth)

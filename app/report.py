@@ -6,8 +6,8 @@ import base64
 import html
 from pathlib import Path
 
-from model.lowerbound import format_table
-from render.io import atomic_write_text
+from dualgait.model.lowerbound import format_table
+from dualgait.render.io import atomic_write_text
 
 FIGURES = [("plots/training_montage.png", "Training silhouettes (first gait, first character, every view "
             "and pose)"),

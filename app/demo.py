@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from track.report import write_reports
+from dualgait.report import write_reports
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -42,9 +42,9 @@ SEQUENCE_FPS = 30.0
 
 
 def _inputs(args: argparse.Namespace) -> tuple[list[Path], list[Path]]:
-    from assets import default_motions
-    from render.characters import default_characters
-    from render.errors import DualgaitInputError
+    from dualgait.assets import default_motions
+    from dualgait.render.characters import default_characters
+    from dualgait.render.errors import DualgaitInputError
 
     if args.motions:
         root = Path(args.motions)
@@ -66,10 +66,10 @@ def _inputs(args: argparse.Namespace) -> tuple[list[Path], list[Path]]:
 
 def _walking(motions: list[Path]) -> list[Path]:
     """The motions that have a complete walking cycle (the others are reported and left out)."""
-    from render.errors import DualgaitInputError
-    from render.motion.artefacts import drop_artefacts
-    from render.motion.bvh import read_bvh
-    from render.motion.cycles import find_cycles
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.motion.artefacts import drop_artefacts
+    from dualgait.render.motion.bvh import read_bvh
+    from dualgait.render.motion.cycles import find_cycles
 
     keep = []
     for m in motions:
@@ -99,7 +99,7 @@ class _Stages:
         ``frames / seconds`` is recorded as the stage's rate; ``work`` may
         return the seconds of its core part to rate that instead.
         """
-        from render.io import atomic_write_text
+        from dualgait.render.io import atomic_write_text
 
         same = name in self.done and self.done[name].get("key") == key
         if not self.force and same and all(p.exists() for p in outputs):
@@ -119,18 +119,18 @@ class _Stages:
 
 
 def run(args: argparse.Namespace) -> int:
-    from model.dual import load_model
-    from model.fit import fit_dual_model
-    from model.lowerbound import lower_bound
-    from model.plots import write_manifold_plots
-    from render.dataset import RenderConfig, load_training, render_training
-    from render.montage import write_training_montage
-    from render.sequence import SequenceCamera, render_sequence
-    from track.evaluate import load_truth, write_evaluation
-    from track.globalmotion import load_camera
-    from track.observe import from_folder
-    from track.track_cli import write_result_folder
-    from track.tracker import GaitTracker
+    from dualgait.model.dual import load_model
+    from dualgait.model.fit import fit_dual_model
+    from dualgait.model.lowerbound import lower_bound
+    from dualgait.model.plots import write_manifold_plots
+    from dualgait.render.dataset import RenderConfig, load_training, render_training
+    from dualgait.render.montage import write_training_montage
+    from dualgait.render.sequence import SequenceCamera, render_sequence
+    from dualgait.track.evaluate import load_truth, write_evaluation
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import from_folder
+    from dualgait.cli.track import write_result_folder
+    from dualgait.track.tracker import GaitTracker
 
     out = Path(args.out)
     motions, chars = _inputs(args)

@@ -9,7 +9,7 @@ import argparse
 import sys
 from importlib.metadata import PackageNotFoundError, version
 
-from render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError
 
 
 def _version() -> str:
@@ -20,11 +20,13 @@ def _version() -> str:
 
 
 def _get_parser() -> argparse.ArgumentParser:
-    from model import cli as model_cli
-    from render import cli as render_cli
-    from render.motion import cli as motions_cli
-    from render.motion import data_cli
-    from track import addon_cli, demo, track_cli
+    from dualgait import demo
+    from dualgait.cli import addon as addon_cli
+    from dualgait.cli import data as data_cli
+    from dualgait.cli import fit as model_cli
+    from dualgait.cli import motions as motions_cli
+    from dualgait.cli import render as render_cli
+    from dualgait.cli import track as track_cli
 
     parser = argparse.ArgumentParser(prog="dualgait", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -35,15 +35,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_fit(args: argparse.Namespace) -> int:
-    from model.fit import fit_dual_model
-    from model.plots import write_manifold_plots
-    from render.dataset import load_training
-    from render.errors import DualgaitInputError
+    from dualgait.model.fit import fit_dual_model
+    from dualgait.model.plots import write_manifold_plots
+    from dualgait.render.dataset import load_training
+    from dualgait.render.errors import DualgaitInputError
 
     if not args.out.endswith(".npz"):
         raise DualgaitInputError(args.out, "--out must end in .npz")
-    from model.kggm import KGGM
-    from model.vggm import VGGM
+    from dualgait.model.kggm import KGGM
+    from dualgait.model.vggm import VGGM
 
     if min(args.kernels) < 3 or args.pixel_rank < 1 or (args.ranks and min(args.ranks) < 1):
         raise DualgaitInputError(None, "--kernels must be >= 3, --ranks and --pixel-rank >= 1")
@@ -60,8 +60,8 @@ def run_fit(args: argparse.Namespace) -> int:
 
 
 def run_lowerbound(args: argparse.Namespace) -> int:
-    from model.dual import load_model
-    from model.lowerbound import format_table, lower_bound
+    from dualgait.model.dual import load_model
+    from dualgait.model.lowerbound import format_table, lower_bound
 
     result = lower_bound(load_model(args.model), args.motion)
     if args.json:

@@ -45,7 +45,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_inspect(args: argparse.Namespace) -> int:
-    from render.motion.report import format_report, inspect_motion
+    from dualgait.render.motion.report import format_report, inspect_motion
 
     infos = [inspect_motion(f) for f in args.files]  # all parsed before anything is printed
     if args.json:
@@ -57,11 +57,11 @@ def run_inspect(args: argparse.Namespace) -> int:
 
 
 def run_joints(args: argparse.Namespace) -> int:
-    from render.errors import DualgaitInputError
-    from render.io import atomic_savez
-    from render.motion.artefacts import drop_artefacts
-    from render.motion.bvh import read_bvh
-    from render.motion.fk import forward_kinematics
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.io import atomic_savez
+    from dualgait.render.motion.artefacts import drop_artefacts
+    from dualgait.render.motion.bvh import read_bvh
+    from dualgait.render.motion.fk import forward_kinematics
 
     if not args.out.endswith(".npz"):
         raise DualgaitInputError(args.out, "--out must end in .npz")
@@ -76,8 +76,8 @@ def run_joints(args: argparse.Namespace) -> int:
 
 
 def run_synth(args: argparse.Namespace) -> int:
-    from render.errors import DualgaitInputError
-    from render.motion.synth import write_default_gaits
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.motion.synth import write_default_gaits
 
     for name in ("count", "cycles"):
         if getattr(args, name) < 1:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from render.backends import BACKENDS
+    from dualgait.render.backends import BACKENDS
 
     p = sub.add_parser("render", help="render training silhouettes and test sequences",
                        description=__doc__)
@@ -64,8 +64,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_opengait(args: argparse.Namespace) -> int:
-    from render.errors import DualgaitInputError
-    from render.opengait import export_sequence, export_training
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.opengait import export_sequence, export_training
 
     src = Path(args.source)
     if (src / "manifest.json").exists():
@@ -79,7 +79,7 @@ def run_opengait(args: argparse.Namespace) -> int:
 
 
 def _expand(paths: list[str], suffixes: tuple[str, ...], what: str) -> list[str]:
-    from render.errors import DualgaitInputError
+    from dualgait.render.errors import DualgaitInputError
 
     out = []
     for p in paths:
@@ -99,10 +99,10 @@ def _expand(paths: list[str], suffixes: tuple[str, ...], what: str) -> list[str]
 
 
 def run_training(args: argparse.Namespace) -> int:
-    from render.characters import CHARACTER_SUFFIXES
-    from render.dataset import RenderConfig, load_training, render_training
-    from render.errors import DualgaitInputError
-    from render.montage import write_training_montage
+    from dualgait.render.characters import CHARACTER_SUFFIXES
+    from dualgait.render.dataset import RenderConfig, load_training, render_training
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.montage import write_training_montage
 
     for name in ("views", "poses", "workers"):
         if getattr(args, name) < 1:
@@ -126,7 +126,7 @@ def run_training(args: argparse.Namespace) -> int:
 
 
 def run_sequence(args: argparse.Namespace) -> int:
-    from render.sequence import SequenceCamera, parse_orbit, render_sequence
+    from dualgait.render.sequence import SequenceCamera, parse_orbit, render_sequence
 
     if args.orbit is not None:
         start, rate = parse_orbit(args.orbit)

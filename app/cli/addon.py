@@ -20,12 +20,17 @@ import sys
 import tempfile
 from pathlib import Path
 
-from render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError
 
-ADDON_DIR = Path(__file__).resolve().parents[1] / "blender_addon"
-ADDON_MODULE = "blender_addon"
+ADDON_MODULE = "dualgait.blender_addon"
 TOOL = "scripts/addons_core/bl_pkg/cli/blender_ext.py"
 TAGS = "scripts/modules/_bpy_internal/extensions/tags.py"
+
+
+def addon_dir() -> Path:
+    """The add-on's source folder, as installed with the package."""
+    spec = importlib.util.find_spec(ADDON_MODULE)  # without importing it: it needs bpy
+    return Path(spec.origin).resolve().parent
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -82,8 +87,8 @@ def _tool(args: list[str], root: Path) -> subprocess.CompletedProcess:
 
 def build_addon(out: str | os.PathLike) -> Path:
     """Build and validate the extension zip at ``out`` (written only if both steps succeed)."""
-    from assets import ROOT as ASSETS
-    from render.io import atomic_path
+    from dualgait.assets import ROOT as ASSETS
+    from dualgait.render.io import atomic_path
 
     root = blender_root()
     out = Path(out)
@@ -91,7 +96,7 @@ def build_addon(out: str | os.PathLike) -> Path:
         raise DualgaitInputError(out, "the add-on package must be a .zip file")
     with tempfile.TemporaryDirectory(prefix="dualgait-addon-") as tmp:
         src = Path(tmp) / "dualgait"
-        shutil.copytree(ADDON_DIR, src, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.zip"))
+        shutil.copytree(addon_dir(), src, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.zip"))
         maps = src / "bone_maps"
         shutil.rmtree(maps, ignore_errors=True)
         maps.mkdir()
@@ -125,8 +130,6 @@ def enable_addon():
     """Register the add-on through Blender's own add-on loader (``addon_utils.enable``)."""
     import addon_utils
 
-    if importlib.util.find_spec(ADDON_MODULE) is None:  # a bare checkout run from elsewhere
-        sys.path.append(str(ADDON_DIR.parent))
     errors: list[BaseException] = []
     module = addon_utils.enable(ADDON_MODULE, handle_error=errors.append)
     if module is None:
@@ -148,7 +151,7 @@ def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int
     _require_bpy()
     import bpy
 
-    from render.backends.blender import choose_engine, quiet_stdout
+    from dualgait.render.backends.blender import choose_engine, quiet_stdout
 
     engine_id = choose_engine(None if engine == "auto" else engine)
     with quiet_stdout():

@@ -30,8 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_cmu(args: argparse.Namespace) -> int:
-    from render.errors import DualgaitInputError
-    from render.motion.download import ALREADY_THERE, DOWNLOADED, FAILED, download_cmu
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.motion.download import ALREADY_THERE, DOWNLOADED, FAILED, download_cmu
 
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise DualgaitInputError(None, "--timeout must be > 0")
