@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.report import write_reports
 
 
@@ -119,6 +118,7 @@ class _Stages:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dualgait.cli.track import write_result_folder
     from dualgait.model.dual import load_model
     from dualgait.model.fit import fit_dual_model
     from dualgait.model.lowerbound import lower_bound
@@ -129,7 +129,6 @@ def run(args: argparse.Namespace) -> int:
     from dualgait.track.evaluate import load_truth, write_evaluation
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder
-    from dualgait.cli.track import write_result_folder
     from dualgait.track.tracker import GaitTracker
 
     out = Path(args.out)

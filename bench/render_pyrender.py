@@ -20,7 +20,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-
 from dualgait.assets import default_motions  # noqa: E402
 from dualgait.render.backends import get_backend  # noqa: E402
 from dualgait.render.camera import view_camera  # noqa: E402
@@ -42,9 +41,8 @@ def _best(fn, repeats: int) -> float:
 def _gl_renderer() -> str:
     """The GL_RENDERER string of the cached 200x200-or-other context, if one can be queried."""
     try:
-        from OpenGL import GL
-
         from dualgait.render.backends import gl
+        from OpenGL import GL
 
         ctx = next(iter(gl._contexts.values()))
         ctx.renderer._platform.make_current()

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.model.gait_map import RBFGaitMap, project_to_manifold
 from dualgait.model.kggm import KGGM, KinematicSpace
 from dualgait.model.manifold import ViewManifold, closed_spline_manifold, enforce_topology, shortest_gait_tour

@@ -6,7 +6,6 @@ import itertools
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.model.dual import DualGaitModel, KinematicModel
 from dualgait.model.kggm import KGGM, KinematicSpace
 from dualgait.model.vggm import VGGM

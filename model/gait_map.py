@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from dualgait.model.kggm import _check_fitted
 from dualgait.model.manifold import ClosedCurve
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.model.tensor import left_singular
 from dualgait.render.motion.bvh import Skeleton

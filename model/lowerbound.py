@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-
 from dualgait.model.dual import KinematicModel, canonical_indices
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.fk import motion_unit

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.model.kggm import _check_fitted
 from dualgait.model.tensor import left_singular, mode_dot, randomized_left_singular

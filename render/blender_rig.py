@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.render.characters import Character
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.retarget import PosedSkeleton

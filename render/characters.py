@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.rotations import axis_rotation
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layout_from_json

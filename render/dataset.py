@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.render.camera import DEFAULT_VIEWS, view_camera
 from dualgait.render.characters import Character, load_character
 from dualgait.render.errors import DualgaitInputError
@@ -170,7 +169,6 @@ def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict
 def _versions(backend: str) -> dict[str, str]:
     import cv2
     import scipy
-
     from dualgait.render.io import package_version
 
     out = {"dualgait": package_version(), "python": platform.python_version(),

@@ -14,7 +14,6 @@ import struct
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,

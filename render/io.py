@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 
 

@@ -6,7 +6,6 @@ import os
 
 import cv2
 import numpy as np
-
 from dualgait.render.io import atomic_imwrite
 
 

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_path
 from dualgait.render.silhouette import opengait_silhouette

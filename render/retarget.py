@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dualgait.render.characters import Character
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import Motion

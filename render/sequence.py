@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.render.camera import Camera, body_view_deg, intrinsics, look_at
 from dualgait.render.characters import load_character
 from dualgait.render.errors import DualgaitInputError
@@ -80,11 +79,10 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
                     fps: float = 30.0, backend: str = "raster", progress: bool = True,
                     bone_map: str | os.PathLike | None = None) -> dict:
     """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``."""
-    from tqdm import tqdm
-
     from dualgait.render.backends import get_backend
     from dualgait.render.retarget import retarget
     from dualgait.render.skinning import ground, skin
+    from tqdm import tqdm
 
     if not fps > 0:
         raise DualgaitInputError(None, "--fps must be > 0")

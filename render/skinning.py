@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
-
 from dualgait.render.characters import Character
 from dualgait.render.retarget import PosedSkeleton
+from scipy import sparse
 
 
 def skin_matrix(character: Character) -> sparse.csr_matrix:

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
 from dualgait.assets import default_motions
 from dualgait.render.characters import default_characters
 from dualgait.render.motion.bvh import read_bvh, write_bvh

@@ -13,10 +13,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from dualgait.cli import main
 
 from tests.addon_fixtures import FLAGGED, make_result
 from tests.helpers import CHAIN_BVH
-from dualgait.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 GODOT = "characters/extra/godot_male_base_mesh/male_base_mesh.glb"

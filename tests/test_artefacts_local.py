@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from dualgait.render.motion.artefacts import artefact_frames, drop_artefacts
 from dualgait.render.motion.bvh import Motion, read_bvh
 from dualgait.render.motion.fk import canonical_positions, forward_kinematics

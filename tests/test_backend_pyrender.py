@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from dualgait.render.backends.raster import render_masks as raster_masks
 from dualgait.render.camera import Camera, view_camera
 

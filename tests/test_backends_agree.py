@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 
 import pytest
-
 from dualgait.assets import default_motions
 from dualgait.render.camera import view_camera
 from dualgait.render.characters import default_characters, load_character

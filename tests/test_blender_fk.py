@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.render.motion.bvh import read_bvh
 from dualgait.render.motion.fk import forward_kinematics
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
 from dualgait.render.characters import default_characters, load_character
 from dualgait.render.motion.walks import load_walk

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
+
 from tests.helpers import CHAIN_BVH
 
 MB_ORDER = ("Hips LHipJoint LeftUpLeg LeftLeg LeftFoot LeftToeBase RHipJoint RightUpLeg RightLeg "

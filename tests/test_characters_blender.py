@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from dualgait.render.characters import default_characters, load_character
 
 

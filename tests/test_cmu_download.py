@@ -11,10 +11,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-
+from dualgait.cli import main
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.download import ALREADY_THERE, DOWNLOADED, FAILED, download_cmu, url_template
-from dualgait.cli import main
 
 
 def _path(trial: str) -> str:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.render.motion.artefacts import drop_artefacts
 from dualgait.render.motion.bvh import read_bvh
 from dualgait.render.motion.cycles import detect_events, find_cycles, resample_cycle
 from dualgait.render.motion.fk import canonical_positions
 from dualgait.render.motion.report import inspect_motion
 from dualgait.render.motion.walks import load_walk
+
 from tests.conftest import LEVEL_WALKS, RUNS
 
 # A heel strike is the maximum of a flat-topped curve: its timing is uncertain

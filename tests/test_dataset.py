@@ -5,19 +5,17 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
+from dualgait.cli import main
 from dualgait.render.characters import default_characters
 from dualgait.render.dataset import RenderConfig, load_training, render_training, shard_name
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import Motion, read_bvh, write_bvh
 from dualgait.render.sequence import SequenceCamera, render_sequence
-from dualgait.cli import main
 
 SMALL = RenderConfig(views=(0.0, 90.0, 210.0), n_poses=8)
 MOTIONS = [str(p) for p in default_motions()[:2]]

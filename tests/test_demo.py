@@ -6,9 +6,8 @@ import json
 import re
 
 import numpy as np
-
-from dualgait.render.motion.bvh import read_bvh
 from dualgait.cli import main
+from dualgait.render.motion.bvh import read_bvh
 from dualgait.report import FIGURES
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import Motion, Skeleton, parse_bvh, read_bvh
 from dualgait.render.motion.fk import canonical_positions, forward_kinematics, motion_unit
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS, Layout, detect_layout, layouts, register_layout
+
 from tests.helpers import CHAIN_BVH
 
 

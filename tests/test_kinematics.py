@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dualgait.render.motion.bvh import read_bvh
 from dualgait.render.motion.fk import forward_kinematics
-from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations, motion_from_rotations
+from dualgait.render.motion.kinematics import (
+    decode_rotations,
+    encode_rotations,
+    mean_rotations,
+    motion_from_rotations,
+)
 from dualgait.render.motion.local import root_trajectory
 
 

@@ -7,12 +7,17 @@ import json
 
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
 from dualgait.model.dual import DualGaitModel, load_model
 from dualgait.model.fit import fit_dual_model
 from dualgait.model.kernels import rbf_pose_kernel
-from dualgait.model.manifold import _held_karp, _ilp_tour, _tour_length, closed_spline_manifold, shortest_gait_tour
+from dualgait.model.manifold import (
+    _held_karp,
+    _ilp_tour,
+    _tour_length,
+    closed_spline_manifold,
+    shortest_gait_tour,
+)
 from dualgait.model.tensor import hosvd, mode_dot
 from dualgait.render.characters import default_characters
 from dualgait.render.dataset import RenderConfig, first_cycle, load_training, render_shard, render_training
@@ -155,6 +160,7 @@ def test_model_file_roundtrip_and_refusals(model, tmp_path):
 
 def test_leave_one_gait_out_lower_bound_beats_training_gaits(cmu_dir):
     from dualgait.model.lowerbound import leave_one_gait_out
+
     from tests.conftest import LEVEL_WALKS
 
     names, a = leave_one_gait_out([cmu_dir / f"{n}.bvh" for n in LEVEL_WALKS])

@@ -5,7 +5,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
 from dualgait.render.characters import default_characters
 from dualgait.render.errors import DualgaitInputError

@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
 from dualgait.render.characters import default_characters, load_character
 from dualgait.render.errors import DualgaitInputError

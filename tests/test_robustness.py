@@ -7,17 +7,17 @@ import os
 
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
+from dualgait.cli import main
 from dualgait.render.characters import default_characters
 from dualgait.render.dataset import RenderConfig, load_training, render_training
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_write_text
 from dualgait.render.motion.bvh import Motion, parse_bvh, read_bvh, write_bvh
 from dualgait.render.sequence import SequenceCamera, render_sequence
-from tests.helpers import CHAIN_BVH
-from dualgait.cli import main
 from dualgait.track.observe import from_arrays, from_folder
+
+from tests.helpers import CHAIN_BVH
 
 TINY = RenderConfig(views=(0.0, 180.0), n_poses=4)
 

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-
-from dualgait.render.silhouette import normalize_silhouette, opengait_silhouette, signed_distance, silhouette_extent
+from dualgait.render.silhouette import (
+    normalize_silhouette,
+    opengait_silhouette,
+    signed_distance,
+    silhouette_extent,
+)
 
 
 def box(h=400, w=300, top=50, bottom=350, left=120, right=180):

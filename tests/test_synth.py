@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions, motions_dir
 from dualgait.render.motion.bvh import read_bvh
 from dualgait.render.motion.cycles import find_cycles
@@ -14,6 +13,7 @@ from dualgait.render.motion.fk import canonical_positions
 from dualgait.render.motion.report import inspect_motion
 from dualgait.render.motion.synth import write_default_gaits
 from dualgait.render.motion.walks import load_walk
+
 from tests.conftest import LEVEL_WALKS
 
 

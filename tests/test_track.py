@@ -7,15 +7,14 @@ import json
 import cv2
 import numpy as np
 import pytest
-
 from dualgait.assets import default_motions
+from dualgait.cli import main
 from dualgait.render.characters import default_characters
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import read_bvh
 from dualgait.render.sequence import SequenceCamera, render_sequence
 from dualgait.track.appearance import AppearanceModel, observation_loglik
 from dualgait.track.circular import TAU, periodic_lookup
-from dualgait.cli import main
 from dualgait.track.evaluate import evaluate, load_truth, map_skeleton, procrustes
 from dualgait.track.globalmotion import CameraTrack, load_camera
 from dualgait.track.observe import from_arrays, from_folder, from_video

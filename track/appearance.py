@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dualgait.model.dual import DualGaitModel
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.render.silhouette import WINDOW

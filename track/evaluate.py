@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.model.dual import DualGaitModel, canonical_indices
 from dualgait.model.lowerbound import best_on_grid, grid_kinematics, search_grid
 from dualgait.render.errors import DualgaitInputError
@@ -32,6 +31,7 @@ from dualgait.render.motion.rotations import axis_rotation
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS, CANONICAL_PARENT_INDEX
 from dualgait.track.circular import TAU, angle_diff
 from dualgait.track.result import TrackResult, to_world
+
 
 @dataclass(frozen=True, eq=False)
 class Truth:

@@ -17,13 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-
+from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.local import HEADING_SMOOTHING_S
-from dualgait.render.camera import body_view_deg
 from dualgait.render.silhouette import silhouette_extent
 from dualgait.track.circular import normalized, systematic_resample
+from scipy.ndimage import gaussian_filter1d
 
 
 @dataclass(frozen=True, eq=False)

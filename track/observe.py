@@ -16,7 +16,6 @@ from typing import Iterable, Iterator
 
 import cv2
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")

@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_imwrite, atomic_savez, atomic_write_text, package_version
 from dualgait.render.motion.bvh import Skeleton, write_bvh

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-
 from dualgait.track.circular import TAU, angle_diff, circular_mean, circular_std, wrap
 
 CONTACT_PHASES = (0.0, np.pi)  # left and right heel strike: the double-support poses

@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from dualgait.model.dual import DualGaitModel, canonical_indices
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS

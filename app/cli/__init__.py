@@ -23,7 +23,9 @@ def _get_parser() -> argparse.ArgumentParser:
     from dualgait import demo
     from dualgait.cli import addon as addon_cli
     from dualgait.cli import data as data_cli
-    from dualgait.cli import fit as model_cli
+    from dualgait.cli import evaluate as evaluate_cli
+    from dualgait.cli import fit as fit_cli
+    from dualgait.cli import lowerbound as lowerbound_cli
     from dualgait.cli import motions as motions_cli
     from dualgait.cli import render as render_cli
     from dualgait.cli import track as track_cli
@@ -35,8 +37,10 @@ def _get_parser() -> argparse.ArgumentParser:
     data_cli.add_parser(sub)
     motions_cli.add_parser(sub)
     render_cli.add_parser(sub)
-    model_cli.add_parser(sub)
+    fit_cli.add_parser(sub)
+    lowerbound_cli.add_parser(sub)
     track_cli.add_parser(sub)
+    evaluate_cli.add_parser(sub)
     demo.add_parser(sub)
     addon_cli.add_parser(sub)
     return parser

@@ -150,7 +150,6 @@ def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int
     """Render result frame ``frame`` (default the middle one) to the PNG ``out``; (out, frame)."""
     _require_bpy()
     import bpy
-
     from dualgait.render.backends.blender import choose_engine, quiet_stdout
 
     engine_id = choose_engine(None if engine == "auto" else engine)

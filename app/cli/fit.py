@@ -1,10 +1,8 @@
-"""``dualgait fit`` and ``dualgait lowerbound``: learn the models, and bound their error."""
+"""``dualgait fit``: learn KGGM, VGGM and the manifolds from a rendered training set."""
 
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -24,14 +22,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="RBF centres on the pose circle (default 10 20)")
     p.set_defaults(run=run_fit)
 
-    q = sub.add_parser("lowerbound", help="the lower error bound of KGGM for a new person's walk",
-                       description="Search the kinematic gait manifold and the pose circle for the "
-                       "gait whose kinematics, on the subject's own skeleton, fit the motion best "
-                       "(Table I of the paper).")
-    q.add_argument("model", metavar="MODEL")
-    q.add_argument("--motion", required=True, metavar="BVH")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(run=run_lowerbound)
 
 
 def run_fit(args: argparse.Namespace) -> int:
@@ -56,17 +46,4 @@ def run_fit(args: argparse.Namespace) -> int:
         write_manifold_plots(model, args.plots)
     print(f"{args.out}: {model.n_gaits} gaits, {len(model.shape_names)} shapes, "
           f"{len(model.view_angles)} views; gait order {' '.join(map(str, model.kinematic_order))}")
-    return 0
-
-
-def run_lowerbound(args: argparse.Namespace) -> int:
-    from dualgait.model.dual import load_model
-    from dualgait.model.lowerbound import format_table, lower_bound
-
-    result = lower_bound(load_model(args.model), args.motion)
-    if args.json:
-        json.dump(result, sys.stdout, indent=1)
-        print()
-    else:
-        print(format_table(result))
     return 0

@@ -1,9 +1,8 @@
-"""``dualgait track`` and ``dualgait evaluate``: estimate a walk from silhouettes, and score it."""
+"""``dualgait track``: estimate a walk's 3-D kinematics from one camera's silhouettes."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -35,21 +34,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=run_track)
 
-    q = sub.add_parser("evaluate", help="errors of a tracking result against a sequence's truth",
-                       description="ERR-I (hip-aligned, body frame) per joint and in mean, ERR-II, "
-                       "MPJPE, PA-MPJPE, view error and, with the model, the sequence's lower bound, "
-                       "the mean-gait oracle and the gait error; writes DIR/evaluation.json and plots.")
-    q.add_argument("result", metavar="DIR")
-    q.add_argument("--truth", required=True, metavar="TRUTH.npz")
-    q.add_argument("--model", default=None, metavar="MODEL",
-                   help="model file (default: the one the result was tracked with, if still there)")
-    q.add_argument("--json", action="store_true", help="print the report as JSON")
-    q.set_defaults(run=run_evaluate)
 
 
 def run_track(args: argparse.Namespace) -> int:
     import numpy as np
-
     from dualgait.model.dual import load_model
     from dualgait.render.errors import DualgaitInputError
     from dualgait.track.globalmotion import load_camera
@@ -98,25 +86,3 @@ def write_result_folder(result, out: Path, masks, trace) -> None:
     with atomic_dir(out) as tmp:
         save_result(result, tmp, masks)
         write_track_plots(result, tmp / "plots", trace)
-
-
-def run_evaluate(args: argparse.Namespace) -> int:
-    from dualgait.model.dual import load_model
-    from dualgait.render.errors import DualgaitInputError
-    from dualgait.track.evaluate import format_evaluation, json_safe, load_truth, write_evaluation
-    from dualgait.track.result import load_result
-
-    result = load_result(args.result)
-    truth = load_truth(args.truth)
-    model_path = args.model or result.meta.get("model")
-    model = None
-    if model_path and Path(model_path).is_file():
-        model = load_model(model_path)
-    elif args.model:
-        raise DualgaitInputError(args.model, "no such model file")
-    report = write_evaluation(result, truth, model, args.result, args.truth)
-    if args.json:
-        print(json.dumps(json_safe({k: v for k, v in report.items() if k != "per_frame"}), indent=1))
-    else:
-        print(format_evaluation(report))
-    return 0

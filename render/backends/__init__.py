@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 
 BACKENDS = ("raster", "pyrender", "bpy")

@@ -46,7 +46,6 @@ from dataclasses import dataclass
 from typing import Any, Iterator, Sequence
 
 import numpy as np
-
 from dualgait.render.camera import Camera
 
 SCENE_NAME = "dualgait_masks"

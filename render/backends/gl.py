@@ -47,7 +47,6 @@ import threading
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.render.camera import Camera
 
 PLATFORMS = ("osmesa", "egl")

@@ -11,7 +11,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.render.camera import Camera
 
 

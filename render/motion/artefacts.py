@@ -9,7 +9,6 @@ found that way, never by file name.
 from __future__ import annotations
 
 import numpy as np
-
 from dualgait.render.motion.bvh import Motion
 from dualgait.render.motion.fk import forward_kinematics
 

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.rotations import euler_to_matrix
 

@@ -13,13 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-from scipy.signal import butter, filtfilt, find_peaks
-
 from dualgait.render.motion.bvh import Motion
 from dualgait.render.motion.fk import canonical_positions, motion_unit
 from dualgait.render.motion.local import root_trajectory, to_local, walking_heading
 from dualgait.render.motion.rotations import matrix_to_euler, resample_rotations
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import butter, filtfilt, find_peaks
 
 EVENT_LOWPASS_HZ = 6.0  # Zeni et al. filter the markers at 6-7 Hz
 MIN_EVENT_SPACING_S = 0.35  # two heel strikes of one foot are never closer (that is 170 strides/min)

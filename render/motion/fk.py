@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import Motion, Skeleton
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS, detect_layout, guess_unit

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.bvh import Skeleton
 from dualgait.render.motion.cycles import GaitCycle

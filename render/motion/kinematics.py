@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-
 from dualgait.render.motion.bvh import Motion, Skeleton
 from dualgait.render.motion.rotations import (
     euler_to_matrix,

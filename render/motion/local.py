@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-
 from dualgait.render.motion.bvh import Motion
 from dualgait.render.motion.rotations import axis_rotation, euler_to_matrix, heading_angle, matrix_to_euler
+from scipy.ndimage import gaussian_filter1d
 
 HEADING_SMOOTHING_S = 0.5  # Gaussian sigma; attenuates the ~0.9 Hz pelvis yaw by about 50x
 

@@ -5,15 +5,20 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.artefacts import drop_artefacts
 from dualgait.render.motion.bvh import Motion, read_bvh
-from dualgait.render.motion.cycles import classify_gait, detect_events, find_cycles, no_cycle_reason, step_intervals
+from dualgait.render.motion.cycles import (
+    classify_gait,
+    detect_events,
+    find_cycles,
+    no_cycle_reason,
+    step_intervals,
+)
 from dualgait.render.motion.fk import motion_unit
 from dualgait.render.motion.local import root_trajectory
 from dualgait.render.motion.skeletons import detect_layout
+from scipy.ndimage import gaussian_filter1d
 
 
 def walking_speed(motion: Motion) -> float:

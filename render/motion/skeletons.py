@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-
 from dualgait.render.errors import DualgaitInputError
 
 CANONICAL_JOINTS: tuple[str, ...] = (

@@ -13,13 +13,12 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-
 from dualgait.render.io import atomic_write_text
 from dualgait.render.motion.bvh import Motion, Skeleton, write_bvh
 from dualgait.render.motion.fk import chain_transforms
 from dualgait.render.motion.gait_prior import GaitPrior
 from dualgait.render.motion.kinematics import motion_from_rotations
+from scipy.ndimage import gaussian_filter1d
 
 FOOT_JOINTS = {"l": ("LeftFoot", "LeftToeBase"), "r": ("RightFoot", "RightToeBase")}
 BODY_SCALE_RANGE = (0.9, 1.1)  # relative size of the figure (about 1.60-1.95 m tall)
