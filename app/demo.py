@@ -16,7 +16,6 @@ import shutil
 import time
 from pathlib import Path
 
-import numpy as np
 from dualgait.report import write_reports
 
 
@@ -118,7 +117,6 @@ class _Stages:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dualgait.cli.track import write_result_folder
     from dualgait.model.dual import load_model
     from dualgait.model.fit import fit_dual_model
     from dualgait.model.lowerbound import lower_bound
@@ -172,12 +170,12 @@ def run(args: argparse.Namespace) -> int:
         folder = out / ("result" if alg == "alg3" else f"result_{alg}")
 
         def track(alg=alg, folder=folder) -> float:
-            tracker = GaitTracker(alg)
+            tracker = GaitTracker(model, algorithm=alg, random_state=args.seed, progress=True)
             t0 = time.perf_counter()
-            result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera)
+            result = tracker.track(obs, camera=camera)
             secs = time.perf_counter() - t0
             result.meta.update({"model": str(model_path.resolve()), "seed": args.seed})
-            write_result_folder(result, folder, obs.masks, tracker.trace_)
+            result.save(folder)
             write_evaluation(result, truth, model, folder, seq / "truth.npz")
             return secs
 

@@ -37,7 +37,10 @@ def compare_npz(a: Path, b: Path) -> list[str]:
             problems.append(f"arrays differ: {sorted(set(da.files) ^ set(db.files))}")
         for k in sorted(set(da.files) & set(db.files)):
             x, y = da[k], db[k]
-            if x.shape != y.shape or x.dtype != y.dtype:
+            if k == "meta" and x.dtype.kind == y.dtype.kind == "U" and x.shape == y.shape == ():
+                if _strip(json.loads(str(x)), TIMING_KEYS) != _strip(json.loads(str(y)), TIMING_KEYS):
+                    problems.append("meta: data differ")  # a JSON string: compared as data
+            elif x.shape != y.shape or x.dtype != y.dtype:
                 problems.append(f"{k}: {x.shape} {x.dtype} vs {y.shape} {y.dtype}")
             elif x.dtype.kind in "fc" and not np.array_equal(x, y, equal_nan=True):
                 problems.append(f"{k}: max |diff| {np.nanmax(np.abs(x - y)):.3g}")

@@ -81,10 +81,9 @@ def main(argv: list[str]) -> int:
             for alg, calibrated in RUNS:
                 per_seed = []
                 for seed in range(args.seeds):
-                    tracker = GaitTracker(alg, n_particles=args.particles)
+                    tracker = GaitTracker(model, algorithm=alg, n_particles=args.particles, random_state=seed)
                     t0 = time.perf_counter()
-                    res = tracker.track(model, obs, np.random.default_rng(seed),
-                                        camera=camera if calibrated else None, progress=False)
+                    res = tracker.track(obs, camera=camera if calibrated else None)
                     passes = 2 if alg in ("alg2", "alg4") else 1
                     frames_s.append(passes * len(obs.masks) / (time.perf_counter() - t0))
                     report = evaluate(res, truth, model)

@@ -54,8 +54,8 @@ def make_result(tmp_path: str | Path, model, calibrated: bool = True) -> tuple[P
     masks[FLAGGED] = False
     obs = from_arrays(masks, FPS, str(seq / "frames"))
     camera = load_camera(seq / "truth.npz", len(masks)) if calibrated else None
-    result = GaitTracker("alg3", n_particles=150).track(model, obs, np.random.default_rng(0), camera=camera,
-                                                        progress=False)
+    tracker = GaitTracker(model, algorithm="alg3", n_particles=150, random_state=0)
+    result = tracker.track(obs, camera=camera)
     out = save_result(result, tmp_path / "result", masks)
     if calibrated:
         report = evaluate(result, load_truth(seq / "truth.npz"), model)

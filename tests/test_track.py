@@ -103,7 +103,7 @@ def test_tracker_recovers_a_new_walk(tracking_model, observed):
     model, _ = tracking_model
     obs, camera, truth = observed
     for cam in (camera, None):
-        result = GaitTracker("alg3").track(model, obs, np.random.default_rng(0), camera=cam, progress=False)
+        result = GaitTracker(model, algorithm="alg3", random_state=0).track(obs, camera=cam)
         r = evaluate(result, truth, model)
         assert r["view_error_deg"] < 15 and r["phase_error_deg"] < 20
         assert r["err1_mm"] <= 1.5 * r["leb_mm"]  # measured 18.3 vs LEB 16.7 (calibrated)
@@ -121,8 +121,8 @@ def test_every_algorithm_runs_and_repeats_for_a_seed(algorithm, tracking_model, 
     model, _ = tracking_model
     obs, camera, _ = observed
     short, camera = from_arrays(obs.masks[:40], 30), _first(camera, 40)
-    a, b = (GaitTracker(algorithm, n_particles=60).track(model, short, np.random.default_rng(5),
-                                                         camera=camera, progress=False) for _ in range(2))
+    a, b = (GaitTracker(model, algorithm=algorithm, n_particles=60, random_state=5)
+            .track(short, camera=camera) for _ in range(2))
     for name in ("phase", "view_deg", "shape_weights", "gait_angle", "hip3d", "joints"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
         assert np.isfinite(getattr(a, name)).all(), name
@@ -138,9 +138,9 @@ def test_alg4_uses_the_modes_alg3_learned(tracking_model, observed):
     model, _ = tracking_model
     obs, camera, _ = observed
     short, camera = from_arrays(obs.masks[:40], 30), _first(camera, 40)
-    t3, t4 = GaitTracker("alg3", n_particles=60), GaitTracker("alg4", n_particles=60)
-    t3.track(model, short, np.random.default_rng(5), camera=camera, progress=False)
-    t4.track(model, short, np.random.default_rng(5), camera=camera, progress=False)
+    t3, t4 = (GaitTracker(model, algorithm=alg, n_particles=60, random_state=5) for alg in ("alg3", "alg4"))
+    t3.track(short, camera=camera)
+    t4.track(short, camera=camera)
     np.testing.assert_array_equal(t3.modes_.mu, t4.modes_.mu)  # alg4's first pass is alg3's
     used = t3.modes_.visits > 0
     assert used.any() and t3.modes_.visits.sum() == 40  # one mode per frame took the estimate
@@ -152,7 +152,7 @@ def test_no_usable_frame_is_an_input_error(tracking_model):
     model, _ = tracking_model
     blank = from_arrays(np.zeros((6, 120, 80), bool), 30, source="blank.mp4")
     with pytest.raises(DualgaitInputError, match="blank.mp4.*no usable silhouette"):
-        GaitTracker("alg3").track(model, blank, np.random.default_rng(0), progress=False)
+        GaitTracker(model, algorithm="alg3", random_state=np.random.default_rng(0)).track(blank)
 
 
 def test_corrupted_video_is_tracked_with_frames_flagged(tracking_model, tmp_path):
@@ -180,7 +180,7 @@ def test_corrupted_video_is_tracked_with_frames_flagged(tracking_model, tmp_path
     path.write_bytes(data[:int(len(data) * 0.8)])  # cut the file: its last frames cannot be decoded
     obs = from_video(path)
     assert {10, 11, 20, 21} <= set(obs.flags) and max(obs.flags) == len(obs.masks) - 1
-    result = GaitTracker("alg3", n_particles=100).track(model, obs, np.random.default_rng(0), progress=False)
+    result = GaitTracker(model, algorithm="alg3", n_particles=100, random_state=0).track(obs)
     assert result.n_frames == len(obs.masks)
     assert not result.valid[[10, 11, 20, 21, -1]].any() and result.valid.sum() >= 40
     for name in ("phase", "view_deg", "gait_angle", "joints", "shape_weights"):
@@ -194,8 +194,8 @@ def test_frames_before_the_first_usable_one_walk_backwards(tracking_model, obser
     obs, _, _ = observed
     masks = obs.masks[:40].copy()
     masks[:5] = False  # nobody in the first five frames
-    result = GaitTracker("alg1", n_particles=60).track(model, from_arrays(masks, 30),
-                                                       np.random.default_rng(0), progress=False)
+    tracker = GaitTracker(model, algorithm="alg1", n_particles=60, random_state=0)
+    result = tracker.track(from_arrays(masks, 30))
     assert not result.valid[:5].any() and result.valid[5:].all()
     step = (np.diff(result.phase[:6]) + np.pi) % TAU - np.pi  # the same positive step each frame
     assert (step > 0).all() and np.ptp(step) < 1e-9
@@ -243,9 +243,8 @@ def test_bad_input_is_one_line_and_exit_2(argv, what, tracking_model, tracking_s
     for i in range(4):
         cv2.imwrite(str(tmp_path / "blank" / f"{i:03d}.png"), np.zeros((60, 40), np.uint8))
     result = tmp_path / "result"
-    save_result(GaitTracker("alg1", n_particles=20).track(
-        tracking_model[0], from_folder(tracking_sequence / "frames"), np.random.default_rng(0),
-        progress=False), result)
+    tracker = GaitTracker(tracking_model[0], algorithm="alg1", n_particles=20, random_state=0)
+    save_result(tracker.track(from_folder(tracking_sequence / "frames")), result)
     subst = {"MODEL": str(tracking_model[1]), "FRAMES": str(tracking_sequence / "frames"),
              "OUT": str(tmp_path / "out"), "TRUTH": str(tracking_sequence / "truth.npz"),
              "MISSING.npz": str(tmp_path / "MISSING.npz"), "nowhere.txt": str(tmp_path / "nowhere.txt"),
@@ -259,8 +258,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, what, tracking_model, tracking_s
 def test_result_roundtrip_and_metrics(tracking_model, observed, tmp_path):
     model, _ = tracking_model
     obs, camera, truth = observed
-    result = GaitTracker("alg1", n_particles=60).track(model, obs, np.random.default_rng(1), camera=camera,
-                                                       progress=False)
+    result = GaitTracker(model, algorithm="alg1", n_particles=60, random_state=1).track(obs, camera=camera)
     save_result(result, tmp_path / "r")
     back = load_result(tmp_path / "r")
     np.testing.assert_allclose(back.joints_world, result.joints_world)

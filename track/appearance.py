@@ -17,6 +17,7 @@ from dualgait.model.dual import DualGaitModel
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.render.silhouette import WINDOW
 from dualgait.track.circular import TAU
+from dualgait.track.settings import TrackerSettings
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,8 +74,8 @@ class AppearanceModel:
         circle and the gait angle.
     """
 
-    def __init__(self, model: DualGaitModel, sigma: float = 1.5, n_phase: int = 72, n_view: int = 72,
-                 n_gait: int = 360):
+    def __init__(self, model: DualGaitModel, sigma: float = TrackerSettings.sigma, n_phase: int = 72,
+                 n_view: int = 72, n_gait: int = 360):
         v = model.vggm
         self.model, self.sigma = model, sigma
         rv, rs, rg, L, rd = v.core_.shape

@@ -75,3 +75,11 @@ def periodic_lookup(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
             index.append((idx0[axis] + up) % table.shape[axis])
         out = out + w * table[tuple(index)]
     return out
+
+
+def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
+                          delta: np.ndarray | float) -> np.ndarray:
+    """log of the wrapped normal density of x around mu with spread delta (three images)."""
+    d = angle_diff(x, mu)
+    terms = [-0.5 * ((d + k * TAU) / delta) ** 2 for k in (-1, 0, 1)]
+    return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - np.log(np.sqrt(TAU) * delta)

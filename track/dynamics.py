@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dualgait.track.circular import TAU, wrap
+from dualgait.track.circular import TAU, wrap, wrapped_normal_logpdf
 
 
 @dataclass(frozen=True)
@@ -51,3 +51,36 @@ def shape_weights(logits: np.ndarray) -> np.ndarray:
 def predict_gait(nu: np.ndarray, noise: DynamicsNoise, rng: np.random.Generator) -> np.ndarray:
     """Random walk on the gait angle, for the trackers without a segmental gait model."""
     return wrap(nu + noise.gait * rng.standard_normal(nu.shape), TAU)
+
+
+def log_prior(noise: DynamicsNoise, *, phase: tuple[np.ndarray, np.ndarray] | None = None,
+              view: tuple[np.ndarray, np.ndarray] | None = None,
+              logits: tuple[np.ndarray, np.ndarray] | None = None, phase_floor: float = 1e-3) -> np.ndarray:
+    """Eq. 14: log p(x_t | y_{t-1}) as the sum of each latent variable's own factor.
+
+    Each variable given as ``(samples, predicted centres)`` adds its factor: wrapped normals
+    of the process noise on the pose circle (``phase_floor`` added to its spread) and the view
+    circle, a normal on the shape logits. Algorithm 1 updates one variable at a time with the
+    others fixed, so each step passes only the factors that change (the gait's factor is the
+    gait strategy's, :mod:`track.gait`).
+    """
+    terms = []
+    if phase is not None:
+        terms.append(wrapped_normal_logpdf(phase[0], phase[1], noise.phase + phase_floor))
+    if view is not None:
+        terms.append(wrapped_normal_logpdf(np.radians(view[0]), np.radians(view[1]),
+                                           np.radians(noise.view_deg)))
+    if logits is not None:
+        terms.append(-0.5 * (((logits[0] - logits[1]) / noise.shape_logit) ** 2).sum(axis=1))
+    if not terms:
+        raise ValueError("log_prior needs at least one of phase, view, logits")
+    total = terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
+
+
+def log_posterior(loglik: np.ndarray, logprior: np.ndarray) -> np.ndarray:
+    """Eq. 12, in logs: the MAP objective log p(y_t | x_t) + log p(x_t | y_{t-1}) that the
+    MCMC moves of Algorithm 1 climb (up to a constant)."""
+    return loglik + logprior

@@ -22,6 +22,7 @@ from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.local import HEADING_SMOOTHING_S
 from dualgait.render.silhouette import silhouette_extent
 from dualgait.track.circular import normalized, systematic_resample
+from dualgait.track.settings import HipFilterSettings
 from scipy.ndimage import gaussian_filter1d
 
 
@@ -75,22 +76,30 @@ class SilhouetteMeasures:
     height_px: np.ndarray  # (F,) bounding-box height
 
 
-def measure(masks: np.ndarray, valid: np.ndarray, hip_ratio: float) -> SilhouetteMeasures:
-    """Hip, feet and height of each usable silhouette (the hip ``hip_ratio`` of the box above its bottom)."""
+def measure_one(mask: np.ndarray, hip_ratio: float, settings: HipFilterSettings = HipFilterSettings()
+                ) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The hip (upper body's centre column, ``hip_ratio`` of the box above its bottom), the feet
+    (the lowest rows' centre, the bottom row) and the box height of a silhouette; None if empty."""
+    ext = silhouette_extent(mask, hip_ratio)
+    if ext is None:
+        return None
+    (hx, hy), h = ext
+    rows = np.flatnonzero(mask.any(axis=1))
+    top, bottom = rows[0], rows[-1] + 1
+    ys, xs = np.nonzero(mask[top:top + int(settings.upper_body * h) + 1])
+    low_ys, low_xs = np.nonzero(mask[bottom - max(1, int(settings.foot_rows * h)):bottom])
+    return np.array([xs.mean() + 0.5, hy]), np.array([low_xs.mean() + 0.5, bottom]), h
+
+
+def measure(masks: np.ndarray, valid: np.ndarray, hip_ratio: float,
+            settings: HipFilterSettings = HipFilterSettings()) -> SilhouetteMeasures:
+    """:func:`measure_one` of each usable silhouette (NaN elsewhere)."""
     n = len(masks)
     hip, foot, height = np.full((n, 2), np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)
     for i in np.flatnonzero(valid):
-        ext = silhouette_extent(masks[i], hip_ratio)
-        if ext is None:
-            continue
-        (hx, hy), h = ext
-        rows = np.flatnonzero(masks[i].any(axis=1))
-        top, bottom = rows[0], rows[-1] + 1
-        ys, xs = np.nonzero(masks[i][top:top + int(0.5 * h) + 1])
-        low_ys, low_xs = np.nonzero(masks[i][bottom - max(1, int(0.05 * h)):bottom])
-        hip[i] = (xs.mean() + 0.5, hy)
-        foot[i] = (low_xs.mean() + 0.5, bottom)
-        height[i] = h
+        got = measure_one(masks[i], hip_ratio, settings)
+        if got is not None:
+            hip[i], foot[i], height[i] = got
     return SilhouetteMeasures(hip, foot, height)
 
 
@@ -112,68 +121,112 @@ class HipTrack:
     stature: float
 
 
-def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
-                 hip_ratio: float, height_ratio: float, n_particles: int = 500,
-                 x_offset: np.ndarray | None = None, stature: float | None = None) -> HipTrack:
-    """The hip particle filter: constant speed and turning rate on the ground, random-walk height.
+class HipFilter:
+    """The hip particle filter, a frame at a time: constant speed and turning rate on the ground,
+    random-walk hip height (Section VII-A4).
 
-    ``hip_ratio`` and ``height_ratio`` are the hip height over the silhouette's
-    box height and the box height over the stature, as in training;
-    ``x_offset`` (F,) pixels moves the measured hip from the upper body's
-    centroid to where training has it at the frame's view. Given the
-    ``stature`` (e.g. from a first pass), the box height measures depth too.
+    State per hypothesis: ground x, z, hip height, walking direction, speed, turning rate.
+    Hypotheses are projected through the frame's camera and weighed by the measured hip and
+    feet; given the ``stature`` (e.g. from a first pass) the box height measures depth too.
+    ``hip_ratio`` and ``height_ratio`` are the hip height over the silhouette's box height and
+    the box height over the stature, as in training.
+    """
+
+    def __init__(self, camera: CameraTrack, fps: float, rng: np.random.Generator, hip_ratio: float,
+                 height_ratio: float, settings: HipFilterSettings = HipFilterSettings(),
+                 stature: float | None = None):
+        self.camera, self.dt, self.rng = camera, 1.0 / fps, rng
+        self.hip_ratio, self.height_ratio, self.s, self.stature = hip_ratio, height_ratio, settings, stature
+        self.x: np.ndarray | None = None
+
+    def _start(self, i: int, foot2d: np.ndarray, height_px: float) -> None:
+        s, rng, camera, n = self.s, self.rng, self.camera, self.s.n_particles
+        ground = _ray_ground(camera, i, foot2d, 0.0)
+        depth0 = (camera.R[i] @ ground + camera.t[i])[2]
+        box0 = height_px * depth0 / camera.K[i, 0, 0]
+        x = np.empty((n, 6))  # x, z, hip height, direction, speed, turning rate
+        x[:, 0] = ground[0] + s.init_ground_m * rng.standard_normal(n)
+        x[:, 1] = ground[2] + s.init_ground_m * rng.standard_normal(n)
+        x[:, 2] = self.hip_ratio * box0 * (1 + s.init_height_rel * rng.standard_normal(n))
+        x[:, 3] = rng.uniform(0, 2 * np.pi, n)
+        x[:, 4] = rng.uniform(*s.init_speed_ms, n)
+        x[:, 5] = s.init_turn * rng.standard_normal(n)
+        self.x = x
+
+    def _predict(self) -> None:
+        s, rng, x, dt, n = self.s, self.rng, self.x, self.dt, self.s.n_particles
+        x[:, 3] += x[:, 5] * dt + s.direction_noise * rng.standard_normal(n)
+        x[:, 4] = np.clip(x[:, 4] + s.speed_noise * rng.standard_normal(n), 0.0, s.max_speed_ms)
+        x[:, 5] += s.turn_noise * rng.standard_normal(n)
+        x[:, 0] += x[:, 4] * np.sin(x[:, 3]) * dt + s.ground_noise_m * rng.standard_normal(n)
+        x[:, 1] += x[:, 4] * np.cos(x[:, 3]) * dt + s.ground_noise_m * rng.standard_normal(n)
+        x[:, 2] += s.height_noise_m * rng.standard_normal(n)
+
+    def _weigh(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, h: float) -> np.ndarray:
+        s, x, camera, n = self.s, self.x, self.camera, self.s.n_particles
+        pts = np.stack([np.stack([x[:, 0], x[:, 2], x[:, 1]], -1),
+                        np.stack([x[:, 0], np.zeros(n), x[:, 1]], -1)], axis=1)  # hip, ground
+        cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
+        uv, depth = cam.project(pts.reshape(1, -1, 3))
+        uv = uv.reshape(n, 2, 2)
+        r_hip = (uv[:, 0] - hip2d) / (np.array(s.hip_scale) * h)
+        r_foot = (uv[:, 1] - foot2d) / (np.array(s.foot_scale) * h)
+        chi2 = (r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)
+        if self.stature is not None:  # the box is height_ratio of the stature, within box_scale
+            box = camera.K[i, 1, 1] * self.stature * self.height_ratio / depth.reshape(n, 2)[:, 0]
+            chi2 = chi2 + ((box - h) / (s.box_scale * h)) ** 2
+        return normalized(-0.5 * chi2)
+
+    def step(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, height_px: float
+             ) -> tuple[np.ndarray, float, float] | None:
+        """Frame ``i``'s measures (NaN height: not measured) -> hip (3,) world, its ground spread,
+        and the walking direction (rad about +Y, 0 = +Z); None before the first measured frame."""
+        measured = np.isfinite(height_px)
+        if self.x is None:
+            if not measured:
+                return None
+            self._start(i, foot2d, height_px)
+        else:
+            self._predict()
+        x = self.x
+        if measured:
+            w = self._weigh(i, hip2d, foot2d, height_px)
+            est = w @ x
+            self.x = x[systematic_resample(w, self.rng)]
+        else:
+            est = x.mean(axis=0)
+        spread = float(np.sqrt(self.x[:, [0, 1]].var(axis=0).sum()))
+        direction = float(np.arctan2(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean()))
+        return np.array([est[0], est[2], est[1]]), spread, direction
+
+
+def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
+                 hip_ratio: float, height_ratio: float, settings: HipFilterSettings = HipFilterSettings(),
+                 x_offset: np.ndarray | None = None, stature: float | None = None) -> HipTrack:
+    """The hip over a whole sequence (:class:`HipFilter`), its heading and the subject's stature.
+
+    ``x_offset`` (F,) pixels moves the measured hip from the upper body's centroid to where
+    training has it at the frame's view; frames before the first measured one take its hip.
     """
     valid = np.flatnonzero(np.isfinite(meas.height_px))
     if valid.size == 0:
         raise DualgaitInputError(None, "no usable silhouette to localize the walker")
     f0 = int(valid[0])
-    ground = _ray_ground(camera, f0, meas.foot2d[f0], 0.0)
-    depth0 = (camera.R[f0] @ ground + camera.t[f0])[2]
-    box0 = meas.height_px[f0] * depth0 / camera.K[f0, 0, 0]
-    dt = 1.0 / fps
-    n = n_particles
-    x = np.empty((n, 6))  # x, z, hip height, direction, speed, turning rate
-    x[:, 0] = ground[0] + 0.1 * rng.standard_normal(n)
-    x[:, 1] = ground[2] + 0.1 * rng.standard_normal(n)
-    x[:, 2] = hip_ratio * box0 * (1 + 0.05 * rng.standard_normal(n))
-    x[:, 3] = rng.uniform(0, 2 * np.pi, n)
-    x[:, 4] = rng.uniform(0.3, 2.0, n)
-    x[:, 5] = 0.3 * rng.standard_normal(n)
+    hip_filter = HipFilter(camera, fps, rng, hip_ratio, height_ratio, settings, stature)
     F = len(meas.height_px)
     hip, spread = np.zeros((F, 3)), np.zeros(F)
-    for i in range(F):
-        if i > f0:
-            x[:, 3] += x[:, 5] * dt + 0.02 * rng.standard_normal(n)
-            x[:, 4] = np.clip(x[:, 4] + 0.05 * rng.standard_normal(n), 0.0, 3.0)
-            x[:, 5] += 0.1 * rng.standard_normal(n)
-            x[:, 0] += x[:, 4] * np.sin(x[:, 3]) * dt + 0.01 * rng.standard_normal(n)
-            x[:, 1] += x[:, 4] * np.cos(x[:, 3]) * dt + 0.01 * rng.standard_normal(n)
-            x[:, 2] += 0.003 * rng.standard_normal(n)
-        if i >= f0 and np.isfinite(meas.height_px[i]):
-            h = meas.height_px[i]
-            pts = np.stack([np.stack([x[:, 0], x[:, 2], x[:, 1]], -1),
-                            np.stack([x[:, 0], np.zeros(n), x[:, 1]], -1)], axis=1)  # hip, ground
-            cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
-            uv, depth = cam.project(pts.reshape(1, -1, 3))
-            uv = uv.reshape(n, 2, 2)
-            hip2d = meas.hip2d[i] + (0.0 if x_offset is None else np.array([x_offset[i], 0.0]))
-            r_hip = (uv[:, 0] - hip2d) / (np.array([0.04, 0.03]) * h)
-            r_foot = (uv[:, 1] - meas.foot2d[i]) / (np.array([0.12, 0.02]) * h)
-            chi2 = (r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)
-            if stature is not None:  # the box is height_ratio of the stature, within ~3 %
-                box = camera.K[i, 1, 1] * stature * height_ratio / depth.reshape(n, 2)[:, 0]
-                chi2 = chi2 + ((box - h) / (0.03 * h)) ** 2
-            w = normalized(-0.5 * chi2)
-            est = w @ x
-            x = x[systematic_resample(w, rng)]
-        else:
-            est = x.mean(axis=0)
-        hip[i] = (est[0], est[2], est[1])
-        spread[i] = float(np.sqrt(x[:, [0, 1]].var(axis=0).sum()))
+    for i in range(f0, F):
+        hip2d = meas.hip2d[i] + (0.0 if x_offset is None else np.array([x_offset[i], 0.0]))
+        hip[i], spread[i], _ = hip_filter.step(i, hip2d, meas.foot2d[i], meas.height_px[i])
     hip[:f0] = hip[f0]
-    depth = np.einsum("fij,fj->fi", camera.R, hip)[:, 2] + camera.t[:, 2]
-    stature = float(np.nanmedian(meas.height_px * depth / camera.K[:, 0, 0])) / height_ratio
+    stature = stature_of(meas, hip, camera, height_ratio)
     return HipTrack(hip, spread, heading_from_trajectory(hip, fps), stature)
+
+
+def stature_of(meas: SilhouetteMeasures, hip: np.ndarray, camera: CameraTrack, height_ratio: float) -> float:
+    """The subject's stature (m): the median box height at the hip's depth, over the box's share."""
+    depth = np.einsum("fij,fj->fi", camera.R[:len(hip)], hip)[:, 2] + camera.t[:len(hip), 2]
+    return float(np.nanmedian(meas.height_px * depth / camera.K[:len(hip), 0, 0])) / height_ratio
 
 
 def heading_from_trajectory(hip3d: np.ndarray, fps: float,

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from dualgait.track.result import TrackResult
+
+if TYPE_CHECKING:
+    from dualgait.track.result import TrackResult
 
 
 def _plt():

@@ -27,13 +27,17 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
-from dualgait.render.io import atomic_imwrite, atomic_savez, atomic_write_text, package_version
+from dualgait.render.io import atomic_dir, atomic_imwrite, atomic_savez, atomic_write_text, package_version
 from dualgait.render.motion.bvh import Skeleton, write_bvh
 from dualgait.render.motion.kinematics import motion_from_rotations
 from dualgait.render.motion.rotations import axis_rotation
+
+if TYPE_CHECKING:
+    from dualgait.track.algorithm1 import PassTrace
 
 RESULT_FORMAT = "dualgait-track"
 RESULT_VERSION = 1
@@ -72,6 +76,8 @@ class TrackResult:
     joint_names: tuple[str, ...]
     meta: dict = field(default_factory=dict)
     camera: dict[str, np.ndarray] | None = None  # K, R, t, image_size when calibrated
+    masks: np.ndarray | None = field(default=None, repr=False)  # (F, H, W) the observed silhouettes
+    trace: "PassTrace | None" = field(default=None, repr=False)  # the final pass, for the SJD plot
 
     @property
     def n_frames(self) -> int:
@@ -85,6 +91,23 @@ class TrackResult:
     def joints_world(self) -> np.ndarray:
         """Canonical joints (F, 15, 3) in the world: the body frame turned by heading, at the hip."""
         return to_world(self.joints, self.hip3d, self.heading)
+
+    def save(self, folder: str | os.PathLike, *, plots: bool = True) -> Path:
+        """Write the whole result folder (arrays, BVH, CSV, silhouettes, ``plots/``), built aside
+        and moved in at once: a failure leaves ``folder`` as it was; a finished folder replaces
+        an earlier result there (and its stale evaluation)."""
+        from dualgait.track.plots import write_track_plots
+
+        with atomic_dir(folder) as tmp:
+            save_result(self, tmp, self.masks)
+            if plots:
+                write_track_plots(self, tmp / "plots", self.trace)
+        return Path(folder)
+
+    def to_bvh(self, path: str | os.PathLike) -> Path:
+        """The estimated walk as BVH on the reference skeleton (Y up, the training motions' units)."""
+        write_bvh(estimated_motion(self), path)
+        return Path(path)
 
     def world_rotations(self) -> np.ndarray:
         """Local rotations with the heading put back into the root (F, J, 3, 3)."""
@@ -112,19 +135,24 @@ def save_result(result: TrackResult, out: str | os.PathLike, masks: np.ndarray |
             stale.unlink()
         for i, m in enumerate(masks):
             atomic_imwrite(sil / f"{i:05d}.png", m.astype(np.uint8) * 255)
-    hip = np.where(np.isfinite(result.hip3d), result.hip3d, 0.0)
-    if not result.calibrated:  # in place, the lowest ankle at an ankle's height above the floor
-        hip = np.zeros((result.n_frames, 3))
-        hip[:, 1] = ANKLE_HEIGHT_M - np.min(result.joints[..., 1])
-    motion = motion_from_rotations(sk, result.world_rotations(), 1.0 / result.fps,
-                                   root_positions=hip / result.unit_m, source="estimated")
-    write_bvh(motion, out / "estimated.bvh")
+    write_bvh(estimated_motion(result), out / "estimated.bvh")
     atomic_write_text(out / "latents.csv", _latents_csv(result, meta.get("shape_names")))
     atomic_savez(out / "result.npz", meta=np.array(json.dumps(meta)), fps=np.float64(result.fps),
                  joints_world=result.joints_world, joint_names=np.array(result.joint_names),
                  offsets=sk.offsets, parents=sk.parents,
                  channels=np.array([" ".join(c) for c in sk.channels]), **arrays, **camera)
     return out
+
+
+def estimated_motion(result: TrackResult):
+    """The estimate as a BVH motion; uncalibrated, in place with the lowest ankle an ankle's
+    height above the floor."""
+    hip = np.where(np.isfinite(result.hip3d), result.hip3d, 0.0)
+    if not result.calibrated:
+        hip = np.zeros((result.n_frames, 3))
+        hip[:, 1] = ANKLE_HEIGHT_M - np.min(result.joints[..., 1])
+    return motion_from_rotations(result.skeleton, result.world_rotations(), 1.0 / result.fps,
+                                 root_positions=hip / result.unit_m, source="estimated")
 
 
 def _latents_csv(result: TrackResult, shape_names: list[str] | None) -> str:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from dualgait.track.circular import TAU, angle_diff, circular_mean, circular_std, wrap
+from dualgait.track.circular import TAU, angle_diff, circular_mean, circular_std, wrap, wrapped_normal_logpdf
 
 CONTACT_PHASES = (0.0, np.pi)  # left and right heel strike: the double-support poses
 
@@ -23,14 +23,6 @@ def segmental_probability(phase: float, sigma_p: float, beta: float = 1.0,
     """Eq. 15: ``P_seg = beta exp(-tau_p^2 / (2 sigma_p^2))``, tau_p the arc to the nearest contact pose."""
     tau = np.min(np.abs(angle_diff(phase, np.asarray(contacts))))
     return float(beta * np.exp(-tau ** 2 / (2 * sigma_p ** 2)))
-
-
-def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
-                          delta: np.ndarray | float) -> np.ndarray:
-    """log of the wrapped normal density of x around mu with spread delta (three images)."""
-    d = angle_diff(x, mu)
-    terms = [-0.5 * ((d + k * TAU) / delta) ** 2 for k in (-1, 0, 1)]
-    return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - np.log(np.sqrt(TAU) * delta)
 
 
 @dataclass

@@ -57,32 +57,18 @@ def run_track(args: argparse.Namespace) -> int:
     obs = load_observation(args.input, args.fps, args.subtractor)
     camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
     init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
-    tracker = GaitTracker(args.algorithm, n_particles=args.particles, **init)
+    tracker = GaitTracker(model, algorithm=args.algorithm, n_particles=args.particles,
+                          random_state=args.seed, progress=not args.quiet, **init)
     t0 = time.perf_counter()
-    result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera,
-                           progress=not args.quiet)
+    result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
     result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed,
                         "camera": str(Path(args.camera).resolve()) if args.camera else None,
                         "seconds": round(secs, 3)})
-    write_result_folder(result, out, obs.masks, tracker.trace_)
+    result.save(out)
     for frame, why in obs.flags.items():
         print(f"frame {frame}: {why} (bridged by prediction)")
     print(f"{out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
           f"in {secs:.1f} s ({result.n_frames / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
     return 0
 
-
-def write_result_folder(result, out: Path, masks, trace) -> None:
-    """The whole result folder (arrays, BVH, silhouettes, plots), built aside and moved in at once.
-
-    A failure leaves ``out`` as it was; a finished folder replaces an earlier
-    result there (and its stale evaluation).
-    """
-    from dualgait.render.io import atomic_dir
-    from dualgait.track.plots import write_track_plots
-    from dualgait.track.result import save_result
-
-    with atomic_dir(out) as tmp:
-        save_result(result, tmp, masks)
-        write_track_plots(result, tmp / "plots", trace)

@@ -1,0 +1,394 @@
+"""Algorithm 1 of the paper, step by step: predict, update pose and view, update shape,
+estimate the gait, refine.
+
+The filter's state is an explicit record (:class:`FilterState`: the pose-and-view particles,
+the shape samples and the noise-free predictions that centre their MCMC priors); the gait has
+its own strategy (:mod:`track.gait`). Each function below is one line, or a pair of lines, of
+Algorithm 1, and changes the state in place. :class:`FilterPass` runs them frame by frame, so
+the same code serves a whole sequence and live use one frame at a time.
+
+Pose and view share particles: a silhouette's pose and view are ambiguous together (half a
+cycle and 180 deg apart), so they are weighted and moved jointly on a likelihood table over
+the (view, phase) grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from dualgait.track.appearance import Appearance, AppearanceModel
+from dualgait.track.circular import (
+    TAU,
+    angle_diff,
+    circular_mean,
+    circular_std,
+    normalized,
+    periodic_lookup,
+    systematic_resample,
+    wrap,
+)
+from dualgait.track.dynamics import (
+    DynamicsNoise,
+    log_posterior,
+    log_prior,
+    predict_pose,
+    predict_shape,
+    predict_view,
+    shape_weights,
+)
+from dualgait.track.gait import GaitStep, GaitStrategy
+from dualgait.track.settings import TrackerSettings
+
+
+@dataclass(frozen=True, eq=False)
+class FilterContext:
+    """What every step reads and nothing changes: the model's appearance, settings, the generator.
+
+    ``rng`` is the one generator the whole pass draws from, in a fixed order, so a seed
+    gives the same track every time.
+    """
+
+    app: AppearanceModel
+    settings: TrackerSettings
+    noise: DynamicsNoise
+    rng: np.random.Generator
+    fps: float
+    n_particles: int
+    init_phase: float | None = None
+    init_view_deg: float | None = None
+
+    @property
+    def min_speed(self) -> float:
+        """The slowest pose speed (rad/frame): the walker always moves forward."""
+        return TAU / (self.settings.slowest_cycle_s * self.fps)
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        lo, hi = self.settings.cycle_s
+        return TAU / (hi * self.fps), TAU / (lo * self.fps)
+
+
+@dataclass(eq=False)
+class FilterState:
+    """The particles of one pass. ``pred_*`` are the noise-free predictions (the prior centres);
+    ``pv_loglik`` and ``shape_loglik`` the likelihoods the particles were last weighted by."""
+
+    phase: np.ndarray  # (n,) rad
+    speed: np.ndarray  # (n,) rad/frame
+    view: np.ndarray  # (n,) deg
+    logits: np.ndarray  # (n_shape, S)
+    pred_phase: np.ndarray
+    pred_view: np.ndarray
+    pred_logits: np.ndarray
+    pv_loglik: np.ndarray | None = None
+    shape_loglik: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class FrameEstimate:
+    """The estimate of one frame: each latent variable with its posterior spread.
+
+    ``phase``/``phase_std`` rad, ``view_deg``/``view_std`` deg, ``shape_weights``/``shape_std``
+    (S,), ``gait_angle``/``gait_std`` rad; ``modes`` (R, 2) the SJD modes' mean and spread
+    (None without SJD); ``observed`` whether the frame's silhouette was used.
+    """
+
+    frame: int
+    observed: bool
+    phase: float
+    phase_std: float
+    view_deg: float
+    view_std: float
+    shape_weights: np.ndarray
+    shape_std: np.ndarray
+    gait_angle: float
+    gait_std: float
+    modes: np.ndarray | None = None
+    gait_step: GaitStep | None = None
+
+
+@dataclass
+class PassTrace:
+    """One filtering pass: estimates and spreads per frame, and what the gait estimate did."""
+
+    phase: np.ndarray
+    phase_std: np.ndarray
+    view: np.ndarray
+    view_std: np.ndarray
+    shape: np.ndarray
+    shape_std: np.ndarray
+    gait: np.ndarray
+    gait_std: np.ndarray
+    modes: np.ndarray  # (F, R, 2) mean and spread of each gait mode, NaN without SJD
+    proposed: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(b)
+    accepted: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(c)
+
+
+# -- the likelihood tables -------------------------------------------------------------------------
+def likelihood_table(ctx: FilterContext, obs: Appearance, m: np.ndarray,
+                     view_prior_deg: float | None) -> np.ndarray:
+    """Eq. 13 on the (view, phase) grid for a fixed shape and gait, plus the calibrated view
+    prior (a normal of ``settings.view_prior_deg`` around ``view_prior_deg``) where there is one."""
+    table = ctx.app.pose_view_table(obs, m)
+    if view_prior_deg is None:
+        return table
+    dv = angle_diff(ctx.app.view_grid, view_prior_deg, 360.0)
+    return table - 0.5 * (dv / ctx.settings.view_prior_deg)[:, None] ** 2
+
+
+def lookup(table: np.ndarray, view: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """The table's value at particles (periodic bilinear interpolation)."""
+    nv, nph = table.shape
+    return periodic_lookup(table, view * nv / 360.0, phase * nph / TAU)
+
+
+# -- initialization ----------------------------------------------------------------------------------
+def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | None
+                  ) -> tuple[FilterState, float, np.ndarray]:
+    """Particles for the first usable frame, the initial gait and the initial gait particles.
+
+    Without a rough guess (``init_phase``, ``init_view_deg``) pose x view is searched over the
+    training gaits at the mean shape and the particles seeded in the best cells of the best
+    gait; with one they are spread around it.
+    """
+    s, rng, n, app = ctx.settings, ctx.rng, ctx.n_particles, ctx.app
+    n_shapes = app.shape_prototypes.shape[0]
+    speed = rng.uniform(*ctx.speed_range, n)
+    logits = s.init_shape_logit * rng.standard_normal((s.n_shape, n_shapes))
+    mean_shape = app.shape_coef(np.full(n_shapes, 1.0 / n_shapes))
+    model = app.model
+    candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
+    tables = [likelihood_table(ctx, obs, app.given_shape_gait(mean_shape, app.gait_coef(nu)), view_prior_deg)
+              for nu in candidates]
+    if ctx.init_phase is not None and ctx.init_view_deg is not None:  # around the rough guess
+        phase = wrap(rng.normal(ctx.init_phase, s.init_phase_spread, n))
+        view = wrap(rng.normal(ctx.init_view_deg, s.init_view_spread_deg, n), 360.0)
+        at = [lookup(t, np.array(ctx.init_view_deg), np.array(ctx.init_phase)) for t in tables]
+        nu0 = float(candidates[int(np.argmax(at))])
+    else:  # search pose x view over the training gaits, keep the best cells of the best gait
+        best = int(np.argmax([t.max() for t in tables]))
+        nu0, table = float(candidates[best]), tables[best]
+        top = np.argsort(table.ravel())[-max(s.init_top_min, table.size // s.init_top_divisor):]
+        cells = rng.choice(top, n)
+        nv, nph = table.shape  # table values sit at the grid points: jitter half a cell each way
+        view = wrap((cells // nph + rng.random(n) - 0.5) * 360.0 / nv, 360.0)
+        phase = wrap((cells % nph + rng.random(n) - 0.5) * TAU / nph)
+    # drawn whatever the gait strategy, so one seed gives the same stream for every algorithm
+    gait_particles = wrap(rng.normal(nu0, s.init_gait_spread, s.n_gait))
+    state = FilterState(phase, speed, view, logits, phase.copy(), view.copy(), logits.copy())
+    return state, nu0, gait_particles
+
+
+# -- the steps of Algorithm 1 ----------------------------------------------------------------------
+def predict(state: FilterState, ctx: FilterContext) -> None:
+    """Algorithm 1, line 2: draw pose, view and shape from their dynamics (Eq. 14).
+
+    The noise-free part of each prediction is kept as the centre of the MCMC priors.
+    """
+    rng, noise = ctx.rng, ctx.noise
+    state.pred_view, state.pred_logits = state.view, state.logits
+    phase = state.phase
+    state.phase, state.speed = predict_pose(state.phase, state.speed, noise, rng, ctx.min_speed)
+    state.pred_phase = wrap(phase + state.speed)
+    state.view = predict_view(state.view, noise, rng)
+    state.logits = predict_shape(state.logits, noise, rng)
+
+
+def _pose_view_prior(state: FilterState, ctx: FilterContext, phase: np.ndarray,
+                     view: np.ndarray) -> np.ndarray:
+    return log_prior(ctx.noise, phase=(phase, state.pred_phase), view=(view, state.pred_view),
+                     phase_floor=ctx.settings.phase_prior_floor)
+
+
+def update_pose_view(state: FilterState, ctx: FilterContext, table: np.ndarray, *, refine: bool) -> None:
+    """Algorithm 1, lines 3-4 (and, with ``refine``, lines 7-8): pose, then view, by MCMC.
+
+    The particles are weighted by the table's likelihood (over the one they were last
+    weighted by, when refining) and resampled; then each takes ``mcmc_steps`` Metropolis-
+    Hastings moves of its pose given its view, then of its view given its pose, on the
+    posterior of Eq. 12.
+    """
+    rng, noise, n = ctx.rng, ctx.noise, len(state.phase)
+    lp = lookup(table, state.view, state.phase)
+    weights = normalized(lp - state.pv_loglik if refine else lp)
+    idx = systematic_resample(weights, rng)
+    for name in ("phase", "speed", "view", "pred_phase", "pred_view"):
+        setattr(state, name, getattr(state, name)[idx])
+    state.pv_loglik = lp[idx]
+    post = log_posterior(state.pv_loglik, _pose_view_prior(state, ctx, state.phase, state.view))
+    for _ in range(ctx.settings.mcmc_steps):
+        for which in ("phase", "view"):
+            if which == "phase":
+                phase, view = wrap(state.phase + noise.phase * rng.standard_normal(n)), state.view
+            else:
+                phase, view = state.phase, wrap(state.view + noise.view_deg * rng.standard_normal(n), 360.0)
+            lp = lookup(table, view, phase)
+            new = log_posterior(lp, _pose_view_prior(state, ctx, phase, view))
+            ok = np.log(rng.random(n)) < new - post
+            state.phase, state.view = np.where(ok, phase, state.phase), np.where(ok, view, state.view)
+            state.pv_loglik, post = np.where(ok, lp, state.pv_loglik), np.where(ok, new, post)
+
+
+def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, q: np.ndarray, nu: float, *,
+                 refine: bool) -> None:
+    """Algorithm 1, line 5 (and, with ``refine``, line 9): the shape by MCMC, given pose, view
+    (``q``, a :meth:`AppearanceModel.given_view_pose` map) and gait ``nu``."""
+    rng, noise, app = ctx.rng, ctx.noise, ctx.app
+    gait = app.gait_coef(nu)
+    lp = app.shape_loglik(obs, q, gait, shape_weights(state.logits))
+    idx = systematic_resample(normalized(lp - state.shape_loglik if refine else lp), rng)
+    state.logits, state.pred_logits, lp = state.logits[idx], state.pred_logits[idx], lp[idx]
+
+    def prior(x: np.ndarray) -> np.ndarray:
+        return log_prior(noise, logits=(x, state.pred_logits))
+
+    post = log_posterior(lp, prior(state.logits))
+    for _ in range(ctx.settings.mcmc_steps):
+        prop = state.logits + noise.shape_logit * rng.standard_normal(state.logits.shape)
+        lp_new = app.shape_loglik(obs, q, gait, shape_weights(prop))
+        new = log_posterior(lp_new, prior(prop))
+        ok = np.log(rng.random(len(prop))) < new - post
+        state.logits = np.where(ok[:, None], prop, state.logits)
+        lp, post = np.where(ok, lp_new, lp), np.where(ok, new, post)
+    state.shape_loglik = lp
+
+
+def estimate_gait(ctx: FilterContext, gait: GaitStrategy, obs: Appearance, q: np.ndarray,
+                  shape: np.ndarray, phase: float) -> GaitStep:
+    """Algorithm 1, line 6: the gait, given pose, view and shape (Section VI-B), by ``gait``."""
+    return gait.estimate(lambda: ctx.app.gait_loglik_table(obs, q, shape), phase, ctx.rng)
+
+
+def pose_view_estimate(state: FilterState, settings: TrackerSettings
+                       ) -> tuple[float, float, np.ndarray]:
+    """The mean of the heaviest (pose, view) mode, and which particles it holds.
+
+    The mode is the window (``mode_window_*`` either way) around one of ``mode_candidates``
+    particles that holds the most particles: counting particles, not picking the single
+    best one, keeps the estimate on one mode when two nearly tie, e.g. poses half a cycle apart.
+    """
+    n = len(state.phase)
+    step = max(1, n // settings.mode_candidates)
+    dp = np.abs(angle_diff(state.phase[:, None], state.phase[None, ::step]))
+    dv = np.abs(angle_diff(state.view[:, None], state.view[None, ::step], 360.0))
+    inside = (dp <= settings.mode_window_phase) & (dv <= settings.mode_window_view_deg)
+    near = inside[:, int(np.argmax(inside.sum(axis=0)))]
+    return circular_mean(state.phase[near]), circular_mean(state.view[near], period=360.0), near
+
+
+def shape_estimate(state: FilterState) -> np.ndarray:
+    """The mean shape weights of the samples (S,)."""
+    return shape_weights(state.logits).mean(axis=0)
+
+
+def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
+           view_prior_deg: float | None) -> GaitStep:
+    """Algorithm 1, lines 3-9, for one observed frame."""
+    app = ctx.app
+    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
+    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=False)  # 3-4
+    p2, v2, _ = pose_view_estimate(state, ctx.settings)
+    q = app.given_view_pose(app.view_coef(v2), app.pose_features(p2))
+    update_shape(state, ctx, obs, q, gait.nu, refine=False)  # line 5
+    shape = app.shape_coef(shape_estimate(state))
+    step = estimate_gait(ctx, gait, obs, q, shape, p2)  # line 6
+    refine(state, ctx, gait, obs, view_prior_deg)  # lines 7-9
+    return step
+
+
+def refine(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
+           view_prior_deg: float | None) -> None:
+    """Algorithm 1, lines 7-9: pose, view and shape again, given the estimated gait."""
+    app = ctx.app
+    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
+    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=True)  # 7-8
+    p3, v3, _ = pose_view_estimate(state, ctx.settings)
+    q3 = app.given_view_pose(app.view_coef(v3), app.pose_features(p3))
+    update_shape(state, ctx, obs, q3, gait.nu, refine=True)  # line 9
+
+
+def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSettings, frame: int,
+                   observed: bool, step: GaitStep | None) -> FrameEstimate:
+    """The frame's estimate and spreads, read off the particles after the update."""
+    p, v, near = pose_view_estimate(state, settings)
+    w = shape_weights(state.logits)
+    modes = None if gait.modes is None else np.stack([gait.modes.mu, gait.modes.delta], axis=1)
+    return FrameEstimate(frame, observed, p, circular_std(state.phase[near]), v,
+                         circular_std(state.view[near], period=360.0), w.mean(axis=0), w.std(axis=0),
+                         gait.nu, gait.spread, modes, step)
+
+
+class FilterPass:
+    """One forward pass of Algorithm 1, fed a frame at a time (:meth:`step`), closed by :meth:`finish`.
+
+    Frames before the first usable one wait for it: the particles start there, and
+    :meth:`finish` runs the walk backwards over them at the estimated speed.
+    """
+
+    def __init__(self, ctx: FilterContext, gait: GaitStrategy):
+        self.ctx, self.gait = ctx, gait
+        self.state: FilterState | None = None
+        self.estimates: list[FrameEstimate | None] = []
+        self.first: int | None = None
+        self.initial_modes: np.ndarray | None = None  # the modes the frames before the first one keep
+
+    def step(self, obs: Appearance | None, view_prior_deg: float | None = None) -> FrameEstimate | None:
+        """Filter one frame (``obs`` None: no usable silhouette, bridged by prediction).
+
+        Returns the frame's estimate, or None while no usable frame has been seen.
+        """
+        t = len(self.estimates)
+        if self.state is None:
+            if obs is None:
+                self.estimates.append(None)
+                return None
+            self.state, nu0, particles = initial_state(self.ctx, obs, view_prior_deg)
+            self.gait.start(nu0, particles)
+            self.first = t
+            if self.gait.modes is not None:
+                self.initial_modes = np.stack([self.gait.modes.mu, self.gait.modes.delta], axis=1)
+        else:
+            predict(self.state, self.ctx)
+            self.gait.predict(self.ctx.rng)
+        step = None
+        if obs is not None:
+            step = update(self.state, self.ctx, self.gait, obs, view_prior_deg)
+        else:
+            self.gait.bridge()
+        est = frame_estimate(self.state, self.gait, self.ctx.settings, t, obs is not None, step)
+        self.estimates.append(est)
+        return est
+
+    def finish(self) -> PassTrace:
+        """The pass as arrays; the frames before the first usable one extrapolated back."""
+        if self.first is None:
+            raise ValueError("no usable silhouette in any frame")
+        first_est = self.estimates[self.first]
+        F, S = len(self.estimates), len(first_est.shape_weights)
+        R = 1 if first_est.modes is None else len(first_est.modes)
+        trace = PassTrace(*(np.zeros(F) for _ in range(4)), np.zeros((F, S)), np.zeros((F, S)),
+                          np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan))
+        for t, e in enumerate(self.estimates):
+            pending = e is None
+            e = first_est if pending else e
+            trace.phase[t], trace.phase_std[t], trace.view[t], trace.view_std[t] = \
+                e.phase, e.phase_std, e.view_deg, e.view_std
+            trace.shape[t], trace.shape_std[t] = e.shape_weights, e.shape_std
+            trace.gait[t], trace.gait_std[t] = e.gait_angle, e.gait_std
+            if e.modes is not None:
+                trace.modes[t] = self.initial_modes if pending else e.modes
+            step = None if pending else e.gait_step
+            trace.proposed.append(step.proposed if step is not None else np.empty(0))
+            trace.accepted.append(step.accepted if step is not None else np.empty(0))
+        if self.first > 0:
+            self._extrapolate_back(trace)
+        return trace
+
+    def _extrapolate_back(self, trace: PassTrace) -> None:
+        first = self.first
+        speed = float(np.median(self.state.speed))
+        back = np.arange(first, 0, -1)
+        trace.phase[:first] = wrap(trace.phase[first] - speed * back)
+        for name in ("view", "gait", "shape", "phase_std", "view_std", "gait_std", "shape_std"):
+            getattr(trace, name)[:first] = getattr(trace, name)[first]

@@ -1,0 +1,176 @@
+"""From silhouettes to what the filter compares with VGGM: each frame cropped and normalized
+as training was, then projected onto the model's pixel basis.
+
+With a calibrated camera the crop follows the hip localized in 3-D (:mod:`track.globalmotion`)
+and the view prior follows the geometry; without one the crop is the silhouette's own box.
+:func:`prepare_frames` does a whole sequence (the hip filter runs twice, the second pass with
+the view's hip offset and the stature of the first); :class:`FramePreparer` a frame at a time
+for live use (one causal pass).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dualgait.render.camera import body_view_deg
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.silhouette import normalize_silhouette, signed_distance, silhouette_extent
+from dualgait.track.appearance import Appearance, AppearanceModel
+from dualgait.track.globalmotion import (
+    CameraTrack,
+    HipFilter,
+    HipTrack,
+    calibrated_crops,
+    extent_crops,
+    geometric_view_deg,
+    localize_hip,
+    measure,
+    measure_one,
+)
+from dualgait.track.observe import Observation, check_silhouette
+from dualgait.track.settings import HipFilterSettings
+
+
+@dataclass(eq=False)
+class PreparedFrames:
+    """Per frame the observed appearance (None where the frame is not used), and the geometry."""
+
+    appearances: list[Appearance | None]
+    valid: np.ndarray
+    view_prior: np.ndarray | None = None  # (F,) deg, with a calibrated camera
+    hip_track: HipTrack | None = None
+    camera: CameraTrack | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.appearances)
+
+    def view_prior_at(self, t: int) -> float | None:
+        return None if self.view_prior is None else float(self.view_prior[t])
+
+
+def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, height: float) -> Appearance:
+    """A silhouette cropped at ``centre`` to ``height`` as training was, as the filter sees it."""
+    crop = normalize_silhouette(mask, centre, height, app.model.appearance_shape)
+    return app.observe(signed_distance(crop))
+
+
+def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
+                   rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings()
+                   ) -> PreparedFrames:
+    """Crop and project every usable frame; with ``camera`` localize the hip first (two passes)."""
+    masks, fps = observation.masks, observation.fps
+    valid = observation.valid.copy()
+    geo = app.geometry()
+    hip_track = view_prior = None
+    if camera is not None:  # the hip filter twice: the second with the view's hip offset and the stature
+        if len(camera.K) not in (1, len(masks)):
+            raise DualgaitInputError(observation.source, f"{len(masks)} frames but {len(camera.K)} cameras")
+        camera = camera.for_frames(len(masks))
+        meas = measure(masks, valid, geo.hip_ratio, settings)
+        hip_track = localize_hip(meas, camera, fps, rng, geo.hip_ratio, geo.height_ratio, settings)
+        shift = geo.offset(geometric_view_deg(hip_track, camera)) * meas.height_px
+        hip_track = localize_hip(meas, camera, fps, rng, geo.hip_ratio, geo.height_ratio, settings,
+                                 x_offset=np.nan_to_num(shift), stature=hip_track.stature)
+        centres, heights = calibrated_crops(hip_track, camera)
+        view_prior = geometric_view_deg(hip_track, camera)
+    else:
+        centres, heights = extent_crops(masks, valid, geo.hip_ratio, geo.height_ratio)
+    valid &= np.isfinite(heights)
+    if not valid.any():
+        raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
+    appearances = [appearance_of(app, m, c, h) if ok else None
+                   for m, c, h, ok in zip(masks, centres, heights, valid)]
+    return PreparedFrames(appearances, valid, view_prior, hip_track, camera)
+
+
+class FramePreparer:
+    """:func:`prepare_frames` for live use, one mask at a time.
+
+    Without a camera each frame is prepared exactly as :func:`prepare_frames` prepares it.
+    With one (a static camera's single calibration, or one per frame) the hip filter runs a
+    single causal pass: the crop is the filtered hip with the stature measured so far, the
+    view prior uses the filter's walking direction.
+    """
+
+    def __init__(self, app: AppearanceModel, camera: CameraTrack | None, fps: float,
+                 rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings()):
+        self.app, self.camera, self.fps, self.settings = app, camera, fps, settings
+        self.geo = app.geometry()
+        self.flags: dict[int, str] = {}
+        self.valid: list[bool] = []
+        self.hips: list[np.ndarray] = []
+        self.directions: list[float] = []
+        self.statures: list[float] = []
+        self.hip_filter = None if camera is None else HipFilter(camera, fps, rng, self.geo.hip_ratio,
+                                                                 self.geo.height_ratio, settings)
+
+    def _camera_index(self, t: int) -> int:
+        n = len(self.camera.K)
+        if n == 1:
+            return 0
+        if t >= n:
+            raise ValueError(f"frame {t} but the camera has {n} calibrations")
+        return t
+
+    def prepare(self, mask: np.ndarray) -> tuple[Appearance | None, float | None]:
+        """The next frame's appearance (None if not usable) and its view prior (deg) if calibrated."""
+        t = len(self.valid)
+        why = check_silhouette(mask)
+        if why is not None:
+            self.flags[t] = why
+        if self.camera is None:
+            ext = silhouette_extent(mask, self.geo.hip_ratio) if why is None else None
+            ok = ext is not None
+            self.valid.append(ok)
+            if not ok:
+                return None, None
+            return appearance_of(self.app, mask, ext[0], ext[1] / self.geo.height_ratio), None
+        return self._prepare_calibrated(t, mask, why is None)
+
+    def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
+                            ) -> tuple[Appearance | None, float | None]:
+        i = self._camera_index(t)
+        got = measure_one(mask, self.geo.hip_ratio, self.settings) if usable else None
+        hip2d, foot2d, h = got if got is not None else (np.full(2, np.nan), np.full(2, np.nan), np.nan)
+        out = self.hip_filter.step(i, hip2d, foot2d, h)
+        if out is None:
+            self.valid.append(False)
+            self.hips.append(np.full(3, np.nan))
+            self.directions.append(np.nan)
+            return None, None
+        hip, _, direction = out
+        self.hips.append(hip)
+        self.directions.append(direction)
+        cam = CameraTrack(*(a[i:i + 1] for a in (self.camera.K, self.camera.R, self.camera.t)),
+                          self.camera.image_size)
+        uv, z = cam.project(hip[None, None])
+        if got is not None:
+            self.statures.append(h * z[0, 0] / cam.K[0, 0, 0] / self.geo.height_ratio)
+        eye = -cam.R[0].T @ cam.t[0]
+        view_prior = float(body_view_deg(hip[None], np.array([direction]), eye[None])[0])
+        ok = got is not None and bool(self.statures)
+        self.valid.append(ok)
+        if not ok:
+            return None, view_prior
+        height = float(np.median(self.statures)) * cam.K[0, 0, 0] / z[0, 0]
+        return appearance_of(self.app, mask, uv[0, 0], height), view_prior
+
+    def frames(self, masks: np.ndarray) -> PreparedFrames:
+        """The record of the frames prepared so far, for the result (appearances not kept)."""
+        valid = np.array(self.valid, dtype=bool)
+        if self.camera is None:
+            return PreparedFrames([None] * len(valid), valid)
+        n = len(valid)
+        hips = np.array(self.hips)
+        first = int(np.flatnonzero(np.isfinite(hips[:, 0]))[0])
+        hips[:first] = hips[first]
+        directions = np.array(self.directions)
+        directions[:first] = directions[first]
+        stature = float(np.median(self.statures)) if self.statures else float("nan")
+        camera = self.camera.for_frames(n) if len(self.camera.K) == 1 else \
+            CameraTrack(self.camera.K[:n], self.camera.R[:n], self.camera.t[:n], self.camera.image_size)
+        hip_track = HipTrack(hips, np.zeros(n), np.unwrap(directions), stature)
+        return PreparedFrames([None] * n, valid, None, hip_track, camera)
+

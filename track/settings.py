@@ -1,0 +1,124 @@
+"""The tracker's settings: every constant of the filter, one documented field each, one default.
+
+:class:`TrackerSettings` holds Algorithm 1's priors, initialization and estimates;
+:class:`HipFilterSettings` the hip particle filter of the global motion (Section VII-A4).
+The process noise of the latent variables is :class:`track.dynamics.DynamicsNoise` and
+Algorithm 2's constants :class:`track.sjd.SJDSettings`. All are frozen: pass a new one
+(``dataclasses.replace(TrackerSettings(), sigma=1.0)``) to change a value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_PARTICLES = 300  # pose-and-view particles of GaitTracker and `dualgait track`
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """Algorithm 1's constants besides the particle count and the process noise."""
+
+    sigma: float = 0.75
+    """Eq. 13's sigma, in pixels of the signed distance image."""
+    n_shape: int = 40
+    """Shape samples (softmax logits over the training characters)."""
+    n_gait: int = 60
+    """Gait particles of the random-walk gait (alg1, alg2)."""
+    mcmc_steps: int = 2
+    """Metropolis-Hastings moves per variable and step of Algorithm 1."""
+    n_modes: int = 4
+    """R, the gait modes of SJD-MCMC (Eq. 16)."""
+    gait_prior: float = 0.3
+    """Spread (rad) of the gait prior around the previous estimate; it opens at contacts."""
+    gait_memory: float = 0.97
+    """How much of earlier frames' gait evidence SJD-MCMC keeps, times 1 - P_seg."""
+    view_prior_deg: float = 10.0
+    """With a calibrated camera, the spread of the view prior around the geometric view."""
+    cycle_s: tuple[float, float] = (0.8, 1.6)
+    """Gait-cycle durations (s) the initial pose speeds cover (adult walking)."""
+    slowest_cycle_s: float = 2.5
+    """The slowest cycle (s) the pose dynamics allow: the walker always moves forward."""
+    phase_prior_floor: float = 1e-3
+    """Added to the phase noise in the pose prior (rad), so a zero noise still has a density."""
+    init_shape_logit: float = 0.3
+    """Spread of the initial shape logits around the mean shape."""
+    init_gait_spread: float = 0.3
+    """Spread (rad) of the initial gait particles around the best training gait."""
+    init_phase_spread: float = 0.3
+    """Spread (rad) of the initial poses around a given rough pose (``init_phase``)."""
+    init_view_spread_deg: float = 15.0
+    """Spread of the initial views around a given rough view (``init_view_deg``)."""
+    init_top_min: int = 8
+    """Without a rough guess: at least this many best (view, phase) cells seed the particles..."""
+    init_top_divisor: int = 20
+    """...or one cell in this many of the table, whichever is more."""
+    mode_window_phase: float = np.pi / 4
+    """Half-width (rad) of the pose window that counts particles for the pose-view estimate."""
+    mode_window_view_deg: float = 45.0
+    """Half-width of its view window."""
+    mode_candidates: int = 32
+    """Window centres tried for the pose-view estimate (an even subsample of the particles)."""
+    gait_mode_window: float = np.pi / 4
+    """Half-width (rad) of the window of the random-walk gait's estimate."""
+    min_contact_gap: float = 1e-3
+    """Floor of 1 - P_seg where the gait prior opens at the contact poses."""
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting out of range."""
+        positive = ("sigma", "gait_prior", "view_prior_deg", "slowest_cycle_s", "init_shape_logit",
+                    "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
+                    "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap")
+        for name in positive:
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, not {value!r}")
+        for name, low in (("n_shape", 2), ("n_gait", 2), ("mcmc_steps", 0), ("n_modes", 1),
+                          ("init_top_min", 1), ("init_top_divisor", 1), ("mode_candidates", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, not {value!r}")
+        if not 0.0 <= self.gait_memory <= 1.0:
+            raise ValueError(f"gait_memory must be within [0, 1], not {self.gait_memory!r}")
+        lo, hi = self.cycle_s
+        if not (0 < lo <= hi < self.slowest_cycle_s):
+            raise ValueError(f"cycle_s must be 0 < shortest <= longest < slowest_cycle_s, not {self.cycle_s}")
+
+
+@dataclass(frozen=True)
+class HipFilterSettings:
+    """The hip particle filter: a walker at constant speed and turning rate on the ground."""
+
+    n_particles: int = 500
+    """Hip hypotheses."""
+    init_ground_m: float = 0.1
+    """Spread (m) of the initial ground position around the first frame's foot ray."""
+    init_height_rel: float = 0.05
+    """Relative spread of the initial hip height around the box's hip row."""
+    init_speed_ms: tuple[float, float] = (0.3, 2.0)
+    """Range (m/s) of the initial walking speeds."""
+    init_turn: float = 0.3
+    """Spread (rad/s) of the initial turning rates."""
+    direction_noise: float = 0.02
+    """Per-frame noise (rad) of the walking direction."""
+    speed_noise: float = 0.05
+    """Per-frame noise (m/s) of the speed..."""
+    max_speed_ms: float = 3.0
+    """...kept within [0, this]."""
+    turn_noise: float = 0.1
+    """Per-frame noise (rad/s) of the turning rate."""
+    ground_noise_m: float = 0.01
+    """Per-frame noise (m) of the ground position beyond the motion model."""
+    height_noise_m: float = 0.003
+    """Per-frame noise (m) of the hip height."""
+    hip_scale: tuple[float, float] = (0.04, 0.03)
+    """Measurement spread of the hip pixel (x, y), in box heights."""
+    foot_scale: tuple[float, float] = (0.12, 0.02)
+    """Measurement spread of the feet pixel (x, y), in box heights."""
+    box_scale: float = 0.03
+    """Relative spread of the box height given the stature (second pass)."""
+    upper_body: float = 0.5
+    """The upper body: this share of the box height from its top (the hip's column)."""
+    foot_rows: float = 0.05
+    """The feet: this share of the box height from its bottom."""
