@@ -1,0 +1,258 @@
+"""Algorithm 1's steps one at a time, on appearances the model itself synthesizes (known state)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dualgait.track.algorithm1 import (
+    FilterContext,
+    FilterPass,
+    FilterState,
+    estimate_gait,
+    initial_state,
+    lookup,
+    pose_view_estimate,
+    predict,
+    refine,
+    shape_estimate,
+    update,
+    update_pose_view,
+    update_shape,
+)
+from dualgait.track.appearance import AppearanceModel
+from dualgait.track.circular import TAU, angle_diff, wrapped_normal_logpdf
+from dualgait.track.dynamics import DynamicsNoise, log_posterior, log_prior
+from dualgait.track.gait import FixedGait, RandomWalkGait, SegmentalGait
+from dualgait.track.settings import TrackerSettings
+from dualgait.track.sjd import GaitModes, SJDSettings
+from dualgait.track.tracker import GaitTracker, check_random_state
+
+TRUE_PHASE, TRUE_VIEW, TRUE_NU = 1.2, 60.0, 2.0
+
+
+@pytest.fixture(scope="module")
+def app(tracking_model):
+    return AppearanceModel(tracking_model[0], TrackerSettings().sigma)
+
+
+@pytest.fixture(scope="module")
+def sharp(tracking_model):
+    """The same model with a sharp likelihood (sigma 0.1, not 0.75): a few frames decide."""
+    return AppearanceModel(tracking_model[0], 0.1)
+
+
+@pytest.fixture(scope="module")
+def truth(app):
+    """The model's own appearance at a known state, as the filter observes it."""
+    weights = np.full(app.shape_prototypes.shape[0], 1.0 / app.shape_prototypes.shape[0])
+    return app.observe(app.synthesize(TRUE_PHASE, TRUE_VIEW, weights, TRUE_NU)), weights
+
+
+def _ctx(app, seed=0, **settings):
+    return FilterContext(app, dataclasses.replace(TrackerSettings(), **settings), DynamicsNoise(),
+                         np.random.default_rng(seed), 30.0, 200, init_phase=TRUE_PHASE, init_view_deg=TRUE_VIEW)
+
+
+def _table(app, ctx, obs, weights, nu):
+    m = app.given_shape_gait(app.shape_coef(weights), app.gait_coef(nu))
+    from dualgait.track.algorithm1 import likelihood_table
+
+    return likelihood_table(ctx, obs, m, None)
+
+
+def test_eq14_log_prior_is_the_sum_of_each_variables_factor():
+    noise, rng = DynamicsNoise(), np.random.default_rng(0)
+    phase, centre = rng.uniform(0, TAU, 50), rng.uniform(0, TAU, 50)
+    view, vcentre = rng.uniform(0, 360, 50), rng.uniform(0, 360, 50)
+    logits, lcentre = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    expected = (wrapped_normal_logpdf(phase, centre, noise.phase + 1e-3)
+                + wrapped_normal_logpdf(np.radians(view), np.radians(vcentre), np.radians(noise.view_deg)))
+    np.testing.assert_array_equal(log_prior(noise, phase=(phase, centre), view=(view, vcentre)), expected)
+    np.testing.assert_allclose(log_prior(noise, logits=(logits, lcentre)),
+                               -0.5 * ((logits - lcentre) ** 2).sum(1) / noise.shape_logit ** 2)
+    np.testing.assert_array_equal(log_posterior(np.ones(3), np.arange(3.0)), [1.0, 2.0, 3.0])  # Eq. 12
+    with pytest.raises(ValueError, match="at least one"):
+        log_prior(noise)
+
+
+def test_predict_moves_pose_forward_at_its_speed_and_keeps_the_noise_free_centre(app, truth):
+    ctx = _ctx(app)
+    state, _, _ = initial_state(ctx, truth[0], None)
+    before = dataclasses.replace(state)
+    predict(state, ctx)
+    np.testing.assert_allclose(angle_diff(state.pred_phase, before.phase), state.speed, atol=1e-12)
+    assert (state.speed >= ctx.min_speed).all()
+    np.testing.assert_array_equal(state.pred_view, before.view)  # the view's centre: no drift
+    np.testing.assert_array_equal(state.pred_logits, before.logits)
+    step = np.abs(angle_diff(state.phase, state.pred_phase))
+    assert 0.5 * DynamicsNoise().phase < step.std() < 2 * DynamicsNoise().phase  # the process noise
+
+
+def test_update_pose_view_finds_the_pose_and_view_of_the_appearance(app, truth):
+    ctx = _ctx(app)
+    obs, weights = truth
+    state, _, _ = initial_state(ctx, obs, None)
+    update_pose_view(state, ctx, _table(app, ctx, obs, weights, TRUE_NU), refine=False)
+    phase, view, near = pose_view_estimate(state, ctx.settings)
+    assert abs(angle_diff(phase, TRUE_PHASE)) < 0.15 and abs(angle_diff(view, TRUE_VIEW, 360.0)) < 10
+    assert near.sum() > 0.5 * len(near)  # most particles in that mode
+    # the posterior each particle carries is its table value
+    np.testing.assert_allclose(state.pv_loglik, lookup(_table(app, ctx, obs, weights, TRUE_NU),
+                                                      state.view, state.phase))
+
+
+def test_refine_weighs_by_the_new_likelihood_over_the_old(app, truth):
+    """The same table again, no MCMC moves: uniform weights, the particles stay as they are."""
+    ctx = _ctx(app, mcmc_steps=0)
+    obs, weights = truth
+    state, _, _ = initial_state(ctx, obs, None)
+    table = _table(app, ctx, obs, weights, TRUE_NU)
+    update_pose_view(state, ctx, table, refine=False)
+    kept = state.phase.copy(), state.view.copy()
+    update_pose_view(state, ctx, table, refine=True)
+    np.testing.assert_array_equal(state.phase, kept[0])
+    np.testing.assert_array_equal(state.view, kept[1])
+
+
+def test_update_shape_moves_towards_the_shape_of_the_appearance(sharp):
+    """Frame after frame (predict, update shape) the weights move to the appearance's shape."""
+    app = sharp
+    n_shapes = app.shape_prototypes.shape[0]
+    target = np.eye(n_shapes)[0] * 0.8 + 0.2 / n_shapes
+    obs = app.observe(app.synthesize(TRUE_PHASE, TRUE_VIEW, target, TRUE_NU))
+    ctx = _ctx(app, seed=1)
+    state, _, _ = initial_state(ctx, obs, None)
+    q = app.given_view_pose(app.view_coef(TRUE_VIEW), app.pose_features(TRUE_PHASE))
+    start = shape_estimate(state)
+    for _ in range(10):
+        predict(state, ctx)
+        update_shape(state, ctx, obs, q, TRUE_NU, refine=False)
+    end = shape_estimate(state)
+    assert end[0] > start[0] + 0.15  # measured 0.2 -> 0.5 on the default characters
+    assert np.abs(end - target).sum() < 0.7 * np.abs(start - target).sum()
+    assert state.shape_loglik.shape == (ctx.settings.n_shape,)
+
+
+@pytest.mark.parametrize("kind", ["walk", "sjd"])
+def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
+    app = sharp
+    ctx = _ctx(app, seed=2)
+    obs, weights = truth
+    q = app.given_view_pose(app.view_coef(TRUE_VIEW), app.pose_features(TRUE_PHASE))
+    shape = app.shape_coef(weights)
+    table = app.gait_loglik_table(obs, q, shape)
+    best = np.argmax(table) * TAU / len(table)  # the gait the likelihood prefers
+    if kind == "walk":
+        gait = RandomWalkGait(DynamicsNoise(), ctx.settings)
+        gait.start(best + 0.3, np.random.default_rng(3).normal(best + 0.3, 0.3, ctx.settings.n_gait) % TAU)
+    else:
+        gait = SegmentalGait(GaitModes.uniform(4), True, ctx.settings, SJDSettings(), len(app.gait_grid))
+        gait.start(best + 0.3, np.empty(0))
+    for _ in range(5):
+        step = estimate_gait(ctx, gait, obs, q, shape, 0.0)  # at a contact pose: jumps allowed
+    assert abs(angle_diff(gait.nu, best)) < 0.25
+    assert len(step.accepted) > 0 and np.isfinite(gait.spread)
+
+
+def test_fixed_gait_stays_and_reports_no_spread(app, truth):
+    ctx = _ctx(app)
+    gait = FixedGait(1.0)
+    step = estimate_gait(ctx, gait, truth[0], None, None, 0.0)  # needs no likelihood at all
+    assert gait.nu == 1.0 and gait.spread == 0.0 and step.accepted.tolist() == [1.0]
+
+
+def test_update_runs_lines_3_to_9_and_refine_lines_7_to_9(app, truth):
+    ctx = _ctx(app, seed=4)
+    obs, _ = truth
+    state, nu0, particles = initial_state(ctx, obs, None)
+    gait = RandomWalkGait(DynamicsNoise(), ctx.settings)
+    gait.start(nu0, particles)
+    step = update(state, ctx, gait, obs, None)
+    assert state.pv_loglik is not None and state.shape_loglik is not None and len(step.proposed) > 0
+    phase, view, _ = pose_view_estimate(state, ctx.settings)
+    assert abs(angle_diff(phase, TRUE_PHASE)) < 0.2 and abs(angle_diff(view, TRUE_VIEW, 360.0)) < 15
+    before = state.pv_loglik.copy()
+    refine(state, ctx, gait, obs, None)
+    assert not np.array_equal(before, state.pv_loglik)  # moved again
+
+
+def test_a_pass_waits_for_the_first_usable_frame_and_runs_back_over_the_ones_before(app, truth):
+    ctx = _ctx(app, seed=5)
+    fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
+    assert fpass.step(None) is None and fpass.step(None) is None
+    est = [fpass.step(truth[0]) for _ in range(4)]
+    assert all(e.observed for e in est) and fpass.first == 2
+    trace = fpass.finish()
+    assert len(trace.phase) == 6
+    speed = float(np.median(fpass.state.speed))
+    np.testing.assert_allclose(angle_diff(trace.phase[2], trace.phase[:2]), speed * np.array([2, 1]), atol=1e-12)
+
+
+def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracking_sequence):
+    from dualgait.track.observe import from_folder
+
+    model, _ = tracking_model
+    obs = from_folder(tracking_sequence / "frames", 30)
+    masks = obs.masks[:30].copy()
+    masks[3] = False  # a frame without the person, bridged
+    for alg in ("alg1", "alg3"):
+        offline = GaitTracker(model, algorithm=alg, n_particles=60, random_state=7).track(masks, fps=30)
+        live = GaitTracker(model, algorithm=alg, n_particles=60, random_state=7).start(fps=30)
+        estimates = [live.step(m) for m in masks]
+        online = live.finish()
+        assert estimates[3] is not None and not estimates[3].observed
+        for name in ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "gait_angle", "gait_std",
+                     "valid", "joints"):
+            np.testing.assert_array_equal(getattr(online, name), getattr(offline, name), err_msg=f"{alg} {name}")
+        np.testing.assert_array_equal([e.phase for e in estimates], offline.phase)
+
+
+def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequence):
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import from_folder
+
+    model, _ = tracking_model
+    obs = from_folder(tracking_sequence / "frames", 30)
+    camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
+    live = GaitTracker(model, algorithm="alg3", n_particles=60, random_state=0).start(fps=30, camera=camera)
+    for m in obs.masks[:20]:
+        live.step(m)
+    result = live.finish()
+    assert result.calibrated and np.isfinite(result.hip3d).all() and result.valid.all()
+    truth_hip = np.load(tracking_sequence / "truth.npz")["hip3d"][:20]
+    assert np.linalg.norm(result.hip3d - truth_hip, axis=1).mean() < 0.3  # metres, one causal pass
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"n_particles": 2}, "n_particles"), ({"algorithm": "alg9"}, "algorithm"),
+    ({"random_state": -1}, "random_state"), ({"init_phase": 1.0}, "init_phase"),
+    ({"settings": TrackerSettings(sigma=0.0)}, "sigma"), ({"settings": TrackerSettings(n_shape=1)}, "n_shape"),
+    ({"settings": TrackerSettings(cycle_s=(2.0, 1.0))}, "cycle_s"), ({"noise": "loud"}, "noise"),
+])
+def test_parameters_are_checked_when_tracking_starts(tracking_model, params, match):
+    model, _ = tracking_model
+    tracker = GaitTracker(model, **params)  # stored as given
+    for key, value in params.items():
+        assert getattr(tracker, key) is value
+    with pytest.raises(ValueError, match=match):
+        tracker.track(np.zeros((3, 40, 30), bool))
+
+
+def test_only_the_online_algorithms_run_online(tracking_model):
+    with pytest.raises(ValueError, match="alg1, alg3"):
+        GaitTracker(tracking_model[0], algorithm="alg2").start()
+    with pytest.raises(ValueError, match="start"):
+        GaitTracker(tracking_model[0]).step(np.zeros((4, 4)))
+
+
+def test_random_state_is_an_int_or_a_generator():
+    g = np.random.default_rng(3)
+    assert check_random_state(g) is g
+    assert check_random_state(3).random() == np.random.default_rng(3).random()
+    for bad in (-1, 1.5, "3", True):
+        with pytest.raises(ValueError, match="random_state"):
+            check_random_state(bad)
+
