@@ -19,7 +19,8 @@ fit
 load_model
     Read a model file.
 track
-    Estimate a walk from a video, a folder of masks, a sequence folder or an array.
+    Estimate a walk from a video, a folder of masks, a sequence folder or an array
+    (``dualgait.track`` is also the tracking subpackage; calling it runs ``track.run.track``).
 evaluate
     Score a result against a sequence's ground truth.
 
@@ -27,6 +28,7 @@ The command line is ``dualgait`` (``dualgait --help``); the library lives in
 ``dualgait.render`` (motion capture and rendering), ``dualgait.model`` and ``dualgait.track``.
 """
 
-from dualgait.api import evaluate, fit, load_model, render_training, track
+from dualgait import track  # the subpackage, callable: track(model, source, ...) is track.run.track
+from dualgait.api import evaluate, fit, load_model, render_training
 
 __all__ = ["render_training", "fit", "load_model", "track", "evaluate"]

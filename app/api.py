@@ -6,12 +6,11 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-import numpy as np
+from dualgait.track import run
 
 if TYPE_CHECKING:
     from dualgait.model.dual import DualGaitModel
     from dualgait.track.evaluate import Truth
-    from dualgait.track.globalmotion import CameraTrack
     from dualgait.track.result import TrackResult
 
 PathLike = str | os.PathLike
@@ -57,37 +56,7 @@ def load_model(path: PathLike) -> "DualGaitModel":
     return _load(path)
 
 
-def track(model: "DualGaitModel | PathLike", source, algorithm: str = "alg3", seed: int = 0,
-          camera: "CameraTrack | PathLike | None" = None, *, fps: float | None = None,
-          progress: bool = False, **params) -> "TrackResult":
-    """Estimate the walk in ``source`` with ``model``: a :class:`TrackResult`.
-
-    ``source`` is a video file, a folder of mask images, a sequence folder written by
-    ``render sequence`` (its ``frames/``), or an (F, H, W) array of masks. ``camera`` is a
-    calibration (a :class:`CameraTrack` or an .npz with K, R, t, such as a sequence's
-    ``truth.npz``); without one the crop is each silhouette's box. ``params`` go to
-    :class:`track.tracker.GaitTracker` (``n_particles``, ``settings``, ``init_phase``, ...).
-    """
-    from dualgait.model.dual import DualGaitModel
-    from dualgait.track.globalmotion import CameraTrack, load_camera
-    from dualgait.track.observe import Observation, from_arrays, load_observation
-    from dualgait.track.tracker import GaitTracker
-
-    if not isinstance(model, DualGaitModel):
-        model = load_model(model)
-    if isinstance(source, Observation):
-        obs = source
-    elif isinstance(source, (str, os.PathLike)):
-        path = Path(source)
-        if path.is_dir() and (path / "frames").is_dir() and (path / "truth.npz").is_file():
-            path = path / "frames"  # a sequence folder
-        obs = load_observation(path, fps)
-    else:
-        obs = from_arrays(np.asarray(source), 30.0 if fps is None else fps)
-    if camera is not None and not isinstance(camera, CameraTrack):
-        camera = load_camera(camera, len(obs.masks))
-    tracker = GaitTracker(model, algorithm=algorithm, random_state=seed, progress=progress, **params)
-    return tracker.track(obs, camera=camera)
+track = run.track  # also dualgait.track(...), the callable subpackage
 
 
 def evaluate(result: "TrackResult | PathLike", truth: "Truth | PathLike",

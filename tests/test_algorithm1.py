@@ -6,11 +6,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from dualgait.track.algorithm1 import (
     FilterContext,
     FilterPass,
-    FilterState,
     estimate_gait,
     initial_state,
     lookup,
@@ -52,8 +50,16 @@ def truth(app):
 
 
 def _ctx(app, seed=0, **settings):
-    return FilterContext(app, dataclasses.replace(TrackerSettings(), **settings), DynamicsNoise(),
-                         np.random.default_rng(seed), 30.0, 200, init_phase=TRUE_PHASE, init_view_deg=TRUE_VIEW)
+    return FilterContext(
+        app,
+        dataclasses.replace(TrackerSettings(), **settings),
+        DynamicsNoise(),
+        np.random.default_rng(seed),
+        30.0,
+        200,
+        init_phase=TRUE_PHASE,
+        init_view_deg=TRUE_VIEW,
+    )
 
 
 def _table(app, ctx, obs, weights, nu):
@@ -68,11 +74,14 @@ def test_eq14_log_prior_is_the_sum_of_each_variables_factor():
     phase, centre = rng.uniform(0, TAU, 50), rng.uniform(0, TAU, 50)
     view, vcentre = rng.uniform(0, 360, 50), rng.uniform(0, 360, 50)
     logits, lcentre = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
-    expected = (wrapped_normal_logpdf(phase, centre, noise.phase + 1e-3)
-                + wrapped_normal_logpdf(np.radians(view), np.radians(vcentre), np.radians(noise.view_deg)))
+    expected = wrapped_normal_logpdf(phase, centre, noise.phase + 1e-3) + wrapped_normal_logpdf(
+        np.radians(view), np.radians(vcentre), np.radians(noise.view_deg)
+    )
     np.testing.assert_array_equal(log_prior(noise, phase=(phase, centre), view=(view, vcentre)), expected)
-    np.testing.assert_allclose(log_prior(noise, logits=(logits, lcentre)),
-                               -0.5 * ((logits - lcentre) ** 2).sum(1) / noise.shape_logit ** 2)
+    np.testing.assert_allclose(
+        log_prior(noise, logits=(logits, lcentre)),
+        -0.5 * ((logits - lcentre) ** 2).sum(1) / noise.shape_logit**2,
+    )
     np.testing.assert_array_equal(log_posterior(np.ones(3), np.arange(3.0)), [1.0, 2.0, 3.0])  # Eq. 12
     with pytest.raises(ValueError, match="at least one"):
         log_prior(noise)
@@ -100,8 +109,9 @@ def test_update_pose_view_finds_the_pose_and_view_of_the_appearance(app, truth):
     assert abs(angle_diff(phase, TRUE_PHASE)) < 0.15 and abs(angle_diff(view, TRUE_VIEW, 360.0)) < 10
     assert near.sum() > 0.5 * len(near)  # most particles in that mode
     # the posterior each particle carries is its table value
-    np.testing.assert_allclose(state.pv_loglik, lookup(_table(app, ctx, obs, weights, TRUE_NU),
-                                                      state.view, state.phase))
+    np.testing.assert_allclose(
+        state.pv_loglik, lookup(_table(app, ctx, obs, weights, TRUE_NU), state.view, state.phase)
+    )
 
 
 def test_refine_weighs_by_the_new_likelihood_over_the_old(app, truth):
@@ -188,7 +198,9 @@ def test_a_pass_waits_for_the_first_usable_frame_and_runs_back_over_the_ones_bef
     trace = fpass.finish()
     assert len(trace.phase) == 6
     speed = float(np.median(fpass.state.speed))
-    np.testing.assert_allclose(angle_diff(trace.phase[2], trace.phase[:2]), speed * np.array([2, 1]), atol=1e-12)
+    np.testing.assert_allclose(
+        angle_diff(trace.phase[2], trace.phase[:2]), speed * np.array([2, 1]), atol=1e-12
+    )
 
 
 def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracking_sequence):
@@ -204,9 +216,20 @@ def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracki
         estimates = [live.step(m) for m in masks]
         online = live.finish()
         assert estimates[3] is not None and not estimates[3].observed
-        for name in ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "gait_angle", "gait_std",
-                     "valid", "joints"):
-            np.testing.assert_array_equal(getattr(online, name), getattr(offline, name), err_msg=f"{alg} {name}")
+        for name in (
+            "phase",
+            "phase_std",
+            "view_deg",
+            "view_std",
+            "shape_weights",
+            "gait_angle",
+            "gait_std",
+            "valid",
+            "joints",
+        ):
+            np.testing.assert_array_equal(
+                getattr(online, name), getattr(offline, name), err_msg=f"{alg} {name}"
+            )
         np.testing.assert_array_equal([e.phase for e in estimates], offline.phase)
 
 
@@ -226,12 +249,19 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
     assert np.linalg.norm(result.hip3d - truth_hip, axis=1).mean() < 0.3  # metres, one causal pass
 
 
-@pytest.mark.parametrize("params, match", [
-    ({"n_particles": 2}, "n_particles"), ({"algorithm": "alg9"}, "algorithm"),
-    ({"random_state": -1}, "random_state"), ({"init_phase": 1.0}, "init_phase"),
-    ({"settings": TrackerSettings(sigma=0.0)}, "sigma"), ({"settings": TrackerSettings(n_shape=1)}, "n_shape"),
-    ({"settings": TrackerSettings(cycle_s=(2.0, 1.0))}, "cycle_s"), ({"noise": "loud"}, "noise"),
-])
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        ({"n_particles": 2}, "n_particles"),
+        ({"algorithm": "alg9"}, "algorithm"),
+        ({"random_state": -1}, "random_state"),
+        ({"init_phase": 1.0}, "init_phase"),
+        ({"settings": TrackerSettings(sigma=0.0)}, "sigma"),
+        ({"settings": TrackerSettings(n_shape=1)}, "n_shape"),
+        ({"settings": TrackerSettings(cycle_s=(2.0, 1.0))}, "cycle_s"),
+        ({"noise": "loud"}, "noise"),
+    ],
+)
 def test_parameters_are_checked_when_tracking_starts(tracking_model, params, match):
     model, _ = tracking_model
     tracker = GaitTracker(model, **params)  # stored as given
@@ -255,4 +285,3 @@ def test_random_state_is_an_int_or_a_generator():
     for bad in (-1, 1.5, "3", True):
         with pytest.raises(ValueError, match="random_state"):
             check_random_state(bad)
-
