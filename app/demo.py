@@ -1,4 +1,4 @@
-"""``dualgait demo``: the whole mission on a fresh machine, in one command.
+"""The demo: the whole mission on a fresh machine, in one command (``dualgait demo``).
 
 Stages: render the training set (gaits x characters x views), fit the dual
 model, render a test sequence of a gait and a character both held out of
@@ -17,22 +17,6 @@ import time
 from pathlib import Path
 
 from dualgait.report import write_reports
-
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the main job: render, fit, track, evaluate, report",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="dualgait-demo", metavar="DIR",
-                   help="output folder (default ./dualgait-demo)")
-    p.add_argument("--quick", action="store_true", help="fewer gaits, characters and views (about a minute)")
-    p.add_argument("--motions", default=None, metavar="DIR",
-                   help="your own BVH walks (default: the embedded default gaits); the last is held out")
-    p.add_argument("--characters", default=None, metavar="DIR",
-                   help="your own rigged characters (.glb/.gltf/_rig.npz/.fbx/.blend); the last is held out")
-    p.add_argument("--force", action="store_true", help="redo every stage")
-    p.add_argument("--seed", type=int, default=0, help="tracking seed (default 0)")
-    p.set_defaults(run=run)
-
 
 CHARACTER_SUFFIXES = ("_rig.npz", ".glb", ".gltf", ".fbx", ".blend")
 SEQUENCE_CAMERA = {"view_deg": 60.0, "orbit_deg_s": 20.0}  # the test camera orbits the walker

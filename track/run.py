@@ -28,6 +28,7 @@ def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "
     from dualgait.model.dual import DualGaitModel, load_model
     from dualgait.track.globalmotion import CameraTrack, load_camera
     from dualgait.track.observe import Observation, from_arrays, load_observation
+    from dualgait.track.settings import DEFAULT_FPS
     from dualgait.track.tracker import GaitTracker
 
     if not isinstance(model, DualGaitModel):
@@ -40,7 +41,7 @@ def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "
             path = path / "frames"  # a sequence folder
         obs = load_observation(path, fps)
     else:
-        obs = from_arrays(np.asarray(source), 30.0 if fps is None else fps)
+        obs = from_arrays(np.asarray(source), DEFAULT_FPS if fps is None else fps)
     if camera is not None and not isinstance(camera, CameraTrack):
         camera = load_camera(camera, len(obs.masks))
     tracker = GaitTracker(model, algorithm=algorithm, random_state=seed, progress=progress, **params)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 DEFAULT_PARTICLES = 300  # pose-and-view particles of GaitTracker and `dualgait track`
+DEFAULT_FPS = 30.0  # frame rate of mask stacks and folders that do not say theirs
 
 
 @dataclass(frozen=True)

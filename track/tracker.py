@@ -28,7 +28,7 @@ from dualgait.track.gait import FixedGait, GaitStrategy, RandomWalkGait, Segment
 from dualgait.track.globalmotion import CameraTrack
 from dualgait.track.observe import Observation, from_arrays
 from dualgait.track.result import TrackResult
-from dualgait.track.settings import DEFAULT_PARTICLES, HipFilterSettings, TrackerSettings
+from dualgait.track.settings import DEFAULT_FPS, DEFAULT_PARTICLES, HipFilterSettings, TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
 
 ALGORITHMS = ("alg1", "alg2", "alg3", "alg4")
@@ -142,14 +142,14 @@ class GaitTracker:
     # -- offline -------------------------------------------------------------------------------------
     def track(self, observation: Observation | np.ndarray, *, camera: CameraTrack | None = None,
               fps: float | None = None) -> TrackResult:
-        """Track every frame of ``observation`` (or an (F, H, W) mask array at ``fps``, default 30).
+        """Track every frame of ``observation`` (or of an (F, H, W) mask array at ``fps``).
 
         Flagged frames are bridged by prediction alone. With ``camera`` (per-frame or one
         calibration) the hip is localized in 3-D and the view prior follows the geometry.
         """
         rng = self._validate()
         if not isinstance(observation, Observation):
-            observation = from_arrays(observation, 30.0 if fps is None else fps)
+            observation = from_arrays(observation, DEFAULT_FPS if fps is None else fps)
         app = AppearanceModel(self.model, self.settings.sigma)
         frames = prepare_frames(app, observation, camera, rng, self.hip_filter)
         ctx = self._context(app, observation.fps, rng)
@@ -201,7 +201,7 @@ class GaitTracker:
                            masks=observation.masks, trace=trace)
 
     # -- online --------------------------------------------------------------------------------------
-    def start(self, *, fps: float = 30.0, camera: CameraTrack | None = None,
+    def start(self, *, fps: float = DEFAULT_FPS, camera: CameraTrack | None = None,
               source: str | None = None) -> "GaitTracker":
         """Begin live tracking (alg1 or alg3): then :meth:`step` each mask and :meth:`finish`.
 

@@ -20,9 +20,9 @@ def _version() -> str:
 
 
 def _get_parser() -> argparse.ArgumentParser:
-    from dualgait import demo
     from dualgait.cli import addon as addon_cli
     from dualgait.cli import data as data_cli
+    from dualgait.cli import demo
     from dualgait.cli import evaluate as evaluate_cli
     from dualgait.cli import fit as fit_cli
     from dualgait.cli import lowerbound as lowerbound_cli
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _get_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except DualgaitInputError as err:
+    except (DualgaitInputError, ValueError) as err:  # library errors name the file or the parameter
         print(f"dualgait: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -7,6 +7,7 @@ import math
 import time
 from pathlib import Path
 
+from dualgait.track.settings import DEFAULT_PARTICLES
 from dualgait.track.tracker import ALGORITHMS
 
 
@@ -21,7 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
                    help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
                    "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
-    p.add_argument("--particles", type=int, default=300, help="pose-and-view particles (default 300)")
+    p.add_argument("--particles", type=int, default=DEFAULT_PARTICLES,
+                   help=f"pose-and-view particles (default {DEFAULT_PARTICLES})")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
