@@ -282,17 +282,28 @@ def shape_estimate(state: FilterState) -> np.ndarray:
     return shape_weights(state.logits).mean(axis=0)
 
 
+def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
+                     view_prior_deg: float | None, refine: bool) -> tuple[float, np.ndarray]:
+    """Pose and view given shape and gait, then shape given them: lines 3-5, or 7-9 when refining.
+
+    Returns the pose estimate and the (r_s, r_g, r_d) map of the core at the estimated view
+    and pose, which the gait estimate of line 6 reuses.
+    """
+    app = ctx.app
+    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
+    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=refine)
+    phase, view, _ = pose_view_estimate(state, ctx.settings)
+    q = app.given_view_pose(app.view_coef(view), app.pose_features(phase))
+    update_shape(state, ctx, obs, q, gait.nu, refine=refine)
+    return phase, q
+
+
 def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
            view_prior_deg: float | None) -> GaitStep:
     """Algorithm 1, lines 3-9, for one observed frame."""
-    app = ctx.app
-    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
-    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=False)  # 3-4
-    p2, v2, _ = pose_view_estimate(state, ctx.settings)
-    q = app.given_view_pose(app.view_coef(v2), app.pose_features(p2))
-    update_shape(state, ctx, obs, q, gait.nu, refine=False)  # line 5
-    shape = app.shape_coef(shape_estimate(state))
-    step = estimate_gait(ctx, gait, obs, q, shape, p2)  # line 6
+    phase, q = _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=False)  # lines 3-5
+    shape = ctx.app.shape_coef(shape_estimate(state))
+    step = estimate_gait(ctx, gait, obs, q, shape, phase)  # line 6
     refine(state, ctx, gait, obs, view_prior_deg)  # lines 7-9
     return step
 
@@ -300,12 +311,7 @@ def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appe
 def refine(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
            view_prior_deg: float | None) -> None:
     """Algorithm 1, lines 7-9: pose, view and shape again, given the estimated gait."""
-    app = ctx.app
-    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
-    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=True)  # 7-8
-    p3, v3, _ = pose_view_estimate(state, ctx.settings)
-    q3 = app.given_view_pose(app.view_coef(v3), app.pose_features(p3))
-    update_shape(state, ctx, obs, q3, gait.nu, refine=True)  # line 9
+    _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=True)
 
 
 def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSettings, frame: int,
