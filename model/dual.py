@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from dualgait.model.gait_map import RBFGaitMap, project_to_manifold
 from dualgait.model.kggm import KGGM, KinematicSpace
-from dualgait.model.manifold import ViewManifold, closed_spline_manifold, enforce_topology, shortest_gait_tour
+from dualgait.model.manifold import ClosedCurve, ViewManifold
 from dualgait.model.vggm import VGGM
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_savez
@@ -24,7 +24,7 @@ from dualgait.render.motion.bvh import Skeleton
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 
 MODEL_FORMAT = "dualgait-model"
-MODEL_VERSION = 1
+MODEL_VERSION = 2  # v2: the manifolds, tours and gait map are saved, not refitted on loading
 
 
 def canonical_indices(model: "KinematicModel | DualGaitModel") -> list[int]:
@@ -42,15 +42,18 @@ class KinematicModel:
     gait_names: list[str]
     phases: np.ndarray
     canonical_map: dict[str, str]
+    kinematic_manifold: ClosedCurve  # through the gait coefficients in their shortest tour
 
-    def __post_init__(self) -> None:
-        self.kinematic_order = shortest_gait_tour(self.kggm.gait_coefs_)
-        self.kinematic_manifold = closed_spline_manifold(self.kggm.gait_coefs_, self.kinematic_order)
+    @property
+    def kinematic_order(self) -> np.ndarray:
+        """Eq. 5-6: the training gaits in the order of the shortest closed tour through them."""
+        return self.kinematic_manifold.order
 
 
 @dataclass(eq=False)
 class DualGaitModel:
-    """Everything the tracker needs, fitted; save with :meth:`save`, read with :func:`load_model`."""
+    """Everything the tracker needs, fitted (:func:`model.fit.fit_dual_model`); save with
+    :meth:`save`, read with :func:`load_model`, which assembles and never refits."""
 
     kggm: KGGM
     vggm: VGGM
@@ -61,14 +64,16 @@ class DualGaitModel:
     appearance_shape: tuple[int, int]
     phases: np.ndarray
     canonical_map: dict[str, str]  # canonical joint -> training skeleton joint
+    view_manifold: ViewManifold
+    kinematic_manifold: ClosedCurve  # Eq. 7-8, in the kinematic tour
+    visual_order: np.ndarray  # the visual gait coefficients' own shortest tour (before Eq. 9)
+    visual_manifold: ClosedCurve  # Eq. 9: through the visual coefficients in the kinematic tour
+    gait_map: RBFGaitMap  # Eq. 10
 
-    def __post_init__(self) -> None:
-        self.view_manifold = ViewManifold.fit(self.vggm.view_coefs_, self.view_angles)
-        self.kinematic_order = shortest_gait_tour(self.kggm.gait_coefs_)
-        self.kinematic_manifold = closed_spline_manifold(self.kggm.gait_coefs_, self.kinematic_order)
-        self.visual_order = shortest_gait_tour(self.vggm.gait_coefs_)  # before enforcement
-        self.visual_manifold = enforce_topology(self.vggm.gait_coefs_, self.kinematic_order)
-        self.gait_map = RBFGaitMap().fit(self.vggm.gait_coefs_, self.kggm.gait_coefs_)
+    @property
+    def kinematic_order(self) -> np.ndarray:
+        """Eq. 5-6: the training gaits in the order of the shortest closed tour of their kappa."""
+        return self.kinematic_manifold.order
 
     @property
     def n_gaits(self) -> int:
@@ -95,19 +100,24 @@ class DualGaitModel:
         return self.vggm.synthesize(self.view_manifold(view_deg), shape, self.visual_manifold(nu), phase)
 
     def save(self, path: str | os.PathLike) -> None:
-        """One versioned ``.npz``; :func:`load_model` checks version and shapes."""
-        k, v, sp = self.kggm, self.vggm, self.space
+        """One versioned ``.npz``; :func:`load_model` checks version, shapes and values."""
+        k, v, sp, gm = self.kggm, self.vggm, self.space, self.gait_map
         meta = {"format": MODEL_FORMAT, "version": MODEL_VERSION,
                 "kggm": {"n_centers": k.n_centers, "width": k.width, "reg": k.reg,
                          "gait_rank": k.gait_rank},
                 "vggm": {"n_centers": v.n_centers, "width": v.width, "reg": v.reg,
                          "ranks": list(v.ranks), "pixel_rank": v.pixel_rank,
                          "random_state": v.random_state},
+                "gait_map": {"width": gm.width, "reg": gm.reg},
                 "shape_names": self.shape_names, "gait_names": self.gait_names,
                 "appearance_shape": list(self.appearance_shape), "form": sp.form,
                 "unit_m": sp.unit_m, "canonical_map": self.canonical_map,
                 "joint_names": list(sp.skeleton.names),
                 "joint_channels": [" ".join(c) for c in sp.skeleton.channels]}
+        parts = {"view_manifold": self.view_manifold.to_arrays(),
+                 "kinematic_manifold": self.kinematic_manifold.to_arrays(),
+                 "visual_manifold": self.visual_manifold.to_arrays(), "gait_map": gm.to_arrays()}
+        fitted = {f"{part}_{name}": a for part, arrays in parts.items() for name, a in arrays.items()}
         atomic_savez(path, meta=np.array(json.dumps(meta)),
                      kggm_core=k.core_, kggm_gait_coefs=k.gait_coefs_, kggm_mappings=k.mappings_,
                      kggm_singular_values=k.singular_values_,
@@ -118,21 +128,88 @@ class DualGaitModel:
                      parents=sp.skeleton.parents,
                      end_site_parents=np.array([p for p, _ in sp.skeleton.end_sites], dtype=int),
                      end_site_offsets=np.array([o for _, o in sp.skeleton.end_sites]).reshape(-1, 3),
-                     view_angles=self.view_angles, phases=self.phases)
+                     view_angles=self.view_angles, phases=self.phases, visual_order=self.visual_order,
+                     **fitted)
+
+
+def _curve_shapes(prefix: str, coefs: str) -> dict:
+    """Expected shapes of a saved :class:`ClosedCurve` through the rows of array ``coefs``."""
+    return {f"{prefix}_spline_x": lambda a: (a[coefs].shape[0] + 1,),
+            f"{prefix}_spline_c": lambda a: (4,) + a[coefs].shape,
+            f"{prefix}_knots": lambda a: (a[coefs].shape[0],),
+            f"{prefix}_order": lambda a: (a[coefs].shape[0],),
+            f"{prefix}_length": lambda a: (),
+            f"{prefix}_table_nu": lambda a: (max(a[f"{prefix}_table_nu"].size, 2),),
+            f"{prefix}_table_u": lambda a: a[f"{prefix}_table_nu"].shape}
 
 
 _SHAPES = {  # array -> how its shape follows from the others
     "kggm_core": lambda a: (a["kggm_gait_coefs"].shape[1],) + a["kggm_mappings"].shape[1:],
+    "kggm_singular_values": lambda a: (a["kggm_gait_coefs"].shape[1],),
     "vggm_core": lambda a: (a["vggm_view_coefs"].shape[1], a["vggm_shape_coefs"].shape[1],
                             a["vggm_gait_coefs"].shape[1]) + a["vggm_core"].shape[3:],
     "vggm_pixel_basis": lambda a: (a["vggm_pixel_basis"].shape[0], a["vggm_core"].shape[-1]),
+    "vggm_gait_coefs": lambda a: (a["kggm_gait_coefs"].shape[0], a["vggm_gait_coefs"].shape[1]),
     "reference": lambda a: (a["offsets"].shape[0], 3, 3),
     "view_angles": lambda a: (a["vggm_view_coefs"].shape[0],),
+    "view_manifold_angles": lambda a: (a["vggm_view_coefs"].shape[0],),
+    "view_manifold_spline_x": lambda a: (a["vggm_view_coefs"].shape[0] + 1,),
+    "view_manifold_spline_c": lambda a: (4,) + a["vggm_view_coefs"].shape,
+    **_curve_shapes("kinematic_manifold", "kggm_gait_coefs"),
+    **_curve_shapes("visual_manifold", "vggm_gait_coefs"),
+    "visual_order": lambda a: (a["kggm_gait_coefs"].shape[0],),
+    "gait_map_centers": lambda a: a["vggm_gait_coefs"].shape,
+    "gait_map_weights": lambda a: a["kggm_gait_coefs"].shape,
+    "gait_map_width": lambda a: (),
 }
+_ORDERS = ("kinematic_manifold_order", "visual_manifold_order", "visual_order")  # tours of the gaits
+
+
+def _check_version(path: Path, meta: dict) -> None:
+    """Refuse another format, and any version but this one, numerically, with what to do."""
+    if meta.get("format") != MODEL_FORMAT:
+        raise DualgaitInputError(path, f"not a dualgait model file (format {meta.get('format')!r})")
+    version = meta.get("version")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise DualgaitInputError(path, f"model format version {version!r} is not a whole number; this "
+                                 f"dualgait reads v{MODEL_VERSION} files: refit with `dualgait fit`")
+    if version != MODEL_VERSION:
+        newer = " (or update dualgait)" if version > MODEL_VERSION else ""
+        raise DualgaitInputError(path, f"model file is format v{version}; this dualgait reads "
+                                 f"v{MODEL_VERSION}: refit with `dualgait fit`{newer}")
+
+
+def _check_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Shapes that follow from each other, finite numbers, gait tours that are permutations."""
+    try:
+        for name, expected in _SHAPES.items():
+            if arrays[name].shape != expected(arrays):
+                raise DualgaitInputError(path, f"corrupted model: {name} has shape "
+                                         f"{arrays[name].shape}, expected {expected(arrays)}")
+    except KeyError as err:
+        raise DualgaitInputError(path, f"corrupted model: missing {err}") from None
+    except IndexError:
+        raise DualgaitInputError(path, f"corrupted model: {name} or an array it follows from has "
+                                 "the wrong number of dimensions") from None
+    for name, a in arrays.items():
+        if a.dtype.kind in "fc" and not np.isfinite(a).all():
+            raise DualgaitInputError(path, f"corrupted model: {name} has non-finite values")
+    n_gaits = len(arrays["kggm_gait_coefs"])
+    for name in _ORDERS:
+        order = arrays[name]
+        if order.dtype.kind not in "iu" or not np.array_equal(np.sort(order), np.arange(n_gaits)):
+            raise DualgaitInputError(path, f"corrupted model: {name} is not an order of the {n_gaits} gaits")
+    if not np.array_equal(arrays["visual_manifold_order"], arrays["kinematic_manifold_order"]):
+        raise DualgaitInputError(path, "corrupted model: the visual manifold does not follow the "
+                                 "kinematic tour (Eq. 9)")
+    d_app = int(np.prod(meta["appearance_shape"]))
+    if arrays["vggm_pixel_basis"].shape[0] != d_app or len(meta["gait_names"]) != n_gaits or \
+            len(meta["shape_names"]) != len(arrays["vggm_shape_coefs"]):
+        raise DualgaitInputError(path, "corrupted model: names and arrays disagree")
 
 
 def load_model(path: str | os.PathLike) -> DualGaitModel:
-    """Read a model file; refuse another format or version, or arrays of inconsistent shape."""
+    """Read a model file: check format, version, shapes and values, and assemble (no refitting)."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as d:
@@ -142,24 +219,16 @@ def load_model(path: str | os.PathLike) -> DualGaitModel:
         raise DualgaitInputError(path, f"not a dualgait model file ({err})") from None
     if not isinstance(meta, dict):
         raise DualgaitInputError(path, "not a dualgait model file (bad metadata)")
-    if meta.get("format") != MODEL_FORMAT or meta.get("version") != MODEL_VERSION:
-        raise DualgaitInputError(path, f"model format {meta.get('format')} v{meta.get('version')}"
-                                 f" is not {MODEL_FORMAT} v{MODEL_VERSION}; refit it")
-    try:
-        for name, expected in _SHAPES.items():
-            if arrays[name].shape != expected(arrays):
-                raise DualgaitInputError(path, f"corrupted model: {name} has shape "
-                                         f"{arrays[name].shape}, expected {expected(arrays)}")
-        d_app = int(np.prod(meta["appearance_shape"]))
-        if arrays["vggm_pixel_basis"].shape[0] != d_app or len(meta["gait_names"]) != len(
-                arrays["kggm_gait_coefs"]) or len(meta["shape_names"]) != len(arrays["vggm_shape_coefs"]):
-            raise DualgaitInputError(path, "corrupted model: names and arrays disagree")
-    except KeyError as err:
-        raise DualgaitInputError(path, f"corrupted model: missing {err}") from None
+    _check_version(path, meta)
+    _check_arrays(path, meta, arrays)
     try:
         return _assemble(meta, arrays)
     except (KeyError, TypeError, ValueError) as err:
         raise DualgaitInputError(path, f"corrupted model: {err}") from None
+
+
+def _part(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
+    return {k[len(prefix) + 1:]: a for k, a in arrays.items() if k.startswith(prefix + "_")}
 
 
 def _assemble(meta: dict, arrays: dict[str, np.ndarray]) -> DualGaitModel:
@@ -175,4 +244,9 @@ def _assemble(meta: dict, arrays: dict[str, np.ndarray]) -> DualGaitModel:
                   tuple((int(p), o) for p, o in zip(arrays["end_site_parents"], arrays["end_site_offsets"])))
     space = KinematicSpace(sk, arrays["reference"], meta["unit_m"], meta["form"])
     return DualGaitModel(k, v, space, arrays["view_angles"], meta["shape_names"], meta["gait_names"],
-                         tuple(meta["appearance_shape"]), arrays["phases"], meta["canonical_map"])
+                         tuple(meta["appearance_shape"]), arrays["phases"], meta["canonical_map"],
+                         ViewManifold.from_arrays(_part(arrays, "view_manifold")),
+                         ClosedCurve.from_arrays(_part(arrays, "kinematic_manifold")),
+                         arrays["visual_order"],
+                         ClosedCurve.from_arrays(_part(arrays, "visual_manifold")),
+                         RBFGaitMap.from_arrays(_part(arrays, "gait_map"), **meta["gait_map"]))

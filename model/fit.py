@@ -7,7 +7,15 @@ from typing import Sequence
 
 import numpy as np
 from dualgait.model.dual import DualGaitModel, KinematicModel
+from dualgait.model.gait_map import RBFGaitMap
 from dualgait.model.kggm import KGGM, KinematicSpace
+from dualgait.model.manifold import (
+    ClosedCurve,
+    ViewManifold,
+    closed_spline_manifold,
+    enforce_topology,
+    shortest_gait_tour,
+)
 from dualgait.model.vggm import VGGM
 from dualgait.render.dataset import TrainingSet, training_skeleton
 from dualgait.render.errors import DualgaitInputError
@@ -19,12 +27,14 @@ from dualgait.render.silhouette import signed_distance
 
 
 def select(names: Sequence[str], wanted: Sequence[str] | int | None, what: str) -> list[int]:
-    """Indices of the chosen items: all, the first N, or those named (by name or index)."""
+    """Indices of the chosen items: all, the first N, or those named (by name or index).
+
+    ``what`` names the choice in errors (the parameter, or the CLI's flag)."""
     if wanted is None:
         return list(range(len(names)))
     if isinstance(wanted, int):
         if not 1 <= wanted <= len(names):
-            raise DualgaitInputError(None, f"--{what} must be between 1 and {len(names)}")
+            raise DualgaitInputError(None, f"{what} must be between 1 and {len(names)}")
         return list(range(wanted))
     out = []
     for w in wanted:
@@ -33,8 +43,13 @@ def select(names: Sequence[str], wanted: Sequence[str] | int | None, what: str) 
         elif str(w).isdigit() and int(w) < len(names):
             out.append(int(w))
         else:
-            raise DualgaitInputError(None, f"--{what}: {w!r} is not one of {', '.join(names)}")
+            raise DualgaitInputError(None, f"{what}: {w!r} is not one of {', '.join(names)}")
     return out
+
+
+def fit_kinematic_manifold(gait_coefs: np.ndarray) -> ClosedCurve:
+    """Eq. 5-8: the closed spline through KGGM's gait coefficients in their shortest tour."""
+    return closed_spline_manifold(gait_coefs, shortest_gait_tour(gait_coefs))
 
 
 def fit_kinematic_model(cycles: Sequence[GaitCycle], kggm: KGGM | None = None,
@@ -47,7 +62,8 @@ def fit_kinematic_model(cycles: Sequence[GaitCycle], kggm: KGGM | None = None,
     space = KinematicSpace.from_rotations(rot, skeleton, motion_unit(cycles[0].motion))
     model = (kggm or KGGM()).fit(space.encode(rot), cycles[0].phases)
     names = list(names) if names is not None else [str(c.source) for c in cycles]
-    return KinematicModel(model, space, names, cycles[0].phases, detect_layout(sk.names)[1])
+    return KinematicModel(model, space, names, cycles[0].phases, detect_layout(sk.names)[1],
+                          fit_kinematic_manifold(model.gait_coefs_))
 
 
 def fit_dual_model(data: TrainingSet, *, gaits: Sequence[str] | int | None = None,
@@ -84,9 +100,15 @@ def fit_dual_model(data: TrainingSet, *, gaits: Sequence[str] | int | None = Non
     steps.set_postfix_str("manifolds")
     views = np.array(data.manifest["config"]["views"], dtype=float)
     canonical = detect_layout(skeleton.names)[1]
+    kinematic = fit_kinematic_manifold(kggm.gait_coefs_)
     model = DualGaitModel(kggm, vggm, space, views, [shape_names[i] for i in s_idx],
                           [gait_names[i] for i in g_idx], tuple(data.manifest["config"]["shape"]),
-                          kin["phases"], canonical)
+                          kin["phases"], canonical,
+                          view_manifold=ViewManifold.fit(vggm.view_coefs_, views),
+                          kinematic_manifold=kinematic,
+                          visual_order=shortest_gait_tour(vggm.gait_coefs_),
+                          visual_manifold=enforce_topology(vggm.gait_coefs_, kinematic.order),
+                          gait_map=RBFGaitMap().fit(vggm.gait_coefs_, kggm.gait_coefs_))
     steps.update()
     steps.close()
     return model

@@ -37,6 +37,20 @@ class RBFGaitMap:
         self.weights_ = np.linalg.solve(k + self.reg * np.eye(len(k)), kappa)
         return self
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The learned attributes as named arrays (the hyper-parameters stay in the constructor)."""
+        _check_fitted(self, "weights_")
+        return {"centers": self.centers_, "weights": self.weights_, "width": np.array(self.width_)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], *, width: float | None = None,
+                    reg: float = 1e-8) -> "RBFGaitMap":
+        """The fitted map :meth:`to_arrays` gave (nothing refitted)."""
+        gait_map = cls(width=width, reg=reg)
+        gait_map.centers_, gait_map.weights_ = arrays["centers"], arrays["weights"]
+        gait_map.width_ = float(arrays["width"])
+        return gait_map
+
     def __call__(self, nu: np.ndarray) -> np.ndarray:
         _check_fitted(self, "weights_")
         return self._kernel(nu) @ self.weights_

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from dualgait.model.kernels import rbf_pose_kernel
-from dualgait.model.tensor import left_singular
+from dualgait.model.tensor import hosvd, multi_mode_dot
 from dualgait.render.motion.bvh import Skeleton
 from dualgait.render.motion.fk import chain_transforms
 from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
@@ -65,14 +65,9 @@ class KGGM:
             raise ValueError(f"Z of shape {Z.shape} does not match {len(phases)} phases")
         psi = rbf_pose_kernel(phases, self.n_centers, self.width)
         self.mappings_ = fit_gait_mappings(Z, psi, self.reg)
-        g, k, L = self.mappings_.shape
-        u, s = left_singular(self.mappings_.reshape(g, -1))
-        r = g if self.gait_rank is None else min(self.gait_rank, g)
-        keep = s[:r] > s[0] * 1e-10
-        u, s = u[:, :r][:, keep], s[:r][keep]
-        self.gait_coefs_ = u * s
-        self.core_ = ((u / s).T @ self.mappings_.reshape(g, -1)).reshape(-1, k, L)
-        self.singular_values_ = s
+        tucker = hosvd(self.mappings_, modes=(0,), ranks=(self.gait_rank,), rtol=1e-10, scaled=True)
+        self.gait_coefs_, self.core_ = tucker.factors[0], tucker.core
+        self.singular_values_ = tucker.singular_values[0]
         return self
 
     def synthesize(self, kappa: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -82,7 +77,8 @@ class KGGM:
         if kappa.shape[-1] != self.core_.shape[0]:
             raise ValueError(f"kappa has {kappa.shape[-1]} dimensions, the model {self.core_.shape[0]}")
         psi = rbf_pose_kernel(phase, self.n_centers, self.width)  # (..., L)
-        mapping = np.tensordot(kappa, self.core_, axes=(-1, 0))  # (..., k, L)
+        rows = kappa.reshape(-1, kappa.shape[-1]) if kappa.ndim > 1 else kappa  # matrix or vector
+        mapping = multi_mode_dot(self.core_, [rows]).reshape(kappa.shape[:-1] + self.core_.shape[1:])
         if kappa.ndim == 1:
             return psi @ mapping.T
         return np.einsum("...kl,...l->...k", mapping, psi)

@@ -157,6 +157,19 @@ class ClosedCurve:
         return np.mod(fine[np.arange(flat.shape[0]), np.argmin(dd, axis=1)], 2 * np.pi).reshape(
             pts.shape[:-1])
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """What the curve is, as named arrays (the spline's breakpoints and coefficients)."""
+        return {"spline_x": self.spline.x, "spline_c": self.spline.c, "knots": self.knots,
+                "order": self.order, "length": np.array(self.length), "table_nu": self._table_nu,
+                "table_u": self._table_u}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "ClosedCurve":
+        """The curve :meth:`to_arrays` gave, evaluating bit for bit as before (nothing refitted)."""
+        spline = CubicSpline.construct_fast(arrays["spline_c"], arrays["spline_x"], extrapolate="periodic")
+        return cls(spline, arrays["knots"], arrays["order"], float(arrays["length"]),
+                   arrays["table_nu"], arrays["table_u"])
+
 
 def closed_spline_manifold(points: np.ndarray, order: np.ndarray | None = None,
                            samples: int = 4096) -> ClosedCurve:
@@ -195,6 +208,16 @@ class ViewManifold:
             raise ValueError("a view manifold needs at least 3 views")
         closed = np.vstack([view_coefs[order], view_coefs[order][:1]])
         return cls(a, CubicSpline(np.append(a, a[0] + 360), closed, bc_type="periodic"))
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """What the manifold is, as named arrays (see :meth:`ClosedCurve.to_arrays`)."""
+        return {"angles": self.angles, "spline_x": self.spline.x, "spline_c": self.spline.c}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "ViewManifold":
+        """The manifold :meth:`to_arrays` gave (nothing refitted)."""
+        spline = CubicSpline.construct_fast(arrays["spline_c"], arrays["spline_x"], extrapolate="periodic")
+        return cls(arrays["angles"], spline)
 
     def __call__(self, angle_deg: np.ndarray | float) -> np.ndarray:
         """View coefficients (..., r_v) at any view angle."""

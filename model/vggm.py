@@ -7,7 +7,7 @@ from typing import Sequence
 import numpy as np
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.model.kggm import _check_fitted
-from dualgait.model.tensor import left_singular, mode_dot, randomized_left_singular
+from dualgait.model.tensor import hosvd, multi_mode_dot, randomized_left_singular
 
 
 class VGGM:
@@ -72,24 +72,16 @@ class VGGM:
             basis = randomized_left_singular(D.reshape(-1, d).T, self.pixel_rank, rng, power=1)[0]
             self.pixel_basis_ = basis.astype(np.float32)
             D = D @ self.pixel_basis_  # (V, S, G, L, r_d)
-        core, coefs = D, []
-        for mode, rank in zip(range(3), self.ranks):
-            u, s = left_singular(np.moveaxis(D, mode, 0).reshape(D.shape[mode], -1))
-            r = u.shape[1] if rank is None else min(rank, u.shape[1])
-            keep = s[:r] > s[0] * 1e-8
-            u, s = u[:, :r][:, keep], s[:r][keep]
-            coefs.append(u * s)
-            core = mode_dot(core, (u / s).T.astype(np.float32), mode)
-        self.view_coefs_, self.shape_coefs_, self.gait_coefs_ = coefs
-        self.core_ = core.astype(np.float32)
+        tucker = hosvd(D, modes=(0, 1, 2), ranks=self.ranks, rtol=1e-8, scaled=True, dtype=np.float32)
+        self.view_coefs_, self.shape_coefs_, self.gait_coefs_ = tucker.factors
+        self.core_ = tucker.core.astype(np.float32)
         return self
 
     def mapping(self, view: np.ndarray, shape: np.ndarray, gait: np.ndarray) -> np.ndarray:
         """The (L, d) pose-to-appearance mapping of one view, shape and gait coefficient."""
         _check_fitted(self, "core_")
-        m = np.tensordot(np.asarray(view, np.float32), self.core_, axes=(0, 0))
-        m = np.tensordot(np.asarray(shape, np.float32), m, axes=(0, 0))
-        return np.tensordot(np.asarray(gait, np.float32), m, axes=(0, 0))
+        coefs = [np.asarray(c, np.float32) for c in (view, shape, gait)]
+        return multi_mode_dot(self.core_, coefs, modes=(0, 1, 2))
 
     def synthesize_reduced(self, view: np.ndarray, shape: np.ndarray, gait: np.ndarray,
                            phase: float | np.ndarray) -> np.ndarray:

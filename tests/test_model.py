@@ -18,7 +18,7 @@ from dualgait.model.manifold import (
     closed_spline_manifold,
     shortest_gait_tour,
 )
-from dualgait.model.tensor import hosvd, mode_dot
+from dualgait.model.tensor import hosvd
 from dualgait.render.characters import default_characters
 from dualgait.render.dataset import RenderConfig, first_cycle, load_training, render_shard, render_training
 from dualgait.render.errors import DualgaitInputError
@@ -45,9 +45,7 @@ def test_rbf_kernel_and_hosvd_reconstruct():
     sums = psi.sum(axis=1)
     assert sums.max() / sums.min() < 1.05  # the circle is evenly covered
     t = np.random.default_rng(0).normal(size=(4, 5, 6))
-    core, factors, _ = hosvd(t, (0, 1, 2), (None, None, None))
-    back = mode_dot(mode_dot(mode_dot(core, factors[0], 0), factors[1], 1), factors[2], 2)
-    np.testing.assert_allclose(back, t, atol=1e-10)
+    np.testing.assert_allclose(hosvd(t).reconstruct(), t, atol=1e-10)
 
 
 def test_kggm_reconstructs_training_gaits_within_5mm(training, model):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from dualgait.model.dual import DualGaitModel
 from dualgait.model.kernels import rbf_pose_kernel
+from dualgait.model.tensor import multi_mode_dot
 from dualgait.render.silhouette import WINDOW
 from dualgait.track.circular import TAU
 
@@ -62,6 +63,11 @@ class AppearanceModel:
     The core stays float32 (it is read once per contraction); what follows a
     contraction is float64, so results do not hang on float32 rounding that
     varies with memory alignment, and a seed gives the same track every time.
+    Mode products are :func:`model.tensor.multi_mode_dot`, except in the three
+    inner-loop contractions (:meth:`given_shape_gait`, :meth:`given_view_pose`,
+    :meth:`shape_loglik`), which keep their fused layouts (two modes in one
+    product over a pre-arranged core) and with them the float order of the
+    tracks users have.
 
     Parameters
     ----------
@@ -125,7 +131,7 @@ class AppearanceModel:
 
     def pose_view_table(self, obs: Appearance, m: np.ndarray) -> np.ndarray:
         """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map."""
-        a = np.tensordot(self.view_table, m, axes=(1, 0))  # (n_view, L, r_d)
+        a = multi_mode_dot(m, [self.view_table])  # (n_view, L, r_d)
         h = a @ obs.y_basis  # (n_view, L)
         gram = a @ a.transpose(0, 2, 1)  # (n_view, L, L)
         psi = self.psi_grid
@@ -135,7 +141,7 @@ class AppearanceModel:
 
     def gait_loglik_table(self, obs: Appearance, q: np.ndarray, shape: np.ndarray) -> np.ndarray:
         """Eq. 13 over the gait grid (n_gait,) for a :meth:`given_view_pose` map and shape."""
-        return observation_loglik(obs, self.gait_table @ np.tensordot(shape, q, axes=(0, 0)), self.sigma)
+        return observation_loglik(obs, self.gait_table @ multi_mode_dot(q, [shape]), self.sigma)
 
     def shape_loglik(self, obs: Appearance, q: np.ndarray, gait: np.ndarray,
                      weights: np.ndarray) -> np.ndarray:
@@ -158,7 +164,7 @@ class AppearanceModel:
         shape = self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
         ratios, offsets = [], []
         for nu in self.model.visual_manifold.knots[::4]:
-            a = np.tensordot(views, self.given_shape_gait(shape, self.gait_coef(nu)), axes=(1, 0))
+            a = multi_mode_dot(self.given_shape_gait(shape, self.gait_coef(nu)), [views])
             inside = ((psi @ a) @ self.basis.T).reshape(n_views * n_phases, h, -1) > 0
             rows = inside.any(axis=2)
             top = rows.argmax(axis=1)
@@ -178,5 +184,5 @@ class AppearanceModel:
     def synthesize(self, phase: float, view_deg: float, weights: np.ndarray, nu: float) -> np.ndarray:
         """The model's appearance (d,) at a state, for plots and checks."""
         m = self.given_shape_gait(self.shape_coef(weights), self.gait_coef(nu))
-        c = np.tensordot(self.view_coef(view_deg), m, axes=(0, 0)).T @ self.pose_features(phase)
+        c = multi_mode_dot(m, [self.view_coef(view_deg)]).T @ self.pose_features(phase)
         return self.basis @ c
