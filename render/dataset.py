@@ -148,7 +148,7 @@ def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict
 
     sk = cycles[0].motion.skeleton
     if any(c.motion.skeleton.names != sk.names for c in cycles):
-        raise DualgaitInputError(None, "--motions mixes skeleton layouts; use one layout per "
+        raise DualgaitInputError(None, "the motions mix skeleton layouts; use one layout per "
                                  "training set")
     return {"rotations": np.stack([c.motion.local_rotations() for c in cycles]).astype(np.float32),
             "channels": np.stack([c.motion.values for c in cycles]),
@@ -212,7 +212,8 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
         if old.get("key") != config.key() or old.get("motions") != motions or \
                 old.get("characters") != characters or old.get("inputs_sha256") != inputs:
             raise DualgaitInputError(out, "holds a dataset rendered with other settings or inputs "
-                                     "(or the input files changed since; use another --out, or --force)")
+                                     "(or the input files changed since); use another output "
+                                     "folder, or force a fresh render")
     atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
     (out / "shards").mkdir(exist_ok=True)
     tasks = [(m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))

@@ -49,7 +49,7 @@ def parse_orbit(text: str) -> tuple[float, float]:
     try:
         start, rate = (float(x) for x in text.split(":"))
     except ValueError:
-        raise DualgaitInputError(None, f"--orbit must be START_DEG:DEG_PER_S, not {text!r}") from None
+        raise DualgaitInputError(None, f"orbit must be START_DEG:DEG_PER_S, not {text!r}") from None
     return start, rate
 
 
@@ -85,7 +85,7 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     from tqdm import tqdm
 
     if not fps > 0:
-        raise DualgaitInputError(None, "--fps must be > 0")
+        raise DualgaitInputError(None, f"fps must be > 0, not {fps}")
     character = load_character(character_path, bone_map)
     source = drop_artefacts(read_bvh(motion_path))
     cycles = [c for c in find_cycles(source) if c.ok]

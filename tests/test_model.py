@@ -131,6 +131,113 @@ def test_gait_map_and_topology_enforcement(model):
     assert app.shape == (3, 6000)
 
 
+def _rewrite(path, tmp_path, change) -> "Path":
+    """A copy of model file ``path`` after ``change(arrays, meta)``."""
+    with np.load(path) as d:
+        arrays = {k: d[k] for k in d.files}
+    meta = json.loads(str(arrays["meta"]))
+    change(arrays, meta)
+    arrays["meta"] = np.array(json.dumps(meta))
+    bad = tmp_path / "changed.npz"
+    np.savez(bad, **arrays)
+    return bad
+
+
+def test_saved_model_loads_without_refitting_and_equal(model, tmp_path, monkeypatch):
+    from scipy.interpolate import CubicSpline
+
+    from dualgait.model import fit, gait_map, manifold
+
+    path = tmp_path / "m.npz"
+    model.save(path)
+
+    def refit(*args, **kwargs):
+        raise AssertionError("loading a model refitted part of it")
+
+    for module, name in ((manifold, "shortest_gait_tour"), (manifold, "closed_spline_manifold"),
+                         (manifold, "enforce_topology"), (manifold, "_held_karp"), (manifold, "_ilp_tour"),
+                         (fit, "shortest_gait_tour"), (fit, "closed_spline_manifold"),
+                         (fit, "enforce_topology"), (fit, "fit_kinematic_manifold")):
+        monkeypatch.setattr(module, name, refit)
+    monkeypatch.setattr(manifold.ViewManifold, "fit", classmethod(refit))
+    monkeypatch.setattr(gait_map.RBFGaitMap, "fit", refit)
+    monkeypatch.setattr(CubicSpline, "__init__", refit)  # no spline is fitted, only rebuilt
+    back = load_model(path)
+    monkeypatch.undo()
+    np.testing.assert_array_equal(back.kinematic_order, model.kinematic_order)
+    np.testing.assert_array_equal(back.visual_order, model.visual_order)
+    for curve in ("kinematic_manifold", "visual_manifold", "view_manifold"):
+        for name, a in getattr(model, curve).to_arrays().items():
+            np.testing.assert_array_equal(getattr(back, curve).to_arrays()[name], a)
+    for name, a in model.gait_map.to_arrays().items():
+        np.testing.assert_array_equal(back.gait_map.to_arrays()[name], a)
+    nu = np.linspace(-1.0, 7.5, 301)  # beyond one turn: the periodic splines wrap alike
+    np.testing.assert_array_equal(back.visual_manifold(nu), model.visual_manifold(nu))
+    np.testing.assert_array_equal(back.kinematic_manifold(nu), model.kinematic_manifold(nu))
+    np.testing.assert_array_equal(back.view_manifold(nu * 60), model.view_manifold(nu * 60))
+    np.testing.assert_array_equal(back.kappa_of_angle(nu), model.kappa_of_angle(nu))
+    np.testing.assert_array_equal(back.kinematics(0.7, model.phases), model.kinematics(0.7, model.phases))
+    np.testing.assert_array_equal(back.appearance(20.0, [0.4, 0.6], 2.0, model.phases),
+                                  model.appearance(20.0, [0.4, 0.6], 2.0, model.phases))
+    assert back.gait_angle_of(3) == model.gait_angle_of(3)
+    again = tmp_path / "again.npz"
+    back.save(again)
+    with np.load(path) as a, np.load(again) as b:
+        assert a.files == b.files
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k])
+
+
+@pytest.mark.parametrize("version, needle", [
+    (1, "model file is format v1; this dualgait reads v2: refit with `dualgait fit`"),
+    (3, "format v3; this dualgait reads v2: refit with `dualgait fit` .or update dualgait."),
+    ("2", "model format version '2' is not a whole number; this dualgait reads v2 files: refit with"),
+    (2.0, "version 2.0 is not a whole number"),
+    (True, "version True is not a whole number"),
+    (None, "version None is not a whole number"),
+])
+def test_other_model_versions_are_refused_with_one_clear_message(model, tmp_path, version, needle):
+    path = tmp_path / "m.npz"
+    model.save(path)
+
+    def older(arrays, meta):
+        meta["version"] = version
+        if version == 1:  # what a v1 file held: no saved manifolds, tours or map
+            for k in [k for k in arrays if k.startswith(("view_manifold", "kinematic_manifold",
+                                                          "visual_", "gait_map"))]:
+                del arrays[k]
+
+    bad = _rewrite(path, tmp_path, older)
+    with pytest.raises(DualgaitInputError, match=needle) as err:
+        load_model(bad)
+    assert str(err.value).startswith(f"{bad}: ") and "\n" not in str(err.value)
+
+
+def test_corrupted_model_files_are_refused(model, tmp_path):
+    path = tmp_path / "m.npz"
+    model.save(path)
+    for change, needle in (
+            (lambda a, m: a.update(kinematic_manifold_spline_c=a["kinematic_manifold_spline_c"][:, 1:]),
+             "kinematic_manifold_spline_c has shape"),
+            (lambda a, m: a.update(gait_map_weights=a["gait_map_weights"] * np.nan),
+             "gait_map_weights has non-finite values"),
+            (lambda a, m: a.update(visual_order=np.zeros_like(a["visual_order"])),
+             "visual_order is not an order of the 6 gaits"),
+            (lambda a, m: a.update(visual_manifold_order=a["visual_manifold_order"][::-1].copy()),
+             "does not follow the kinematic tour"),
+            (lambda a, m: a.pop("gait_map_width"), "missing 'gait_map_width'"),
+            (lambda a, m: m.update(format="something-else"), "not a dualgait model file")):
+        with pytest.raises(DualgaitInputError, match=needle):
+            load_model(_rewrite(path, tmp_path, change))
+
+
+def test_choices_are_named_as_parameters(training):
+    with pytest.raises(DualgaitInputError, match="^gaits must be between 1 and 6$"):
+        fit_dual_model(training, gaits=9, progress=False)
+    with pytest.raises(DualgaitInputError, match="^shapes: 'zz' is not one of"):
+        fit_dual_model(training, shapes=["zz"], progress=False)
+
+
 def test_model_file_roundtrip_and_refusals(model, tmp_path):
     path = tmp_path / "m.npz"
     model.save(path)
@@ -142,6 +249,7 @@ def test_model_file_roundtrip_and_refusals(model, tmp_path):
         arrays = {k: d[k] for k in d.files}
     meta = json.loads(str(arrays["meta"]))
     for change, needle in ((lambda a, m: m.update(version=99), "v99"),
+                           (lambda a, m: m.update(version="2"), "not a whole number"),
                            (lambda a, m: a.update(kggm_core=a["kggm_core"][:-1]), "kggm_core"),
                            (lambda a, m: a.pop("vggm_core"), "missing")):
         a, m = dict(arrays), dict(meta)
@@ -184,4 +292,7 @@ def test_fit_and_lowerbound_commands(training, tmp_path, capsys, cmu_dir):
     assert set(out["rows"]) == {"training", "manifold", "mean"} and len(out["joints"]) == 15
     assert main(["fit", str(tmp_path / "nope"), "--out", str(tmp_path / "x.npz")]) == 2
     assert main(["fit", str(ds), "--out", str(tmp_path / "x.npz"), "--shapes", "zz"]) == 2
+    assert "--shapes: 'zz' is not one of" in capsys.readouterr().err
+    assert main(["fit", str(ds), "--out", str(tmp_path / "x.npz"), "--gaits", "9"]) == 2
+    assert capsys.readouterr().err == "dualgait: error: --gaits must be between 1 and 4\n"
     assert not (tmp_path / "x.npz").exists()

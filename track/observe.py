@@ -169,7 +169,7 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     announced = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
     capture.release()
     if method not in SUBTRACTOR_THRESHOLDS:
-        raise DualgaitInputError(None, f"--subtractor must be mog2 or knn, not {method!r}")
+        raise DualgaitInputError(None, f"method must be mog2 or knn, not {method!r}")
     thr = SUBTRACTOR_THRESHOLDS[method] if threshold is None else threshold
     if method == "mog2":
         sub = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=thr, detectShadows=True)

@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_fit(args: argparse.Namespace) -> int:
-    from dualgait.model.fit import fit_dual_model
+    from dualgait.model.fit import fit_dual_model, select
     from dualgait.model.plots import write_manifold_plots
     from dualgait.render.dataset import load_training
     from dualgait.render.errors import DualgaitInputError
@@ -38,6 +38,8 @@ def run_fit(args: argparse.Namespace) -> int:
     if min(args.kernels) < 3 or args.pixel_rank < 1 or (args.ranks and min(args.ranks) < 1):
         raise DualgaitInputError(None, "--kernels must be >= 3, --ranks and --pixel-rank >= 1")
     data = load_training(args.dataset)
+    select([str(n) for n in data.kinematics["gait_names"]], args.gaits, "--gaits")  # flag named in errors
+    select([c["name"] for c in data.manifest["characters"]], args.shapes, "--shapes")
     model = fit_dual_model(data, gaits=args.gaits, shapes=args.shapes, kggm=KGGM(args.kernels[0]),
                            vggm=VGGM(args.kernels[1], ranks=args.ranks or (None, None, None),
                                      pixel_rank=args.pixel_rank))

@@ -65,6 +65,8 @@ def run_joints(args: argparse.Namespace) -> int:
 
     if not args.out.endswith(".npz"):
         raise DualgaitInputError(args.out, "--out must end in .npz")
+    if args.scale is not None and not args.scale > 0:
+        raise DualgaitInputError(None, f"--scale must be > 0, got {args.scale}")
     motion = read_bvh(args.file)
     if not args.keep_artefacts:
         motion = drop_artefacts(motion)

@@ -126,10 +126,17 @@ def run_training(args: argparse.Namespace) -> int:
 
 
 def run_sequence(args: argparse.Namespace) -> int:
+    from dualgait.render.errors import DualgaitInputError
     from dualgait.render.sequence import SequenceCamera, parse_orbit, render_sequence
 
+    if not args.fps > 0:
+        raise DualgaitInputError(None, f"--fps must be > 0, not {args.fps}")
     if args.orbit is not None:
-        start, rate = parse_orbit(args.orbit)
+        try:
+            start, rate = parse_orbit(args.orbit)
+        except DualgaitInputError:
+            raise DualgaitInputError(None, "--orbit must be START_DEG:DEG_PER_S, "
+                                     f"not {args.orbit!r}") from None
         spec = SequenceCamera(view_deg=start, orbit_deg_s=rate, distance=args.distance)
     else:
         spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view,

@@ -28,5 +28,5 @@ def get_backend(name: str) -> RenderFn:
     elif name == "bpy":
         from dualgait.render.backends.blender import render_masks
     else:
-        raise DualgaitInputError(None, f"--backend must be one of {', '.join(BACKENDS)}, not {name!r}")
+        raise DualgaitInputError(None, f"backend must be one of {', '.join(BACKENDS)}, not {name!r}")
     return render_masks

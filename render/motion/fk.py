@@ -34,7 +34,7 @@ def motion_unit(motion: Motion, scale: float | None = None) -> float:
     """Metres per file unit: ``scale`` if given, else the layout's unit, else a guess."""
     if scale is not None:
         if not scale > 0:
-            raise DualgaitInputError(None, f"--scale must be > 0, got {scale}")
+            raise DualgaitInputError(None, f"scale must be > 0, got {scale}")
         return float(scale)
     sk = motion.skeleton
     try:
