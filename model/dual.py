@@ -180,7 +180,8 @@ def _check_version(path: Path, meta: dict) -> None:
 
 
 def _check_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Shapes that follow from each other, finite numbers, gait tours that are permutations."""
+    """Shapes that follow from each other, finite numbers, increasing spline breakpoints, gait
+    tours that are orders of the gaits."""
     try:
         for name, expected in _SHAPES.items():
             if arrays[name].shape != expected(arrays):
@@ -194,6 +195,10 @@ def _check_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None
     for name, a in arrays.items():
         if a.dtype.kind in "fc" and not np.isfinite(a).all():
             raise DualgaitInputError(path, f"corrupted model: {name} has non-finite values")
+    for name in [k for k in _SHAPES if k.endswith(("_spline_x", "_table_nu"))]:
+        steps = np.diff(arrays[name])
+        if not ((steps > 0) if name.endswith("_x") else (steps >= 0)).all():
+            raise DualgaitInputError(path, f"corrupted model: {name} is not increasing")
     n_gaits = len(arrays["kggm_gait_coefs"])
     for name in _ORDERS:
         order = arrays[name]
@@ -220,9 +225,11 @@ def load_model(path: str | os.PathLike) -> DualGaitModel:
     if not isinstance(meta, dict):
         raise DualgaitInputError(path, "not a dualgait model file (bad metadata)")
     _check_version(path, meta)
-    _check_arrays(path, meta, arrays)
     try:
+        _check_arrays(path, meta, arrays)
         return _assemble(meta, arrays)
+    except DualgaitInputError:
+        raise
     except (KeyError, TypeError, ValueError) as err:
         raise DualgaitInputError(path, f"corrupted model: {err}") from None
 

@@ -131,7 +131,7 @@ def test_gait_map_and_topology_enforcement(model):
     assert app.shape == (3, 6000)
 
 
-def _rewrite(path, tmp_path, change) -> "Path":
+def _rewrite(path, tmp_path, change):
     """A copy of model file ``path`` after ``change(arrays, meta)``."""
     with np.load(path) as d:
         arrays = {k: d[k] for k in d.files}
@@ -144,9 +144,8 @@ def _rewrite(path, tmp_path, change) -> "Path":
 
 
 def test_saved_model_loads_without_refitting_and_equal(model, tmp_path, monkeypatch):
-    from scipy.interpolate import CubicSpline
-
     from dualgait.model import fit, gait_map, manifold
+    from scipy.interpolate import CubicSpline
 
     path = tmp_path / "m.npz"
     model.save(path)
@@ -226,6 +225,9 @@ def test_corrupted_model_files_are_refused(model, tmp_path):
             (lambda a, m: a.update(visual_manifold_order=a["visual_manifold_order"][::-1].copy()),
              "does not follow the kinematic tour"),
             (lambda a, m: a.pop("gait_map_width"), "missing 'gait_map_width'"),
+            (lambda a, m: a.update(view_manifold_spline_x=a["view_manifold_spline_x"][::-1].copy()),
+             "view_manifold_spline_x is not increasing"),
+            (lambda a, m: m.pop("appearance_shape"), "corrupted model: 'appearance_shape'"),
             (lambda a, m: m.update(format="something-else"), "not a dualgait model file")):
         with pytest.raises(DualgaitInputError, match=needle):
             load_model(_rewrite(path, tmp_path, change))

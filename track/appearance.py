@@ -65,9 +65,10 @@ class AppearanceModel:
     varies with memory alignment, and a seed gives the same track every time.
     Mode products are :func:`model.tensor.multi_mode_dot`, except in the three
     inner-loop contractions (:meth:`given_shape_gait`, :meth:`given_view_pose`,
-    :meth:`shape_loglik`), which keep their fused layouts (two modes in one
-    product over a pre-arranged core) and with them the float order of the
-    tracks users have.
+    :meth:`shape_loglik`), which keep their own layouts (a pre-arranged core,
+    two modes in one product, the tensor on the left of the product): mode by
+    mode, the sums would run in another order, and a seed's track would change
+    in its last bits.
 
     Parameters
     ----------
