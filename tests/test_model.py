@@ -195,7 +195,7 @@ def test_saved_model_loads_without_refitting_and_equal(model, tmp_path, monkeypa
     (True, "version True is not a whole number"),
     (None, "version None is not a whole number"),
 ])
-def test_other_model_versions_are_refused_with_one_clear_message(model, tmp_path, version, needle):
+def test_other_model_versions_are_refused_with_one_clear_message(model, tmp_path, capsys, version, needle):
     path = tmp_path / "m.npz"
     model.save(path)
 
@@ -210,6 +210,10 @@ def test_other_model_versions_are_refused_with_one_clear_message(model, tmp_path
     with pytest.raises(DualgaitInputError, match=needle) as err:
         load_model(bad)
     assert str(err.value).startswith(f"{bad}: ") and "\n" not in str(err.value)
+    from dualgait.cli import main
+
+    assert main(["lowerbound", str(bad), "--motion", str(tmp_path / "walk.bvh")]) == 2
+    assert capsys.readouterr().err == f"dualgait: error: {err.value}\n"  # the same one line
 
 
 def test_corrupted_model_files_are_refused(model, tmp_path):
