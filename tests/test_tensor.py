@@ -45,7 +45,8 @@ def test_eq4_in_one_call_is_the_chained_contraction():
 @pytest.mark.parametrize("factors, modes, kw, needle", [
     ([RNG.normal(size=(7, 4))], [0], {}, "factor 0 for mode 0 has 4 columns, the tensor's mode 0 "
                                          "has size 3"),
-    ([A, RNG.normal(size=3)], [0, 2], {}, "factor 1 for mode 2 has 3 entries, the tensor's mode 2 has size 5"),
+    ([A, RNG.normal(size=3)], [0, 2], {},
+     "factor 1 for mode 2 has 3 entries, the tensor's mode 2 has size 5"),
     ([A], [0], {"transpose": True}, "factor 0 for mode 0 has 7 rows"),
     ([A], [4], {}, "mode 4 .factor 0. is out of range for a 4-way tensor"),
     ([A, B], [0], {}, "2 factors but 1 modes"),
