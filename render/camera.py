@@ -79,3 +79,38 @@ def body_view_deg(hip: np.ndarray, heading: np.ndarray, eye: np.ndarray) -> np.n
     """Azimuth of the camera (centres ``eye``) seen from the walker, less their heading, in [0, 360)."""
     d = eye - hip
     return np.degrees(np.arctan2(d[:, 0], d[:, 2]) - heading) % 360.0
+
+
+def static_eye(target: np.ndarray, heading: float, view_deg: float, distance: float, *,
+               height_m: float | None = None, elevation_deg: float | None = None) -> np.ndarray:
+    """Where a fixed camera stands to see the walker at ``target`` from a body view angle.
+
+    ``heading`` is the walker's facing there (radians), ``distance`` the
+    straight-line distance from the camera to ``target`` (metres); the camera
+    stands ``height_m`` above the floor (y = 0) or looks down ``elevation_deg``
+    at ``target``. The azimuth from ``target`` to the camera is ``heading +
+    view_deg``, so :func:`body_view_deg` there gives back ``view_deg``.
+    """
+    target = np.asarray(target, float)
+    if not distance > 0:
+        raise ValueError(f"distance must be > 0, not {distance}")
+    if (height_m is None) == (elevation_deg is None):
+        raise ValueError("give exactly one of height_m and elevation_deg")
+    if elevation_deg is not None:
+        if not -85.0 <= elevation_deg <= 85.0:
+            raise ValueError(f"elevation_deg must be within +-85, not {elevation_deg}")
+        rise = distance * np.sin(np.radians(elevation_deg))
+    else:
+        rise = height_m - target[1]
+        if abs(rise) >= distance:
+            raise ValueError(f"height_m {height_m} is out of reach at distance {distance} "
+                             f"from a target {target[1]:.2f} m above the floor")
+    ground = np.sqrt(distance**2 - rise**2)
+    az = heading + np.radians(view_deg)
+    return target + np.array([ground * np.sin(az), rise, ground * np.cos(az)])
+
+
+def elevation_deg(points: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """Elevation of the camera ``eye`` (..., 3) seen from ``points`` (..., 3), degrees above level."""
+    d = np.asarray(eye, float) - points
+    return np.degrees(np.arctan2(d[..., 1], np.hypot(d[..., 0], d[..., 2])))

@@ -1,40 +1,57 @@
 """Test sequences as a camera would see them: a whole trial, full-frame silhouettes, truth.
 
-The walker moves through the scene. A fixed camera stands ``distance``
-metres from the middle of the walk, at a view angle relative to the mean
-walking direction; an orbiting camera keeps ``distance`` from the walker and
-turns around them at a constant rate, as if they walked in a circle
-(HumanEva). ``truth.npz`` holds, per frame: ``joints`` (F, 15, 3) world
-positions in metres with ``joint_names``, the cameras ``K``, ``R``, ``t``, the
-``view_deg`` of the body relative to the camera, ``hip2d`` and ``hip3d``,
-``heading`` (radians), ``cycles`` (true gait cycles, [start, end) frames),
-``fps`` and the character's ``stature``; ``source_body`` (F, 15, 3) holds the
-motion-capture joints of the source motion itself, hip-relative in its body
-frame (metres): the kinematic truth that the character only renders.
+The walker moves through the scene. Cameras (:class:`SequenceCamera`):
+``view_deg`` alone, a fixed camera ``distance`` metres from the middle of the
+walk at a view angle relative to the mean walking direction; ``orbit_deg_s``,
+one that keeps ``distance`` from the walker and turns around them, as if they
+walked in a circle (HumanEva); ``camera_at`` (and ``look_at``), a camera fixed
+in the world; ``static_view_deg``, a fixed camera placed so the walker crosses
+its view and is seen from that body view angle at the middle of the walk,
+from ``height_m`` or looking down ``elevation_deg``.
+
+``truth.npz`` holds, per frame: ``joints`` (F, 15, 3) world positions in
+metres with ``joint_names``, the cameras ``K``, ``R``, ``t`` and
+``image_size`` (width, height), the ``view_deg`` of the body relative to the
+camera and the camera's ``elevation_deg`` seen from the hip, ``hip2d`` and
+``hip3d``, ``heading`` (radians), ``cycles`` (true gait cycles, [start, end)
+frames), ``fps`` and the character's ``stature``; ``source_body`` (F, 15, 3)
+the motion-capture joints of the source motion itself, hip-relative in its body
+frame (metres): the kinematic truth that the character only renders. The
+subject's visibility: ``visible`` (share of its whole silhouette that is in the
+image and not hidden by anyone), ``in_image`` (any of it in the image),
+``cut`` (its silhouette touches the image's edge), ``box`` (x0, y0, x1, y1 of
+its visible mask in pixel-edge coordinates, NaN when none). For every person,
+the subject first (``subject`` = 0) and then the distractors: ``people_joints``
+(P, F, 15, 3), ``people_box`` (P, F, 4), ``people_visible`` (P, F) and
+``people_motion`` (P,) motion names.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from dualgait.render.camera import Camera, body_view_deg, intrinsics, look_at
+from dualgait.render.camera import Camera, body_view_deg, elevation_deg, intrinsics, look_at, static_eye
 from dualgait.render.characters import load_character
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_imwrite, atomic_savez
-from dualgait.render.motion.artefacts import drop_artefacts
-from dualgait.render.motion.bvh import read_bvh
-from dualgait.render.motion.cycles import find_cycles, resample_motion
+from dualgait.render.motion.cycles import find_cycles
 from dualgait.render.motion.fk import canonical_positions
 from dualgait.render.motion.local import to_local, walking_heading
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 
+CHUNK = 30  # frames skinned and rendered at once
+
 
 @dataclass(frozen=True)
 class SequenceCamera:
-    """A fixed camera (``orbit_deg_s`` = 0) or one orbiting the walker."""
+    """Where the camera is (see the module docstring) and its intrinsics.
+
+    ``subject_px``, where given, replaces ``focal_px`` by the focal length at
+    which the subject's stature spans that many pixels at the middle of the walk.
+    """
 
     view_deg: float = 90.0
     orbit_deg_s: float = 0.0
@@ -42,6 +59,34 @@ class SequenceCamera:
     height_m: float = 1.2
     size: tuple[int, int] = (640, 480)  # width, height
     focal_px: float = 800.0
+    camera_at: tuple[float, float, float] | None = None
+    look_at: tuple[float, float, float] | None = None
+    static_view_deg: float | None = None
+    elevation_deg: float | None = None
+    subject_px: float | None = None
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """What is in the footage besides the subject, and how it looks.
+
+    ``background``: an image or a video (frames in turn, looping) -> an RGB
+    composite ``video.mp4``; ``distractors`` other people walking
+    ``distractor_motions`` (default: the embedded default gaits other than the
+    subject's) as ``distractor_characters`` (default: the shipped characters
+    other than the subject's); ``noise``, ``blur``, ``drift`` (None: the
+    defaults of :class:`~dualgait.render.footage.FootageSettings`) need a
+    background; ``seed`` fixes everything drawn at random.
+    """
+
+    background: str | None = None
+    distractors: int = 0
+    distractor_motions: tuple[str, ...] = field(default_factory=tuple)
+    distractor_characters: tuple[str, ...] = field(default_factory=tuple)
+    noise: float | None = None
+    blur: float | None = None
+    drift: float | None = None
+    seed: int = 0
 
 
 def parse_orbit(text: str) -> tuple[float, float]:
@@ -53,85 +98,279 @@ def parse_orbit(text: str) -> tuple[float, float]:
     return start, rate
 
 
-def _cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: SequenceCamera) -> list[Camera]:
-    width, height = spec.size
-    K = intrinsics(width, height, spec.focal_px)
-    times = np.arange(hip.shape[0]) / fps
-    cams = []
+def _look(eye: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    d = np.asarray(target, float) - eye
+    if np.linalg.norm(d) < 1e-6 or np.linalg.norm(d * [1, 0, 1]) < 1e-3 * np.linalg.norm(d):
+        raise ValueError(f"look_at {tuple(np.round(target, 3))} must differ from camera_at "
+                         f"{tuple(np.round(eye, 3))} and not be straight above or below it")
+    return look_at(eye, target)
+
+
+def _extrinsics(hip: np.ndarray, heading: np.ndarray, fps: float, spec: SequenceCamera
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    n = hip.shape[0]
+    mid = n // 2
+    if spec.camera_at is not None:
+        target = hip[mid] if spec.look_at is None else np.asarray(spec.look_at, float)
+        return [_look(np.asarray(spec.camera_at, float), target)] * n
+    if spec.static_view_deg is not None:
+        eye = static_eye(hip[mid], float(heading[mid]), spec.static_view_deg, spec.distance,
+                         height_m=None if spec.elevation_deg is not None else spec.height_m,
+                         elevation_deg=spec.elevation_deg)
+        return [_look(eye, hip[mid])] * n
     if spec.orbit_deg_s == 0.0:
         centre = 0.5 * (hip.min(axis=0) + hip.max(axis=0))
         az = np.mean(heading) + np.radians(spec.view_deg)
         eye = centre + spec.distance * np.array([np.sin(az), 0.0, np.cos(az)])
         eye[1] = spec.height_m
-        R, t = look_at(eye, centre)
-        return [Camera(K, R, t, width, height)] * hip.shape[0]
-    for k in range(hip.shape[0]):
+        return [look_at(eye, centre)] * n
+    times = np.arange(n) / fps
+    out = []
+    for k in range(n):
         az = heading[k] + np.radians(spec.view_deg + spec.orbit_deg_s * times[k])
         eye = hip[k] + spec.distance * np.array([np.sin(az), 0.0, np.cos(az)])
         eye[1] = spec.height_m
-        R, t = look_at(eye, hip[k])
-        cams.append(Camera(K, R, t, width, height))
-    return cams
+        out.append(look_at(eye, hip[k]))
+    return out
+
+
+def sequence_cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: SequenceCamera,
+                     stature: float) -> list[Camera]:
+    """One camera per frame for a walker whose hip (F, 3) and heading (F,) are given."""
+    width, height = spec.size
+    if width < 1 or height < 1:
+        raise ValueError(f"size must be positive, not {spec.size}")
+    extr = _extrinsics(hip, heading, fps, spec)
+    focal = spec.focal_px
+    if spec.subject_px is not None:
+        if not spec.subject_px > 0:
+            raise ValueError(f"subject_px must be > 0, not {spec.subject_px}")
+        R, t = extr[len(extr) // 2]
+        depth = float((R @ hip[len(extr) // 2] + t)[2])
+        if depth <= 0:
+            raise ValueError("subject_px: the subject is behind the camera at the middle of the walk")
+        focal = spec.subject_px * depth / stature
+    if not focal > 0:
+        raise ValueError(f"focal_px must be > 0, not {focal}")
+    K = intrinsics(width, height, focal)
+    cache: dict[int, Camera] = {}
+    return [cache.setdefault(id(e), Camera(K, e[0], e[1], width, height)) for e in extr]
+
+
+def full_area(vertices: np.ndarray, faces: np.ndarray, camera: Camera, closed: bool,
+              limit: int = 4096) -> float:
+    """Pixels the silhouette would cover on an unbounded image sensor (its parts outside too)."""
+    from dualgait.render.backends.raster import NEAR_M, render_masks
+
+    uv, z = camera.project(vertices)
+    front = z > NEAR_M
+    if not front.any():
+        return 0.0
+    lo = np.floor(uv[front].min(axis=0)) - 1
+    hi = np.ceil(uv[front].max(axis=0)) + 1
+    size = hi - lo
+    scale = min(1.0, limit / float(size.max()))
+    K = camera.K.copy()
+    K[:2, :2] *= scale
+    K[:2, 2] = (K[:2, 2] - lo) * scale
+    w, h = (int(np.ceil(s * scale)) for s in size)
+    canvas = Camera(K, camera.R, camera.t, w, h)
+    return float(render_masks(vertices[None], faces, [canvas], closed=closed)[0].sum()) / scale**2
+
+
+def _box(mask: np.ndarray) -> np.ndarray:
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return np.full(4, np.nan)
+    return np.array([cols[0], rows[0], cols[-1] + 1, rows[-1] + 1], float)
+
+
+def _touches_edge(mask: np.ndarray) -> bool:
+    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+
+
+def _inside_image(vertices: np.ndarray, camera: Camera) -> bool:
+    uv, z = camera.project(vertices)
+    return bool(z.min() > 0 and uv.min() >= 0 and uv[:, 0].max() <= camera.width
+                and uv[:, 1].max() <= camera.height)
+
+
+def _prepare_dir(path: Path, n_frames: int) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DualgaitInputError(path, f"cannot write: {err.strerror or err}") from None
+    for stale in path.glob("*.png"):  # a longer earlier run must not leave frames behind
+        if not stale.stem.isdigit() or int(stale.stem) >= n_frames:
+            stale.unlink()
+
+
+def _others(chosen: Path, pool: list[Path]) -> list[Path]:
+    rest = [p for p in pool if p.resolve() != chosen.resolve()]
+    return rest or pool
 
 
 def render_sequence(motion_path: str | os.PathLike, character_path: str | os.PathLike,
                     out: str | os.PathLike, camera: SequenceCamera = SequenceCamera(),
                     fps: float = 30.0, backend: str = "raster", progress: bool = True,
-                    bone_map: str | os.PathLike | None = None) -> dict:
-    """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``."""
+                    bone_map: str | os.PathLike | None = None,
+                    scene: SceneSpec = SceneSpec()) -> dict:
+    """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``.
+
+    With ``scene.background`` also ``video.mp4`` (the RGB composite) and
+    ``masks/NNNNN.png`` (the subject's visible mask in it).
+    """
+    from dualgait.assets import default_motions
     from dualgait.render.backends import get_backend
+    from dualgait.render.characters import default_characters
+    from dualgait.render.people import Person, make_distractors, walk_motion
     from dualgait.render.retarget import retarget
-    from dualgait.render.skinning import ground, skin
+    from dualgait.render.skinning import ground, skin, skin_matrix
     from tqdm import tqdm
 
     if not fps > 0:
         raise DualgaitInputError(None, "--fps must be > 0")
+    if scene.background is None and any(x is not None for x in (scene.noise, scene.blur, scene.drift)):
+        raise ValueError("noise, blur and drift apply to a composite: give a background")
     character = load_character(character_path, bone_map)
-    source = drop_artefacts(read_bvh(motion_path))
+    source, motion = walk_motion(motion_path, fps)
     cycles = [c for c in find_cycles(source) if c.ok]
     if not cycles:
         raise DualgaitInputError(motion_path, "motion has no walking cycle")
-    times = np.arange(0.0, source.n_frames - 1, source.fps / fps)
-    motion = resample_motion(source, times, 1.0 / fps)
     pose = ground(character, retarget(motion, character))
     hip = pose.positions[:, character.joint("hip")]
     heading = walking_heading(motion)
-    cams = _cameras(hip, heading, fps, camera)
+    cams = sequence_cameras(hip, heading, fps, camera, character.stature)
+    n = len(cams)
+    people_seed, look_seed, noise_seed = np.random.SeedSequence(scene.seed).spawn(3)
+    people = [Person(character, pose, Path(motion_path).stem)]
+    if scene.distractors:
+        motions = [Path(p) for p in scene.distractor_motions] or _others(Path(motion_path),
+                                                                          default_motions())
+        chars = [load_character(p) for p in (
+            [Path(p) for p in scene.distractor_characters]
+            or _others(Path(character_path), default_characters()))]
+        people += make_distractors(scene.distractors, motions, chars, hip, cams, fps,
+                                   np.random.default_rng(people_seed))
     render = get_backend(backend)
     out = Path(out)
-    frames_dir = out / "frames"
+    frames_dir, masks_dir = out / "frames", out / "masks"
+    _prepare_dir(frames_dir, n)
+    compositor = _Compositor(out, people, scene, fps, cams[0], n, look_seed, noise_seed) \
+        if scene.background is not None or len(people) > 1 else None
+    if compositor is not None and compositor.video is not None:
+        _prepare_dir(masks_dir, n)
+    weights = [skin_matrix(p.character) for p in people]
+    visible = np.zeros((len(people), n))
+    boxes = np.full((len(people), n, 4), np.nan)
+    in_image, cut = np.zeros(n, bool), np.zeros(n, bool)
+    ok = False
     try:
-        frames_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
-    for stale in frames_dir.glob("*.png"):  # a longer earlier run must not leave frames behind
-        if not stale.stem.isdigit() or int(stale.stem) >= len(cams):
-            stale.unlink()
-    for k in tqdm(range(0, len(cams), 30), desc="render sequence", unit="x30 frames",
-                  disable=not progress):
-        sl = slice(k, k + 30)
-        masks = render(skin(character, _slice(pose, sl)), character.faces, cams[sl],
-                       closed=character.closed)
-        for i, m in enumerate(masks):
-            atomic_imwrite(frames_dir / f"{k + i:05d}.png", m.astype(np.uint8) * 255)
+        with tqdm(total=n, desc="render sequence", unit="frame", disable=not progress) as bar:
+            for k in range(0, n, CHUNK):
+                sl = slice(k, min(k + CHUNK, n))
+                verts = [skin(p.character, p.frames(sl), w) for p, w in zip(people, weights)]
+                masks = render(verts[0], character.faces, cams[sl], closed=character.closed)
+                for i, mask in enumerate(masks):
+                    f = k + i
+                    atomic_imwrite(frames_dir / f"{f:05d}.png", mask.astype(np.uint8) * 255)
+                    if compositor is None:
+                        own = [mask]
+                        seen = [mask]
+                    else:
+                        own, seen = compositor.frame(f, [v[i] for v in verts], cams[f], masks_dir)
+                    for p, (o, s) in enumerate(zip(own, seen)):
+                        vp = verts[p][i]
+                        area = float(o.sum()) if _inside_image(vp, cams[f]) else \
+                            full_area(vp, people[p].character.faces, cams[f], people[p].character.closed)
+                        visible[p, f] = s.sum() / area if area > 0 else 0.0
+                        boxes[p, f] = _box(s)
+                    in_image[f] = bool(own[0].any())
+                    cut[f] = _touches_edge(own[0])
+                    bar.update(1)
+        ok = True
+    finally:
+        if compositor is not None:
+            compositor.close(ok)
     idx = [character.joint(j) for j in CANONICAL_JOINTS]
     local = canonical_positions(to_local(motion).motion)
-    hip2d = np.array([c.project(h)[0] for c, h in zip(cams, hip)])
+    eyes = np.array([c.center for c in cams])
     scale = fps / source.fps
     truth = {"joints": pose.positions[:, idx], "joint_names": np.array(CANONICAL_JOINTS),
              "K": np.array([c.K for c in cams]), "R": np.array([c.R for c in cams]),
              "t": np.array([c.t for c in cams]), "image_size": np.array(camera.size),
-             "view_deg": body_view_deg(hip, heading, np.array([c.center for c in cams])),
-             "hip2d": hip2d, "hip3d": hip,
+             "view_deg": body_view_deg(hip, heading, eyes), "elevation_deg": elevation_deg(hip, eyes),
+             "hip2d": np.array([c.project(h)[0] for c, h in zip(cams, hip)]), "hip3d": hip,
              "heading": heading, "source_body": local - local[:, :1], "fps": np.float64(fps),
              "stature": np.float64(character.stature),
              "cycles": np.array([[c.start * scale, c.end * scale] for c in cycles]),
-             "motion": np.array(os.fspath(motion_path)), "character": np.array(character.name)}
+             "motion": np.array(os.fspath(motion_path)), "character": np.array(character.name),
+             "visible": visible[0], "in_image": in_image, "cut": cut, "box": boxes[0],
+             "subject": np.int64(0), "people_joints": np.stack([p.joints() for p in people]),
+             "people_box": boxes, "people_visible": visible,
+             "people_motion": np.array([p.motion for p in people]),
+             "people_character": np.array([p.character.name for p in people]), "seed": np.int64(scene.seed)}
     atomic_savez(out / "truth.npz", **truth)
-    return {"frames": len(cams), "out": str(out), "cycles": len(cycles)}
+    return {"frames": n, "out": str(out), "cycles": len(cycles), "people": len(people),
+            "video": compositor is not None and compositor.video is not None}
 
 
-def _slice(pose, sl: slice):
-    from dualgait.render.retarget import PosedSkeleton
+class _Compositor:
+    """Per frame: the z-buffer of all people, and with a background the RGB composite."""
 
-    return PosedSkeleton(pose.rotations[sl], pose.positions[sl])
+    def __init__(self, out: Path, people: list, scene: SceneSpec, fps: float, camera: Camera,
+                 n_frames: int, look_seed: np.random.SeedSequence, noise_seed: np.random.SeedSequence):
+        from dualgait.render.background import Background
+        from dualgait.render.footage import (
+            Cast,
+            FootageSettings,
+            VideoWriter,
+            illumination_gain,
+            light_direction,
+            random_palette,
+        )
+
+        defaults = FootageSettings()
+        self.settings = FootageSettings(
+            noise=defaults.noise if scene.noise is None else scene.noise,
+            blur=defaults.blur if scene.blur is None else scene.blur,
+            drift=defaults.drift if scene.drift is None else scene.drift)
+        self.settings.validate()
+        look = np.random.default_rng(look_seed)
+        self.cast = Cast([p.character for p in people], [random_palette(look) for _ in people])
+        self.light = light_direction(look)
+        self.gain = illumination_gain(n_frames, fps, self.settings, look)
+        self.noise = np.random.default_rng(noise_seed)
+        self.feet = [[p.character.joint("lfoot"), p.character.joint("rfoot")] for p in people]
+        self.people = people
+        self.background = self.video = None
+        if scene.background is not None:
+            self.background = Background(scene.background, camera.width, camera.height)
+            self.video = VideoWriter(out / "video.mp4", fps, camera.width, camera.height)
+
+    def frame(self, f: int, vertices: list[np.ndarray], camera: Camera, masks_dir: Path
+              ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Each person's own silhouette and its visible part, (H, W) bool each."""
+        from dualgait.render.backends.raster import render_fragments
+        from dualgait.render.footage import finish, render_frame
+
+        allv = np.concatenate(vertices).astype(np.float64)
+        if self.video is None:
+            frags = render_fragments(allv, self.cast.faces, self.cast.owner, self.cast.n, camera,
+                                     outward=self.cast.outward)
+            owner = np.full(camera.width * camera.height, -1, np.int16)
+            owner[frags.pixel] = self.cast.owner[frags.face]
+            owner = owner.reshape(camera.height, camera.width)
+        else:
+            feet = np.array([p.pose.positions[f, j] for p, j in zip(self.people, self.feet)])
+            image, owner, frags = render_frame(self.background.next(), self.cast, allv, feet,
+                                               camera, self.light, self.settings)
+            self.video.write(finish(image, self.gain[f], self.settings, self.noise))
+            atomic_imwrite(masks_dir / f"{f:05d}.png", (owner == 0).astype(np.uint8) * 255)
+        return list(frags.coverage), [owner == p for p in range(self.cast.n)]
+
+    def close(self, ok: bool) -> None:
+        if self.background is not None:
+            self.background.close()
+        if self.video is not None:
+            self.video.close(keep=ok)

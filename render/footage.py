@@ -1,0 +1,253 @@
+"""RGB footage: people in clothing colours, shaded, with contact shadows, over a background.
+
+Each vertex gets a body part from the bone that dominates its skinning
+(hair, skin, top, sleeves, bottom, shoes), each person a seeded palette. A
+frame is one z-buffer of all people (:func:`render_fragments`), soft
+Lambert shading of the interpolated vertex normals under one seeded light, a
+soft contact shadow on the floor under each person, then global illumination
+drift, Gaussian blur and sensor noise over the whole image, all vectorized.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import cv2
+import numpy as np
+from dualgait.render.backends.raster import Fragments, render_fragments
+from dualgait.render.camera import Camera
+from dualgait.render.characters import Character
+from dualgait.render.errors import DualgaitInputError
+from scipy import sparse
+
+PARTS = ("skin", "hair", "top", "sleeve", "bottom", "shoes")
+SKIN, HAIR, TOP, SLEEVE, BOTTOM, SHOES = range(len(PARTS))
+# canonical joint whose bone dominates a vertex -> body part (the hip's and chest's split at the waist)
+_CANONICAL_PART = {"hip": BOTTOM, "chest": TOP, "head": SKIN,
+                   "lshoulder": TOP, "rshoulder": TOP, "lelbow": SLEEVE, "relbow": SLEEVE,
+                   "lhand": SKIN, "rhand": SKIN, "lthigh": BOTTOM, "rthigh": BOTTOM,
+                   "lknee": BOTTOM, "rknee": BOTTOM, "lfoot": SHOES, "rfoot": SHOES,
+                   "ltoe": SHOES, "rtoe": SHOES}
+
+# plausible clothing and skin colours (linear-ish RGB in 0..1); each person draws one of each
+_TOPS = np.array([[.75, .12, .10], [.12, .22, .55], [.85, .85, .82], [.10, .10, .11], [.20, .45, .25],
+                  [.90, .70, .15], [.45, .45, .48], [.55, .30, .55], [.30, .60, .75], [.80, .45, .30]])
+_BOTTOMS = np.array([[.15, .20, .35], [.08, .08, .09], [.40, .38, .35], [.55, .48, .33],
+                     [.25, .30, .45], [.30, .22, .15]])
+_SKINS = np.array([[.95, .78, .65], [.85, .64, .50], [.65, .45, .32], [.45, .30, .20], [.30, .20, .14]])
+_HAIRS = np.array([[.08, .06, .05], [.25, .15, .08], [.55, .40, .20], [.80, .70, .45], [.45, .45, .45]])
+_SHOES = np.array([[.05, .05, .05], [.90, .90, .90], [.35, .22, .12], [.20, .20, .30]])
+
+
+@dataclass(frozen=True)
+class FootageSettings:
+    """Look of a composite. ``noise`` is the sensor noise's standard deviation in 8-bit levels,
+    ``blur`` the Gaussian blur's sigma in pixels, ``drift`` the amplitude of the global
+    illumination gain (0.08: +-8 %)."""
+
+    noise: float = 2.0
+    blur: float = 0.7
+    drift: float = 0.08
+    ambient: float = 0.35  # share of light that reaches every surface
+    wrap: float = 0.4  # soft Lambert: light wraps this far past the terminator
+    shadow: float = 0.45  # darkening right under the feet
+    shadow_radius_m: float = 0.35
+    shadow_softness_m: float = 0.12
+    drift_periods_s: tuple[float, float] = (6.0, 2.0)
+
+    def validate(self) -> None:
+        for name in ("noise", "blur", "drift"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, not {value}")
+        if self.drift >= 1:
+            raise ValueError(f"drift must be < 1 (a relative gain), not {self.drift}")
+
+
+def body_parts(character: Character) -> np.ndarray:
+    """Body part (index into PARTS) of each rest vertex (V,), from the dominant bone."""
+    to_canonical = {name: c for c, name in character.canonical.items()}
+    names, parents = character.joint_names, character.joint_parents
+    joint_part = np.empty(len(names), dtype=np.int64)
+    joint_canon = []
+    for j in range(len(names)):  # nearest canonical ancestor (parents come first)
+        canon = to_canonical.get(names[j])
+        if canon not in _CANONICAL_PART:
+            canon = joint_canon[parents[j]] if parents[j] >= 0 else "hip"
+        joint_canon.append(canon)
+        joint_part[j] = _CANONICAL_PART[canon]
+    dominant = character.skin_indices[np.arange(len(character.vertices)),
+                                      np.argmax(character.skin_weights, axis=1)]
+    part = joint_part[dominant]
+    y = character.vertices[:, 1]
+    waist = character.joint_heads[character.joint("hip"), 1] + 0.06 * character.stature
+    torso = np.isin(np.array(joint_canon)[dominant], ["hip", "chest"])
+    part[torso] = np.where(y[torso] > waist, TOP, BOTTOM)
+    collar = max(character.joint_heads[character.joint(s), 1] for s in ("lshoulder", "rshoulder"))
+    part[torso & (y > collar + 0.02 * character.stature)] = SKIN  # the neck
+    head_y = character.joint_heads[character.joint("head"), 1]
+    top = y.max()
+    part[(part == SKIN) & (y > head_y + 0.55 * (top - head_y))] = HAIR
+    return part
+
+
+def random_palette(rng: np.random.Generator) -> np.ndarray:
+    """Colours (len(PARTS), 3) of one person: skin, hair, top, sleeve, bottom, shoes."""
+    skin = _SKINS[rng.integers(len(_SKINS))]
+    top = _TOPS[rng.integers(len(_TOPS))]
+    sleeve = top if rng.random() < 0.6 else skin  # long or short sleeves
+    colours = np.stack([skin, _HAIRS[rng.integers(len(_HAIRS))], top, sleeve,
+                        _BOTTOMS[rng.integers(len(_BOTTOMS))], _SHOES[rng.integers(len(_SHOES))]])
+    return np.clip(colours * rng.uniform(0.85, 1.15, size=(len(PARTS), 1)), 0, 1)
+
+
+class Cast:
+    """The people of a scene as one mesh: per-face owner, colour and winding, normals' plumbing."""
+
+    def __init__(self, characters: Sequence[Character], palettes: Sequence[np.ndarray]):
+        faces, owner, albedo, outward, incidence = [], [], [], [], []
+        offset = 0
+        for i, (c, pal) in enumerate(zip(characters, palettes)):
+            faces.append(c.faces + offset)
+            owner.append(np.full(len(c.faces), i))
+            albedo.append(pal[body_parts(c)[c.faces[:, 0]]])
+            a, b, cc = (c.vertices[c.faces[:, k]] for k in range(3))
+            volume = np.einsum("ij,ij->", a, np.cross(b, cc))  # > 0: the winding points out
+            outward.append(np.full(len(c.faces), volume > 0))
+            t = np.repeat(np.arange(len(c.faces)), 3)
+            incidence.append(sparse.csr_matrix((np.ones(t.size), (c.faces.ravel(), t)),
+                                               shape=(len(c.vertices), len(c.faces))))
+            offset += len(c.vertices)
+        self.faces = np.concatenate(faces)
+        self.owner = np.concatenate(owner)
+        self.albedo = np.concatenate(albedo).astype(np.float32)
+        closed = all(c.closed for c in characters)
+        self.outward = np.concatenate(outward) if closed else None
+        self.incidence = sparse.block_diag(incidence, format="csr")
+        self.n = len(characters)
+
+    def normals(self, vertices: np.ndarray) -> np.ndarray:
+        """Outward unit vertex normals (V, 3), area-weighted, of the concatenated vertices."""
+        f = self.faces
+        n = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])
+        if self.outward is not None:
+            n[~self.outward] *= -1
+        vn = self.incidence @ n
+        return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+
+
+def light_direction(rng: np.random.Generator) -> np.ndarray:
+    """A light from above, tilted 25-50 deg towards a random azimuth (unit vector to the light)."""
+    az, tilt = rng.uniform(0, 2 * np.pi), np.radians(rng.uniform(25, 50))
+    return np.array([np.sin(tilt) * np.sin(az), np.cos(tilt), np.sin(tilt) * np.cos(az)])
+
+
+def shade(frags: Fragments, cast: Cast, vertices: np.ndarray, light: np.ndarray,
+          settings: FootageSettings) -> np.ndarray:
+    """Colours (N, 3) of the fragments: albedo times soft Lambert of the interpolated normal."""
+    vn = cast.normals(vertices)
+    corners = cast.faces[frags.face]  # (N, 3)
+    n = np.einsum("nk,nkc->nc", frags.bary, vn[corners])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    lambert = np.clip((n @ light + settings.wrap) / (1 + settings.wrap), 0, 1)
+    return cast.albedo[frags.face] * (settings.ambient + (1 - settings.ambient) * lambert)[:, None]
+
+
+def contact_shadow(image: np.ndarray, feet: np.ndarray, camera: Camera,
+                   settings: FootageSettings) -> None:
+    """Darken ``image`` (H, W, 3) float in place by a soft disc on the floor under each person.
+
+    ``feet`` (P, 2, 3): the two foot joints of each person; the disc is centred
+    between them, on y = 0, and spans them.
+    """
+    h, w = image.shape[:2]
+    angles = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    circle = np.stack([np.cos(angles), np.zeros_like(angles), np.sin(angles)], axis=1)
+    for two in feet:
+        centre = two.mean(axis=0) * [1.0, 0.0, 1.0]
+        radius = settings.shadow_radius_m + 0.5 * np.linalg.norm((two[0] - two[1]) * [1, 0, 1])
+        uv, z = camera.project(centre + radius * circle)
+        if z.min() <= 0.1:
+            continue
+        sigma = camera.K[0, 0] * settings.shadow_softness_m / float(z.mean())
+        pad = int(np.ceil(3 * sigma)) + 1
+        x0, y0 = np.floor(uv.min(axis=0)).astype(int) - pad
+        x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + pad
+        if x1 < 0 or y1 < 0 or x0 >= w or y0 >= h or x1 - x0 > 4 * w or y1 - y0 > 4 * h:
+            continue
+        disc = np.zeros((y1 - y0, x1 - x0), np.float32)
+        cv2.fillPoly(disc, [np.round((uv - [x0, y0]) * 16).astype(np.int32)], 1.0,
+                     lineType=cv2.LINE_AA, shift=4)
+        disc = cv2.GaussianBlur(disc, (0, 0), max(sigma, 0.5))
+        cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+        roi = disc[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0]
+        image[cy0:cy1, cx0:cx1] *= (1 - settings.shadow * roi)[..., None]
+
+
+def illumination_gain(n_frames: int, fps: float, settings: FootageSettings,
+                      rng: np.random.Generator) -> np.ndarray:
+    """A slowly varying global gain per frame (F,), within 1 +- ``drift``: two seeded sinusoids."""
+    t = np.arange(n_frames) / fps
+    p = rng.uniform(0, 2 * np.pi, size=2)
+    periods = rng.uniform(0.7, 1.4, size=2) * np.array(settings.drift_periods_s)
+    return 1 + settings.drift * (0.7 * np.sin(2 * np.pi * t / periods[0] + p[0])
+                        + 0.3 * np.sin(2 * np.pi * t / periods[1] + p[1]))
+
+
+def finish(image: np.ndarray, gain: float, settings: FootageSettings,
+           rng: np.random.Generator) -> np.ndarray:
+    """Gain, blur and sensor noise over a float RGB image (H, W, 3) in 0..1 -> uint8."""
+    out = image * np.float32(gain)
+    if settings.blur > 0:
+        out = cv2.GaussianBlur(out, (0, 0), settings.blur)
+    if settings.noise > 0:
+        out = out + rng.standard_normal(out.shape, dtype=np.float32) * np.float32(settings.noise / 255)
+    return np.clip(out * 255 + 0.5, 0, 255).astype(np.uint8)
+
+
+class VideoWriter:
+    """An MP4 (MPEG-4 part 2) written under a temporary name and renamed on :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike, fps: float, width: int, height: int):
+        self.path = Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = tmp
+        self._writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+        if not self._writer.isOpened():
+            os.unlink(tmp)
+            raise DualgaitInputError(self.path, "cannot write an MP4 video (OpenCV has no encoder)")
+
+    def write(self, rgb: np.ndarray) -> None:
+        self._writer.write(np.ascontiguousarray(rgb[:, :, ::-1]))
+
+    def close(self, keep: bool = True) -> None:
+        self._writer.release()
+        if keep:
+            os.chmod(self._tmp, 0o644)
+            os.replace(self._tmp, self.path)
+        elif os.path.exists(self._tmp):
+            os.unlink(self._tmp)
+
+
+def render_frame(background: np.ndarray, cast: Cast, vertices: np.ndarray, feet: np.ndarray,
+                 camera: Camera, light: np.ndarray, settings: FootageSettings
+                 ) -> tuple[np.ndarray, np.ndarray, Fragments]:
+    """One composite before finishing: (image float (H, W, 3), owner per pixel (H, W), fragments).
+
+    ``vertices`` are all people's, concatenated in the cast's order; ``owner``
+    is the person seen at each pixel, -1 for the background.
+    """
+    h, w = camera.height, camera.width
+    image = background.astype(np.float32) / 255
+    contact_shadow(image, feet, camera, settings)
+    frags = render_fragments(vertices, cast.faces, cast.owner, cast.n, camera, outward=cast.outward)
+    colour = shade(frags, cast, vertices, light, settings)
+    image.reshape(-1, 3)[frags.pixel] = colour
+    owner = np.full(h * w, -1, dtype=np.int16)
+    owner[frags.pixel] = cast.owner[frags.face]
+    return image, owner.reshape(h, w), frags
