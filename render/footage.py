@@ -214,6 +214,10 @@ class VideoWriter:
 
     def __init__(self, path: str | os.PathLike, fps: float, width: int, height: int):
         self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise DualgaitInputError(self.path, f"cannot write: {err.strerror or err}") from None
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
         os.close(fd)
         self._tmp = tmp

@@ -255,9 +255,9 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     render = get_backend(backend)
     out = Path(out)
     frames_dir, masks_dir = out / "frames", out / "masks"
-    _prepare_dir(frames_dir, n)
     compositor = _Compositor(out, people, scene, fps, cams[0], n, look_seed, noise_seed) \
         if scene.background is not None or len(people) > 1 else None
+    _prepare_dir(frames_dir, n)
     if compositor is not None and compositor.video is not None:
         _prepare_dir(masks_dir, n)
     weights = [skin_matrix(p.character) for p in people]

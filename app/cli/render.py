@@ -40,17 +40,69 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     q = rsub.add_parser("sequence", help="a whole trial as a camera sees it, with truth.npz",
                         description="Render full-frame silhouettes (PNG) of the walker moving "
-                        "through the scene, and truth.npz (joints, cameras, view, hip, cycles).")
+                        "through the scene, and truth.npz (joints, cameras, view, elevation, hip, "
+                        "cycles, per-frame visibility, every person's truth). With --background "
+                        "also video.mp4, an RGB composite (the subject and any distractors in "
+                        "clothing colours, shaded, with contact shadows, over the background) "
+                        "and masks/ (the subject's visible mask in it). Subject size: a person "
+                        "of stature S metres at depth D metres is focal * S / D pixels tall, so "
+                        "the default 800 px focal length shows a 1.7 m walker 80-250 px tall from "
+                        "about 5.5 to 17 m; --subject-px H picks the focal length that makes "
+                        "the subject H px tall at the middle of the walk (80-250 is typical of "
+                        "real footage).")
     q.add_argument("--motion", required=True, metavar="BVH")
     q.add_argument("--character", required=True, metavar="MESH")
     where = q.add_mutually_exclusive_group()
     where.add_argument("--view", type=float, default=None, metavar="DEG",
-                       help="fixed camera at this view angle (default 90)")
+                       help="fixed camera at this view angle from the middle of the walk, at "
+                       "1.2 m height (default 90)")
     where.add_argument("--orbit", default=None, metavar="START_DEG:DEG_PER_S",
                        help="camera orbiting the walker")
+    where.add_argument("--camera-at", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                       help="camera fixed in the world at this point (metres, Y up)")
+    where.add_argument("--static-view", type=float, default=None, metavar="DEG",
+                       help="camera fixed in the world, placed --distance from the walker's hip "
+                       "at the middle of the walk and seeing the walker from this body view "
+                       "there (0 = faces the walker, 90 = their left side); the walk crosses "
+                       "its view and the view angle changes along the path")
+    q.add_argument("--look-at", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="with --camera-at: the point it looks at (default: the walker's hip at "
+                   "the middle of the walk)")
+    high = q.add_mutually_exclusive_group()
+    high.add_argument("--height", type=float, default=None, metavar="M",
+                      help="with --static-view: camera height above the floor (default 1.2)")
+    high.add_argument("--elevation", type=float, default=None, metavar="DEG",
+                      help="with --static-view: look down at the walker this much (10-45 like "
+                      "a surveillance camera)")
     q.add_argument("--fps", type=float, default=30.0)
-    q.add_argument("--distance", type=float, default=6.0, help="camera distance in metres")
-    q.add_argument("--backend", choices=BACKENDS, default="raster")
+    q.add_argument("--distance", type=float, default=6.0,
+                   help="camera distance in metres (default 6)")
+    size = q.add_mutually_exclusive_group()
+    size.add_argument("--focal", type=float, default=800.0, metavar="PX",
+                      help="focal length in pixels (default 800)")
+    size.add_argument("--subject-px", type=float, default=None, metavar="H",
+                      help="choose the focal length so the subject is H px tall at the middle "
+                      "of the walk")
+    q.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"),
+                   help="image size in pixels (default 640 480)")
+    q.add_argument("--background", default=None, metavar="FILE",
+                   help="a video (frames used in turn, looping) or an image, resized and "
+                   "cropped to --size: write video.mp4, the RGB composite, and masks/")
+    q.add_argument("--distractors", type=int, default=0, metavar="N",
+                   help="N other people walking other motions, directions and speeds, "
+                   "crossing in front of and behind the subject (default 0)")
+    q.add_argument("--distractor-motions", nargs="+", default=None, metavar="BVH_OR_DIR",
+                   help="their motions (default: the embedded default gaits)")
+    q.add_argument("--noise", type=float, default=None, metavar="LEVELS",
+                   help="sensor noise, standard deviation in 8-bit levels (default 2)")
+    q.add_argument("--blur", type=float, default=None, metavar="PX",
+                   help="Gaussian blur sigma in pixels (default 0.7)")
+    q.add_argument("--drift", type=float, default=None, metavar="GAIN",
+                   help="global illumination drift amplitude, relative (default 0.08)")
+    q.add_argument("--seed", type=int, default=0, help="seed of everything drawn (default 0)")
+    q.add_argument("--backend", choices=BACKENDS, default="raster",
+                   help="renderer of the silhouettes in frames/ (the composite is always "
+                   "the numpy raster)")
     q.add_argument("--bone-map", default=None, metavar="JSON", help="as for render training")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_sequence)
@@ -126,15 +178,40 @@ def run_training(args: argparse.Namespace) -> int:
 
 
 def run_sequence(args: argparse.Namespace) -> int:
-    from dualgait.render.sequence import SequenceCamera, parse_orbit, render_sequence
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.sequence import SceneSpec, SequenceCamera, parse_orbit, render_sequence
 
+    if args.look_at is not None and args.camera_at is None:
+        raise DualgaitInputError(None, "--look-at goes with --camera-at")
+    if (args.height is not None or args.elevation is not None) and args.static_view is None:
+        raise DualgaitInputError(None, "--height and --elevation go with --static-view")
+    if args.distractors < 0:
+        raise DualgaitInputError(None, "--distractors must be >= 0")
+    if not args.distance > 0:
+        raise DualgaitInputError(None, "--distance must be > 0")
+    common = {"distance": args.distance, "size": tuple(args.size), "focal_px": args.focal,
+              "subject_px": args.subject_px}
     if args.orbit is not None:
         start, rate = parse_orbit(args.orbit)
-        spec = SequenceCamera(view_deg=start, orbit_deg_s=rate, distance=args.distance)
+        spec = SequenceCamera(view_deg=start, orbit_deg_s=rate, **common)
+    elif args.camera_at is not None:
+        spec = SequenceCamera(camera_at=tuple(args.camera_at),
+                              look_at=None if args.look_at is None else tuple(args.look_at), **common)
+    elif args.static_view is not None:
+        spec = SequenceCamera(static_view_deg=args.static_view, elevation_deg=args.elevation,
+                              height_m=1.2 if args.height is None else args.height, **common)
     else:
-        spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view,
-                              distance=args.distance)
-    info = render_sequence(args.motion, args.character, args.out, spec, args.fps, args.backend,
-                           bone_map=args.bone_map)
-    print(f"{args.out}: {info['frames']} frames, truth.npz")
+        spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view, **common)
+    motions = () if args.distractor_motions is None else \
+        tuple(_expand(args.distractor_motions, (".bvh",), "--distractor-motions"))
+    scene = SceneSpec(background=args.background, distractors=args.distractors,
+                      distractor_motions=motions, noise=args.noise, blur=args.blur,
+                      drift=args.drift, seed=args.seed)
+    try:
+        info = render_sequence(args.motion, args.character, args.out, spec, args.fps,
+                               args.backend, bone_map=args.bone_map, scene=scene)
+    except ValueError as err:  # the library names its parameter; one line, not a traceback
+        raise DualgaitInputError(None, str(err)) from None
+    extra = ", video.mp4, masks/" if info["video"] else ""
+    print(f"{args.out}: {info['frames']} frames, {info['people']} people, truth.npz{extra}")
     return 0
