@@ -133,7 +133,10 @@ class Cast:
     def normals(self, vertices: np.ndarray) -> np.ndarray:
         """Outward unit vertex normals (V, 3), area-weighted, of the concatenated vertices."""
         f = self.faces
-        n = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])
+        a = vertices[f[:, 0]]
+        d1, d2 = vertices[f[:, 1]] - a, vertices[f[:, 2]] - a
+        n = np.stack([d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1], d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2],
+                      d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]], axis=1)
         if self.outward is not None:
             n[~self.outward] *= -1
         vn = self.incidence @ n

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 from dualgait.render.camera import Camera
-from dualgait.render.characters import Character
+from dualgait.render.characters import Character, load_character
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.artefacts import drop_artefacts
 from dualgait.render.motion.bvh import Motion, read_bvh
@@ -60,15 +60,22 @@ def walk_motion(path: str | os.PathLike, fps: float, speed: float = 1.0) -> tupl
     return source, resample_motion(source, times, 1.0 / fps)
 
 
-def looped(pose: PosedSkeleton, motion: Motion, hip: int, n_frames: int, phase: int,
-           name: str = "motion") -> PosedSkeleton:
-    """``n_frames`` of ``pose`` walking its first good cycle over and over, from ``phase``."""
-    cycles = [c for c in find_cycles(motion) if c.ok]
+def first_cycle(source: Motion, step: float, name: str = "motion") -> tuple[int, int]:
+    """[start, end) of the source's first good walking cycle, in frames resampled every ``step``."""
+    cycles = [c for c in find_cycles(source) if c.ok]
     if not cycles:
         raise DualgaitInputError(name, "motion has no walking cycle")
-    start, end = int(round(cycles[0].start)), int(round(cycles[0].end))
+    return int(round(cycles[0].start / step)), int(round(cycles[0].end / step))
+
+
+def looped(pose: PosedSkeleton, cycle: tuple[int, int], hip: int, n_frames: int,
+           phase: int) -> PosedSkeleton:
+    """``n_frames`` of ``pose`` walking ``cycle`` ([start, end) frames) over and over, from ``phase``."""
+    start, end = cycle
     end = min(end, pose.positions.shape[0] - 1)
     length = end - start
+    if length < 2:
+        raise ValueError(f"cycle {cycle} is too short to repeat")
     stride = pose.positions[end, hip] - pose.positions[start, hip]
     stride[1] = 0.0
     k = phase % length + np.arange(n_frames)
@@ -89,7 +96,7 @@ def moved(pose: PosedSkeleton, rotation: np.ndarray, shift: np.ndarray) -> Posed
 
 
 def make_distractors(n: int, motions: Sequence[str | os.PathLike],
-                     characters: Sequence[Character], subject_hip: np.ndarray,
+                     characters: Sequence[Character | str | os.PathLike], subject_hip: np.ndarray,
                      cameras: Sequence[Camera], fps: float, rng: np.random.Generator,
                      settings: DistractorSettings = DistractorSettings()) -> list[Person]:
     """``n`` people crossing the view, alternately behind and in front of the subject.
@@ -107,14 +114,20 @@ def make_distractors(n: int, motions: Sequence[str | os.PathLike],
     if n and (not motions or not characters):
         raise ValueError("distractors need at least one motion and one character")
     n_frames = subject_hip.shape[0]
-    people = []
+    people, loaded = [], {}
     for i in range(n):
         path = motions[rng.integers(len(motions))]
-        character = characters[rng.integers(len(characters))]
-        _, motion = walk_motion(path, fps, rng.uniform(*settings.speed))
+        pick = int(rng.integers(len(characters)))
+        if pick not in loaded:  # paths are loaded when first drawn
+            c = characters[pick]
+            loaded[pick] = c if isinstance(c, Character) else load_character(c)
+        character = loaded[pick]
+        speed = rng.uniform(*settings.speed)
+        source, motion = walk_motion(path, fps, speed)
+        cycle = first_cycle(source, speed * source.fps / fps, str(path))
         hip = character.joint("hip")
         pose = ground(character, retarget(motion, character))
-        pose = looped(pose, motion, hip, n_frames, int(rng.integers(1 << 16)), str(path))
+        pose = looped(pose, cycle, hip, n_frames, int(rng.integers(1 << 16)))
         stride = pose.positions[-1, hip] - pose.positions[0, hip]
         direction = rng.uniform(0.0, 2 * np.pi)
         turn = yaw_matrix(direction - np.arctan2(stride[0], stride[2]))

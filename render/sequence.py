@@ -205,6 +205,11 @@ def _prepare_dir(path: Path, n_frames: int) -> None:
             stale.unlink()
 
 
+def default_motions() -> list[Path]:
+    """The embedded default gaits (``assets/motions``), sorted by name."""
+    return sorted((Path(__file__).resolve().parents[1] / "assets" / "motions").glob("*.bvh"))
+
+
 def _others(chosen: Path, pool: list[Path]) -> list[Path]:
     rest = [p for p in pool if p.resolve() != chosen.resolve()]
     return rest or pool
@@ -220,7 +225,6 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     With ``scene.background`` also ``video.mp4`` (the RGB composite) and
     ``masks/NNNNN.png`` (the subject's visible mask in it).
     """
-    from dualgait.assets import default_motions
     from dualgait.render.backends import get_backend
     from dualgait.render.characters import default_characters
     from dualgait.render.people import Person, make_distractors, walk_motion
@@ -247,9 +251,8 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     if scene.distractors:
         motions = [Path(p) for p in scene.distractor_motions] or _others(Path(motion_path),
                                                                           default_motions())
-        chars = [load_character(p) for p in (
-            [Path(p) for p in scene.distractor_characters]
-            or _others(Path(character_path), default_characters()))]
+        chars = [Path(p) for p in scene.distractor_characters] \
+            or _others(Path(character_path), default_characters())
         people += make_distractors(scene.distractors, motions, chars, hip, cams, fps,
                                    np.random.default_rng(people_seed))
     render = get_backend(backend)

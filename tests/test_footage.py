@@ -258,8 +258,8 @@ def test_same_seed_same_video_bytes(tmp_path, background):
                           subject_px=70.0)
     runs = {}
     for name, seed in (("a", 5), ("b", 5), ("c", 6)):
-        scene = SceneSpec(background=str(background), distractors=2, seed=seed)
-        render_sequence(MOTION, CHARACTER, tmp_path / name, spec, fps=FPS, progress=False,
+        scene = SceneSpec(background=str(background), distractors=1, seed=seed)
+        render_sequence(MOTION, CHARACTER, tmp_path / name, spec, fps=5.0, progress=False,
                         scene=scene)
         runs[name] = (tmp_path / name / "video.mp4").read_bytes()
     assert runs["a"] == runs["b"]

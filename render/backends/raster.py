@@ -135,8 +135,12 @@ def render_fragments(vertices: np.ndarray, faces: np.ndarray, owner: np.ndarray,
     f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
     keep = (z[f0] > NEAR_M) & (z[f1] > NEAR_M) & (z[f2] > NEAR_M)
     if outward is not None:
-        n = np.cross(cam[f1] - cam[f0], cam[f2] - cam[f0])
-        facing = np.einsum("ij,ij->i", n, cam[f0]) < 0  # the normal points at the camera
+        a = cam[f0]
+        d1, d2 = cam[f1] - a, cam[f2] - a
+        # (d1 x d2) . a < 0: the normal points at the camera
+        facing = ((d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1]) * a[:, 0]
+                  + (d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2]) * a[:, 1]
+                  + (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) * a[:, 2]) < 0
         keep &= np.where(outward, facing, ~facing)
     tri = np.flatnonzero(keep)
     a, b, c = f0[tri], f1[tri], f2[tri]
