@@ -119,27 +119,36 @@ class Cast:
             volume = np.einsum("ij,ij->", a, np.cross(b, cc))  # > 0: the winding points out
             outward.append(np.full(len(c.faces), volume > 0))
             t = np.repeat(np.arange(len(c.faces)), 3)
-            incidence.append(sparse.csr_matrix((np.ones(t.size), (c.faces.ravel(), t)),
-                                               shape=(len(c.vertices), len(c.faces))))
+            incidence.append(sparse.csr_matrix(
+                (np.ones(t.size, np.float32), (c.faces.ravel(), t)),
+                shape=(len(c.vertices), len(c.faces))))
             offset += len(c.vertices)
         self.faces = np.concatenate(faces)
         self.owner = np.concatenate(owner)
         self.albedo = np.concatenate(albedo).astype(np.float32)
         closed = all(c.closed for c in characters)
         self.outward = np.concatenate(outward) if closed else None
-        self.incidence = sparse.block_diag(incidence, format="csr")
+        self.face_sign = np.where(np.concatenate(outward), 1, -1).astype(np.float32)[:, None]
+        self.incidence = incidence
+        self.face_start = np.cumsum([0] + [len(c.faces) for c in characters])
+        self.vertex_start = np.cumsum([0] + [len(c.vertices) for c in characters])
         self.n = len(characters)
 
-    def normals(self, vertices: np.ndarray) -> np.ndarray:
-        """Outward unit vertex normals (V, 3), area-weighted, of the concatenated vertices."""
-        f = self.faces
-        a = vertices[f[:, 0]]
-        d1, d2 = vertices[f[:, 1]] - a, vertices[f[:, 2]] - a
-        n = np.stack([d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1], d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2],
-                      d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]], axis=1)
-        if self.outward is not None:
-            n[~self.outward] *= -1
-        vn = self.incidence @ n
+    def normals(self, vertices: np.ndarray, people: Sequence[int] | None = None) -> np.ndarray:
+        """Outward unit vertex normals (V, 3), area-weighted, of the concatenated vertices.
+
+        Only ``people`` (default: everyone) get normals; the other rows are 0.
+        """
+        vn = np.zeros(vertices.shape, np.float32)
+        for p in range(self.n) if people is None else people:
+            fs, vs = slice(*self.face_start[p:p + 2]), slice(*self.vertex_start[p:p + 2])
+            f = self.faces[fs]
+            a = vertices[f[:, 0]]
+            d1, d2 = vertices[f[:, 1]] - a, vertices[f[:, 2]] - a
+            n = np.stack([d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1],
+                          d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2],
+                          d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]], axis=1) * self.face_sign[fs]
+            vn[vs] = self.incidence[p] @ n
         return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
 
 
@@ -152,7 +161,7 @@ def light_direction(rng: np.random.Generator) -> np.ndarray:
 def shade(frags: Fragments, cast: Cast, vertices: np.ndarray, light: np.ndarray,
           settings: FootageSettings) -> np.ndarray:
     """Colours (N, 3) of the fragments: albedo times soft Lambert of the interpolated normal."""
-    vn = cast.normals(vertices)
+    vn = cast.normals(vertices, np.unique(cast.owner[frags.face]))
     corners = cast.faces[frags.face]  # (N, 3)
     n = np.einsum("nk,nkc->nc", frags.bary, vn[corners])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
@@ -201,14 +210,34 @@ def illumination_gain(n_frames: int, fps: float, settings: FootageSettings,
                         + 0.3 * np.sin(2 * np.pi * t / periods[1] + p[1]))
 
 
+class SensorNoise:
+    """Seeded Gaussian noise images: a few drawn once, each frame a random window of one.
+
+    Drawing a fresh 640 x 480 x 3 field per frame costs more than the rest of
+    the composite; windows at random offsets of a small bank are as
+    uncorrelated from frame to frame as the eye or a background model can tell.
+    """
+
+    BANK, MARGIN = 4, 64
+
+    def __init__(self, width: int, height: int, sigma: float, rng: np.random.Generator):
+        self.width, self.height, self.rng = width, height, rng
+        shape = (self.BANK, height + self.MARGIN, width + self.MARGIN, 3)
+        self.bank = rng.standard_normal(shape, dtype=np.float32) * np.float32(sigma / 255)
+
+    def next(self) -> np.ndarray:
+        k, dy, dx = (int(v) for v in self.rng.integers([self.BANK, self.MARGIN, self.MARGIN]))
+        return self.bank[k, dy:dy + self.height, dx:dx + self.width]
+
+
 def finish(image: np.ndarray, gain: float, settings: FootageSettings,
-           rng: np.random.Generator) -> np.ndarray:
+           noise: SensorNoise | None) -> np.ndarray:
     """Gain, blur and sensor noise over a float RGB image (H, W, 3) in 0..1 -> uint8."""
     out = image * np.float32(gain)
     if settings.blur > 0:
         out = cv2.GaussianBlur(out, (0, 0), settings.blur)
-    if settings.noise > 0:
-        out = out + rng.standard_normal(out.shape, dtype=np.float32) * np.float32(settings.noise / 255)
+    if noise is not None and settings.noise > 0:
+        out += noise.next()
     return np.clip(out * 255 + 0.5, 0, 255).astype(np.uint8)
 
 

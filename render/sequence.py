@@ -158,8 +158,12 @@ def sequence_cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: Seq
 
 
 def full_area(vertices: np.ndarray, faces: np.ndarray, camera: Camera, closed: bool,
-              limit: int = 4096) -> float:
-    """Pixels the silhouette would cover on an unbounded image sensor (its parts outside too)."""
+              limit: int = 512) -> float:
+    """Pixels the silhouette would cover on an unbounded image sensor (its parts outside too).
+
+    Rendered on a canvas around the projected mesh, at most ``limit`` pixels on
+    a side (coarser for larger silhouettes: about 1 % area error at 512 px).
+    """
     from dualgait.render.backends.raster import NEAR_M, render_masks
 
     uv, z = camera.project(vertices)
@@ -173,9 +177,25 @@ def full_area(vertices: np.ndarray, faces: np.ndarray, camera: Camera, closed: b
     K = camera.K.copy()
     K[:2, :2] *= scale
     K[:2, 2] = (K[:2, 2] - lo) * scale
-    w, h = (int(np.ceil(s * scale)) for s in size)
+    w, h = (max(1, int(np.ceil(s * scale))) for s in size)
     canvas = Camera(K, camera.R, camera.t, w, h)
     return float(render_masks(vertices[None], faces, [canvas], closed=closed)[0].sum()) / scale**2
+
+
+def _extent(vertices: np.ndarray, camera: Camera) -> str:
+    """Where a mesh's projection lies: "inside" the image, "out"side it, or "across" its edge."""
+    from dualgait.render.backends.raster import NEAR_M
+
+    uv, z = camera.project(vertices)
+    front = z > NEAR_M
+    if not front.any():
+        return "out"
+    (x0, y0), (x1, y1) = uv[front].min(axis=0), uv[front].max(axis=0)
+    if x1 < 0 or y1 < 0 or x0 > camera.width or y0 > camera.height:
+        return "out"
+    if front.all() and x0 >= 0 and y0 >= 0 and x1 <= camera.width and y1 <= camera.height:
+        return "inside"
+    return "across"
 
 
 def _box(mask: np.ndarray) -> np.ndarray:
@@ -187,12 +207,6 @@ def _box(mask: np.ndarray) -> np.ndarray:
 
 def _touches_edge(mask: np.ndarray) -> bool:
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
-
-
-def _inside_image(vertices: np.ndarray, camera: Camera) -> bool:
-    uv, z = camera.project(vertices)
-    return bool(z.min() > 0 and uv.min() >= 0 and uv[:, 0].max() <= camera.width
-                and uv[:, 1].max() <= camera.height)
 
 
 def _prepare_dir(path: Path, n_frames: int) -> None:
@@ -283,10 +297,16 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
                     else:
                         own, seen = compositor.frame(f, [v[i] for v in verts], cams[f], masks_dir)
                     for p, (o, s) in enumerate(zip(own, seen)):
-                        vp = verts[p][i]
-                        area = float(o.sum()) if _inside_image(vp, cams[f]) else \
-                            full_area(vp, people[p].character.faces, cams[f], people[p].character.closed)
-                        visible[p, f] = s.sum() / area if area > 0 else 0.0
+                        vp, seen_px = verts[p][i], float(s.sum())
+                        where = _extent(vp, cams[f]) if seen_px else "out"
+                        if where == "out":
+                            area = 0.0
+                        elif where == "inside":
+                            area = float(o.sum())
+                        else:
+                            area = full_area(vp, people[p].character.faces, cams[f],
+                                             people[p].character.closed)
+                        visible[p, f] = min(seen_px / area, 1.0) if area > 0 else 0.0
                         boxes[p, f] = _box(s)
                     in_image[f] = bool(own[0].any())
                     cut[f] = _touches_edge(own[0])
@@ -327,6 +347,7 @@ class _Compositor:
         from dualgait.render.footage import (
             Cast,
             FootageSettings,
+            SensorNoise,
             VideoWriter,
             illumination_gain,
             light_direction,
@@ -343,7 +364,10 @@ class _Compositor:
         self.cast = Cast([p.character for p in people], [random_palette(look) for _ in people])
         self.light = light_direction(look)
         self.gain = illumination_gain(n_frames, fps, self.settings, look)
-        self.noise = np.random.default_rng(noise_seed)
+        self.noise = None
+        if scene.background is not None and self.settings.noise > 0:
+            self.noise = SensorNoise(camera.width, camera.height, self.settings.noise,
+                                     np.random.default_rng(noise_seed))
         self.feet = [[p.character.joint("lfoot"), p.character.joint("rfoot")] for p in people]
         self.people = people
         self.background = self.video = None
@@ -357,7 +381,7 @@ class _Compositor:
         from dualgait.render.backends.raster import render_fragments
         from dualgait.render.footage import finish, render_frame
 
-        allv = np.concatenate(vertices).astype(np.float64)
+        allv = np.concatenate(vertices).astype(np.float32, copy=False)
         if self.video is None:
             frags = render_fragments(allv, self.cast.faces, self.cast.owner, self.cast.n, camera,
                                      outward=self.cast.outward)

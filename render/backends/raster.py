@@ -128,7 +128,7 @@ def render_fragments(vertices: np.ndarray, faces: np.ndarray, owner: np.ndarray,
     kept. Depths are interpolated as 1/z, which is linear in the image.
     """
     w, h = camera.width, camera.height
-    cam = vertices.astype(np.float64, copy=False) @ camera.R.T + camera.t
+    cam = vertices @ camera.R.T.astype(vertices.dtype) + camera.t.astype(vertices.dtype)
     z = cam[:, 2]
     u = cam[:, 0] / np.maximum(z, NEAR_M) * camera.K[0, 0] + camera.K[0, 2]
     v = cam[:, 1] / np.maximum(z, NEAR_M) * camera.K[1, 1] + camera.K[1, 2]
