@@ -213,5 +213,6 @@ def run_sequence(args: argparse.Namespace) -> int:
     except ValueError as err:  # the library names its parameter; one line, not a traceback
         raise DualgaitInputError(None, str(err)) from None
     extra = ", video.mp4, masks/" if info["video"] else ""
-    print(f"{args.out}: {info['frames']} frames, {info['people']} people, truth.npz{extra}")
+    who = "1 person" if info["people"] == 1 else f"{info['people']} people"
+    print(f"{args.out}: {info['frames']} frames, {who}, truth.npz{extra}")
     return 0
