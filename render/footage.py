@@ -106,7 +106,7 @@ def random_palette(rng: np.random.Generator) -> np.ndarray:
 
 
 class Cast:
-    """The people of a scene as one mesh: per-face owner, colour and winding, normals' plumbing."""
+    """The people of a scene as one mesh: per-face owner and winding, per-vertex colour, normals."""
 
     def __init__(self, characters: Sequence[Character], palettes: Sequence[np.ndarray]):
         faces, owner, albedo, outward, incidence = [], [], [], [], []
@@ -114,7 +114,7 @@ class Cast:
         for i, (c, pal) in enumerate(zip(characters, palettes)):
             faces.append(c.faces + offset)
             owner.append(np.full(len(c.faces), i))
-            albedo.append(pal[body_parts(c)[c.faces[:, 0]]])
+            albedo.append(pal[body_parts(c)])  # per vertex: seams blend across one triangle
             a, b, cc = (c.vertices[c.faces[:, k]] for k in range(3))
             volume = np.einsum("ij,ij->", a, np.cross(b, cc))  # > 0: the winding points out
             outward.append(np.full(len(c.faces), volume > 0))
@@ -166,7 +166,8 @@ def shade(frags: Fragments, cast: Cast, vertices: np.ndarray, light: np.ndarray,
     n = np.einsum("nk,nkc->nc", frags.bary, vn[corners])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     lambert = np.clip((n @ light + settings.wrap) / (1 + settings.wrap), 0, 1)
-    return cast.albedo[frags.face] * (settings.ambient + (1 - settings.ambient) * lambert)[:, None]
+    albedo = np.einsum("nk,nkc->nc", frags.bary, cast.albedo[corners])
+    return albedo * (settings.ambient + (1 - settings.ambient) * lambert)[:, None]
 
 
 def contact_shadow(image: np.ndarray, feet: np.ndarray, camera: Camera,
