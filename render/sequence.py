@@ -236,8 +236,9 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
                     scene: SceneSpec = SceneSpec()) -> dict:
     """Render the whole trial into ``out``: ``frames/NNNNN.png`` and ``truth.npz``.
 
-    With ``scene.background`` also ``video.mp4`` (the RGB composite) and
-    ``masks/NNNNN.png`` (the subject's visible mask in it).
+    With ``scene.background`` also ``video.mp4`` (the RGB composite),
+    ``masks/NNNNN.png`` (the subject's visible mask in it) and ``preview.png``
+    (a few composite frames with every person's box, over the masks).
     """
     from dualgait.render.backends import get_backend
     from dualgait.render.characters import default_characters
@@ -334,6 +335,10 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
              "people_motion": np.array([p.motion for p in people]),
              "people_character": np.array([p.character.name for p in people]), "seed": np.int64(scene.seed)}
     atomic_savez(out / "truth.npz", **truth)
+    if compositor is not None and compositor.video is not None:
+        from dualgait.render.montage import write_footage_sheet
+
+        write_footage_sheet(out, truth, out / "preview.png")
     return {"frames": n, "out": str(out), "cycles": len(cycles), "people": len(people),
             "video": compositor is not None and compositor.video is not None}
 

@@ -209,6 +209,8 @@ def test_composite_true_mask_is_the_rendered_mask(composite, background):
     frames, masks = _read(composite / "frames"), _read(composite / "masks")
     video = _video(composite / "video.mp4")
     assert video.shape == (len(frames), 240, 320, 3) == masks.shape + (3,)
+    sheet = cv2.imread(str(composite / "preview.png"))
+    assert sheet.shape == (480, 4 * 320, 3)
     assert iou(masks, frames).min() >= 0.995, "no occluder: the visible mask is the silhouette"
     bg = cv2.imread(str(background))[:, :, ::-1].astype(float)
     diff = np.abs(video.astype(float) - bg).mean(axis=-1)
