@@ -89,9 +89,10 @@ def body_parts(character: Character) -> np.ndarray:
     part[torso] = np.where(y[torso] > waist, TOP, BOTTOM)
     collar = max(character.joint_heads[character.joint(s), 1] for s in ("lshoulder", "rshoulder"))
     part[torso & (y > collar + 0.02 * character.stature)] = SKIN  # the neck
-    head_y = character.joint_heads[character.joint("head"), 1]
-    top = y.max()
-    part[(part == SKIN) & (y > head_y + 0.55 * (top - head_y))] = HAIR
+    head = character.joint_heads[character.joint("head")]
+    above = (y - head[1]) / (y.max() - head[1])  # 0 at the head joint, 1 at the crown
+    behind = character.vertices[:, 2] < head[2] - 0.02  # characters face +Z
+    part[(part == SKIN) & ((above > 0.6) | (behind & (above > 0.15)))] = HAIR
     return part
 
 

@@ -329,3 +329,23 @@ def test_static_eye_places_the_camera():
         static_eye(target, 0.0, 0.0, 1.0, height_m=5.0)
     with pytest.raises(ValueError, match="exactly one"):
         static_eye(target, 0.0, 0.0, 5.0)
+
+
+def test_body_parts_follow_the_skeleton():
+    from dualgait.render.characters import load_character
+    from dualgait.render.footage import HAIR, PARTS, SHOES, SKIN, TOP, body_parts, random_palette
+
+    for path in default_characters()[:2]:
+        c = load_character(path)
+        part = body_parts(c)
+        assert part.shape == (len(c.vertices),) and set(np.unique(part)) == set(range(len(PARTS)))
+        y = c.vertices[:, 1] / c.stature
+        assert np.median(y[part == SHOES]) < 0.06 and np.median(y[part == HAIR]) > 0.93
+        assert 0.55 < np.median(y[part == TOP]) < 0.85
+        reach = np.abs(c.vertices[:, 0])  # T-pose: the fingertips are farthest out
+        assert np.all(part[reach > np.quantile(reach, 0.99)] == SKIN)
+        face = (c.vertices[:, 2] > c.joint_heads[c.joint("head"), 2] + 0.05) & (y > 0.9)
+        assert face.sum() > 10 and (part[face] == SKIN).mean() > 0.9
+    a, b = (random_palette(np.random.default_rng(s)) for s in (0, 1))
+    assert a.shape == (len(PARTS), 3) and not np.allclose(a, b)
+    assert np.allclose(a, random_palette(np.random.default_rng(0)))
