@@ -219,6 +219,16 @@ def _prepare_dir(path: Path, n_frames: int) -> None:
             stale.unlink()
 
 
+def _remove_composite(out: Path) -> None:
+    for name in ("video.mp4", "preview.png"):
+        (out / name).unlink(missing_ok=True)
+    if (out / "masks").is_dir():
+        for stale in (out / "masks").glob("*.png"):
+            stale.unlink()
+        if not any((out / "masks").iterdir()):
+            (out / "masks").rmdir()
+
+
 def default_motions() -> list[Path]:
     """The embedded default gaits (``assets/motions``), sorted by name."""
     return sorted((Path(__file__).resolve().parents[1] / "assets" / "motions").glob("*.bvh"))
@@ -278,6 +288,8 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     _prepare_dir(frames_dir, n)
     if compositor is not None and compositor.video is not None:
         _prepare_dir(masks_dir, n)
+    else:  # an earlier composite in this folder would no longer match its truth
+        _remove_composite(out)
     weights = [skin_matrix(p.character) for p in people]
     visible = np.zeros((len(people), n))
     boxes = np.full((len(people), n, 4), np.nan)

@@ -302,6 +302,9 @@ def test_cli_renders_a_composite_and_refuses_bad_flags(tmp_path, background, cap
     assert len(list((tmp_path / "seq" / "masks").glob("*.png"))) == 35
     truth = np.load(tmp_path / "seq" / "truth.npz")
     assert truth["people_joints"].shape[0] == 2
+    # rendered again without a background: no composite is left to contradict the new truth
+    assert main(base + ["--static-view", "90", "--out", str(tmp_path / "seq")]) == 0
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frames", "truth.npz"]
     assert main(base + ["--camera-at", "0", "1.5", "8", "--look-at", "0", "1", "0",
                         "--out", str(tmp_path / "world")]) == 0
     world = np.load(tmp_path / "world" / "truth.npz")
