@@ -297,11 +297,13 @@ def test_cli_renders_a_composite_and_refuses_bad_flags(tmp_path, background, cap
             "--fps", "10", "--size", "160", "120"]
     assert main(base + ["--static-view", "90", "--elevation", "20", "--distance", "7",
                         "--subject-px", "80", "--background", str(background),
-                        "--distractors", "1", "--out", str(tmp_path / "seq")]) == 0
+                        "--distractors", "1", "--distractor-characters",
+                        str(CHARACTER.parent), "--out", str(tmp_path / "seq")]) == 0
     assert (tmp_path / "seq" / "video.mp4").stat().st_size > 1000
     assert len(list((tmp_path / "seq" / "masks").glob("*.png"))) == 35
     truth = np.load(tmp_path / "seq" / "truth.npz")
     assert truth["people_joints"].shape[0] == 2
+    assert truth["people_character"][1] in {p.name[:-len("_rig.npz")] for p in default_characters()}
     # rendered again without a background: no composite is left to contradict the new truth
     assert main(base + ["--static-view", "90", "--out", str(tmp_path / "seq")]) == 0
     assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frames", "truth.npz"]

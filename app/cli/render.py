@@ -93,6 +93,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "crossing in front of and behind the subject (default 0)")
     q.add_argument("--distractor-motions", nargs="+", default=None, metavar="BVH_OR_DIR",
                    help="their motions (default: the embedded default gaits)")
+    q.add_argument("--distractor-characters", nargs="+", default=None, metavar="MESH_OR_DIR",
+                   help="their characters (default: the shipped characters other than the "
+                   "subject's)")
     q.add_argument("--noise", type=float, default=None, metavar="LEVELS",
                    help="sensor noise, standard deviation in 8-bit levels (default 2)")
     q.add_argument("--blur", type=float, default=None, metavar="PX",
@@ -178,6 +181,7 @@ def run_training(args: argparse.Namespace) -> int:
 
 
 def run_sequence(args: argparse.Namespace) -> int:
+    from dualgait.render.characters import CHARACTER_SUFFIXES
     from dualgait.render.errors import DualgaitInputError
     from dualgait.render.sequence import SceneSpec, SequenceCamera, parse_orbit, render_sequence
 
@@ -204,8 +208,12 @@ def run_sequence(args: argparse.Namespace) -> int:
         spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view, **common)
     motions = () if args.distractor_motions is None else \
         tuple(_expand(args.distractor_motions, (".bvh",), "--distractor-motions"))
+    characters = () if args.distractor_characters is None else tuple(
+        p for p in _expand(args.distractor_characters, CHARACTER_SUFFIXES, "--distractor-characters")
+        if not (p.endswith(".glb") and Path(p[:-4] + "_rig.npz").exists()))  # one file a character
     scene = SceneSpec(background=args.background, distractors=args.distractors,
-                      distractor_motions=motions, noise=args.noise, blur=args.blur,
+                      distractor_motions=motions, distractor_characters=characters,
+                      noise=args.noise, blur=args.blur,
                       drift=args.drift, seed=args.seed)
     try:
         info = render_sequence(args.motion, args.character, args.out, spec, args.fps,
