@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 from dualgait.render.camera import Camera, body_view_deg, elevation_deg, intrinsics, look_at, static_eye
-from dualgait.render.characters import load_character
+from dualgait.render.characters import Character, load_character
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_imwrite, atomic_savez
 from dualgait.render.motion.cycles import find_cycles
@@ -198,6 +198,22 @@ def _extent(vertices: np.ndarray, camera: Camera) -> str:
     return "across"
 
 
+def visible_share(vertices: np.ndarray, character: Character, own: np.ndarray,
+                  seen: np.ndarray, camera: Camera) -> float:
+    """Share of a person's whole silhouette that the image shows: ``seen`` over its full area.
+
+    ``own`` is the silhouette within the image, ``seen`` the part of it no one
+    hides; the full area counts the parts outside the image too.
+    """
+    seen_px = float(seen.sum())
+    where = _extent(vertices, camera) if seen_px else "out"
+    if where == "out":
+        return 0.0
+    area = float(own.sum()) if where == "inside" else \
+        full_area(vertices, character.faces, camera, character.closed)
+    return min(seen_px / area, 1.0) if area > 0 else 0.0
+
+
 def _box(mask: np.ndarray) -> np.ndarray:
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if rows.size == 0:
@@ -310,16 +326,8 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
                     else:
                         own, seen = compositor.frame(f, [v[i] for v in verts], cams[f], masks_dir)
                     for p, (o, s) in enumerate(zip(own, seen)):
-                        vp, seen_px = verts[p][i], float(s.sum())
-                        where = _extent(vp, cams[f]) if seen_px else "out"
-                        if where == "out":
-                            area = 0.0
-                        elif where == "inside":
-                            area = float(o.sum())
-                        else:
-                            area = full_area(vp, people[p].character.faces, cams[f],
-                                             people[p].character.closed)
-                        visible[p, f] = min(seen_px / area, 1.0) if area > 0 else 0.0
+                        visible[p, f] = visible_share(verts[p][i], people[p].character, o, s,
+                                                      cams[f])
                         boxes[p, f] = _box(s)
                     in_image[f] = bool(own[0].any())
                     cut[f] = _touches_edge(own[0])
