@@ -22,6 +22,7 @@ from dualgait.render.backends.raster import Fragments, render_fragments
 from dualgait.render.camera import Camera
 from dualgait.render.characters import Character
 from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_imwrite
 from scipy import sparse
 
 PARTS = ("skin", "hair", "top", "sleeve", "bottom", "shoes")
@@ -289,3 +290,45 @@ def render_frame(background: np.ndarray, cast: Cast, vertices: np.ndarray, feet:
     owner = np.full(h * w, -1, dtype=np.int16)
     owner[frags.pixel] = cast.owner[frags.face]
     return image, owner.reshape(h, w), frags
+
+
+def write_footage_sheet(folder: str | os.PathLike, truth: dict, path: str | os.PathLike,
+                        n_frames: int = 4, width: int = 320) -> None:
+    """Frames of a composite (``folder/video.mp4``) over the subject's visible mask, boxed.
+
+    Columns are ``n_frames`` frames spread over those where the subject is in
+    the image; the top row is the composite with every person's visible box
+    (the subject's green, distractors' orange), the bottom row the true mask.
+    """
+    folder = Path(folder)
+    seen = np.flatnonzero(truth["people_visible"][0] > 0)
+    if seen.size == 0:
+        seen = np.arange(truth["people_visible"].shape[1])
+    picks = seen[np.linspace(0, seen.size - 1, min(n_frames, seen.size)).round().astype(int)]
+    cap = cv2.VideoCapture(str(folder / "video.mp4"))
+    frames, k = {}, 0
+    while len(frames) < len(set(picks.tolist())):
+        ok, frame = cap.read()
+        if not ok:
+            break
+        if k in picks:
+            frames[k] = frame
+        k += 1
+    cap.release()
+    tiles = []
+    for f in picks:
+        if f not in frames:
+            continue
+        image = frames[f].copy()
+        for p, box in enumerate(truth["people_box"][:, f]):
+            if np.isfinite(box).all():
+                colour = (60, 200, 60) if p == 0 else (0, 140, 255)
+                cv2.rectangle(image, (int(box[0]), int(box[1])), (int(box[2]) - 1, int(box[3]) - 1),
+                              colour, 2)
+        mask = cv2.imread(str(folder / "masks" / f"{f:05d}.png"))
+        cv2.putText(image, f"{f}", (6, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2)
+        tile = np.concatenate([image, mask], axis=0)
+        scale = width / tile.shape[1]
+        tiles.append(cv2.resize(tile, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA))
+    if tiles:
+        atomic_imwrite(path, np.concatenate(tiles, axis=1))

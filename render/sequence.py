@@ -356,7 +356,7 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
              "people_character": np.array([p.character.name for p in people]), "seed": np.int64(scene.seed)}
     atomic_savez(out / "truth.npz", **truth)
     if compositor is not None and compositor.video is not None:
-        from dualgait.render.montage import write_footage_sheet
+        from dualgait.render.footage import write_footage_sheet
 
         write_footage_sheet(out, truth, out / "preview.png")
     return {"frames": n, "out": str(out), "cycles": len(cycles), "people": len(people),
