@@ -50,7 +50,8 @@ class SequenceCamera:
     """Where the camera is (see the module docstring) and its intrinsics.
 
     ``subject_px``, where given, replaces ``focal_px`` by the focal length at
-    which the subject's stature spans that many pixels at the middle of the walk.
+    which the subject's stature, upright on the floor at the middle of the walk,
+    spans that many pixels (from above too: the foreshortening is included).
     """
 
     view_deg: float = 90.0
@@ -146,10 +147,11 @@ def sequence_cameras(hip: np.ndarray, heading: np.ndarray, fps: float, spec: Seq
         if not spec.subject_px > 0:
             raise ValueError(f"subject_px must be > 0, not {spec.subject_px}")
         R, t = extr[len(extr) // 2]
-        depth = float((R @ hip[len(extr) // 2] + t)[2])
-        if depth <= 0:
+        foot = hip[len(extr) // 2] * [1.0, 0.0, 1.0]
+        ends = np.stack([foot, foot + [0.0, stature, 0.0]]) @ R.T + t  # floor and crown, camera frame
+        if ends[:, 2].min() <= 0:
             raise ValueError("subject_px: the subject is behind the camera at the middle of the walk")
-        focal = spec.subject_px * depth / stature
+        focal = spec.subject_px / abs(ends[1, 1] / ends[1, 2] - ends[0, 1] / ends[0, 2])
     if not focal > 0:
         raise ValueError(f"focal_px must be > 0, not {focal}")
     K = intrinsics(width, height, focal)

@@ -128,9 +128,9 @@ def test_elevated_camera_and_subject_size(tmp_path):
     assert abs(np.degrees(np.arcsin(-truth["R"][mid, 2, 1])) - 35.0) < 1e-6
     mask = _read(tmp_path / "frames")[mid]
     rows = np.flatnonzero(mask.any(axis=1))
-    # seen from above, the walker's image is shorter than stature x focal / depth: at 35 deg
-    # the foreshortening is about cos(35) on the upright body, so allow 25 %
-    assert 0.75 * 120 < rows[-1] - rows[0] + 1 < 1.1 * 120
+    # the foreshortening from above is in the focal length; a walking pose stands a little
+    # lower than the rest pose's stature, and the feet reach out in front and behind
+    assert 0.9 * 120 < rows[-1] - rows[0] + 1 < 1.08 * 120
 
 
 def _elevated_frames(n: int = 3):
