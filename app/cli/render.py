@@ -90,7 +90,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "cropped to --size: write video.mp4, the RGB composite, and masks/")
     q.add_argument("--distractors", type=int, default=0, metavar="N",
                    help="N other people walking other motions, directions and speeds, "
-                   "crossing in front of and behind the subject (default 0)")
+                   "crossing in front of and behind the subject (default 0); their truth is "
+                   "in truth.npz, with or without --background")
     q.add_argument("--distractor-motions", nargs="+", default=None, metavar="BVH_OR_DIR",
                    help="their motions (default: the embedded default gaits)")
     q.add_argument("--distractor-characters", nargs="+", default=None, metavar="MESH_OR_DIR",
