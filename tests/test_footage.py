@@ -107,6 +107,23 @@ def test_visibility_truth_records_leaving_and_cut_frames(crossing):
     for f in (0, len(area) // 2, len(area) - 1):
         rows, cols = np.flatnonzero(frames[f].any(1)), np.flatnonzero(frames[f].any(0))
         assert truth["box"][f].tolist() == [cols[0], rows[0], cols[-1] + 1, rows[-1] + 1]
+    # the share seen against the silhouette on a sensor three times as wide and tall
+    from dualgait.render.backends.raster import render_masks
+    from dualgait.render.camera import Camera
+    from dualgait.render.characters import load_character
+    from dualgait.render.people import walk_motion
+    from dualgait.render.retarget import retarget
+    from dualgait.render.skinning import ground, skin
+
+    character = load_character(CHARACTER)
+    pose = ground(character, retarget(walk_motion(MOTION, FPS)[1], character))
+    ends = [0, len(area) - 1]
+    verts = skin(character, pose)[ends]
+    K = truth["K"][0].copy()
+    K[:2, 2] += [320, 240]
+    big = Camera(K, truth["R"][0], truth["t"][0], 960, 720)
+    whole = render_masks(verts, character.faces, [big, big], closed=True).sum(axis=(1, 2))
+    assert np.allclose(truth["visible"][ends], area[ends] / whole, rtol=0.02)
     assert truth["people_visible"].shape == (1, len(area))
     assert np.array_equal(truth["people_visible"][0], truth["visible"])
     assert truth["subject"] == 0 and truth["people_motion"].tolist() == [MOTION.stem]
