@@ -56,7 +56,7 @@ class FootageSettings:
     ambient: float = 0.35  # share of light that reaches every surface
     wrap: float = 0.4  # soft Lambert: light wraps this far past the terminator
     shadow: float = 0.45  # darkening right under the feet
-    shadow_radius_m: float = 0.35
+    shadow_radius_m: float = 0.25
     shadow_softness_m: float = 0.12
     drift_periods_s: tuple[float, float] = (6.0, 2.0)
 
@@ -174,20 +174,22 @@ def shade(frags: Fragments, cast: Cast, vertices: np.ndarray, light: np.ndarray,
 
 def contact_shadow(image: np.ndarray, feet: np.ndarray, camera: Camera,
                    settings: FootageSettings) -> None:
-    """Darken ``image`` (H, W, 3) float in place by a soft disc on the floor under each person.
+    """Darken ``image`` (H, W, 3) float in place by a soft patch on the floor under each person.
 
-    ``feet`` (P, 2, 3): the two foot joints of each person; the disc is centred
-    between them, on y = 0, and spans them.
+    ``feet`` (P, 2, 3): the two foot joints of each person; the patch is the
+    floor within ``shadow_radius_m`` of the segment between them (a capsule
+    that stretches with the stride), blurred by ``shadow_softness_m``.
     """
     h, w = image.shape[:2]
-    angles = np.linspace(0, 2 * np.pi, 32, endpoint=False)
-    circle = np.stack([np.cos(angles), np.zeros_like(angles), np.sin(angles)], axis=1)
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    circle = settings.shadow_radius_m * np.stack(
+        [np.cos(angles), np.zeros_like(angles), np.sin(angles)], axis=1)
     for two in feet:
-        centre = two.mean(axis=0) * [1.0, 0.0, 1.0]
-        radius = settings.shadow_radius_m + 0.5 * np.linalg.norm((two[0] - two[1]) * [1, 0, 1])
-        uv, z = camera.project(centre + radius * circle)
+        ground = two * [1.0, 0.0, 1.0]
+        uv, z = camera.project(np.concatenate([ground[0] + circle, ground[1] + circle]))
         if z.min() <= 0.1:
             continue
+        uv = cv2.convexHull(uv.astype(np.float32))[:, 0]  # the capsule's outline
         sigma = camera.K[0, 0] * settings.shadow_softness_m / float(z.mean())
         pad = int(np.ceil(3 * sigma)) + 1
         x0, y0 = np.floor(uv.min(axis=0)).astype(int) - pad
