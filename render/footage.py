@@ -269,7 +269,9 @@ class VideoWriter:
     def close(self, keep: bool = True) -> None:
         self._writer.release()
         if keep:
-            os.chmod(self._tmp, 0o644)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
             os.replace(self._tmp, self.path)
         elif os.path.exists(self._tmp):
             os.unlink(self._tmp)
