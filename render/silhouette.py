@@ -8,6 +8,9 @@ the image centre); it is resampled to ``shape`` (100 x 60 by default).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from typing import Iterator
+
 import cv2
 import numpy as np
 
@@ -40,9 +43,23 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
         return np.full(m.shape, -float(sum(m.shape)), dtype=np.float32)
     if m.all():
         return np.full(m.shape, float(sum(m.shape)), dtype=np.float32)
-    inside = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    outside = cv2.distanceTransform(1 - m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    with _without_ipp():
+        inside = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        outside = cv2.distanceTransform(1 - m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     return (inside - outside).astype(np.float32)
+
+
+@contextmanager
+def _without_ipp() -> Iterator[None]:
+    """OpenCV without Intel IPP for the block: IPP's precise distance transform differs by an ulp
+    from one process to the next (on ~1 % of pixels), which made fits irreproducible; OpenCV's
+    own is exact (equal to scipy's EDT) and faster on these sizes."""
+    was = cv2.ipp.useIPP()
+    cv2.ipp.setUseIPP(False)
+    try:
+        yield
+    finally:
+        cv2.ipp.setUseIPP(was)
 
 
 def appearance(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,

@@ -42,3 +42,21 @@ def test_uncalibrated_extent_and_opengait():
     cols = np.flatnonzero(og.max(axis=0) > 0)
     assert abs((cols[0] + cols[-1]) / 2 - 31.5) <= 1 and og[0].max() > 0 and og[-1].max() > 0
     assert silhouette_extent(np.zeros((5, 5), bool)) is None
+
+
+def test_signed_distance_is_the_exact_euclidean_one():
+    """Equal to scipy's exact EDT on every pixel (IPP's transform was an ulp off, differently in
+    each process, which made fits irreproducible)."""
+    from scipy.ndimage import distance_transform_edt
+
+    from dualgait.render.silhouette import signed_distance
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        mask = np.zeros((100, 60), bool)
+        for _ in range(3):
+            y, x, r = rng.integers(10, 90), rng.integers(5, 55), rng.integers(3, 15)
+            yy, xx = np.ogrid[:100, :60]
+            mask |= (yy - y) ** 2 + ((xx - x) * 1.7) ** 2 < r ** 2
+        exact = (distance_transform_edt(mask) - distance_transform_edt(~mask)).astype(np.float32)
+        np.testing.assert_array_equal(signed_distance(mask), exact)
