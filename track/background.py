@@ -1,0 +1,165 @@
+"""Static-camera foreground: a background model with shadows, lighting changes and a moving camera.
+
+The video is first read once at a small size: consecutive frames half a
+second apart are registered by phase correlation, and a camera that moves
+(pans, tilts, is carried) is refused with one clear line before anything
+else is done, since background subtraction then returns the scene itself.
+The per-pixel median of frames spread over the video seeds OpenCV's MOG2
+model (a walker passes, so each pixel shows the background most of the
+time). Each frame is then labelled at the working size: MOG2's shadow label
+(darker, same chromaticity) is background, and a sudden global change of
+brightness or a foreground covering much of the image is a lighting change:
+the frame is flagged, not passed on, and the model re-learns quickly.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+from dualgait.render.errors import DualgaitInputError
+
+
+@dataclass(frozen=True)
+class BackgroundSettings:
+    """How the background is modelled; sizes are in pixels of the working image."""
+
+    max_side: int = 480  # frames are processed at most this large (speed; people stay > 30 px)
+    history: int = 300  # MOG2 history in frames (the learning rate is 1 / history)
+    var_threshold: float = 25.0  # MOG2 squared Mahalanobis distance for foreground
+    shadow_threshold: float = 0.5  # MOG2 tau: a shadow keeps at least this share of the brightness
+    median_frames: int = 60  # frames spread over the video for the initial background
+    registration_side: int = 256  # frames are registered for camera motion at this width
+    registration_gap_s: float = 0.5  # registered frames are this far apart
+    max_camera_shift: float = 0.015  # of the image width per registration gap: above, the camera moves
+    moving_share: float = 0.3  # the camera moves if this share of the frame pairs shifted
+    lighting_jump: float = 0.08  # |log| change of the mean brightness in one frame: a lighting change
+    lighting_foreground: float = 0.25  # foreground share of the image that is not people but light
+    relearn_frames: int = 5  # frames of fast learning after a lighting change
+    relearn_rate: float = 0.2
+
+
+def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
+    """A capture, its frame rate (0 if unknown), announced frame count and (width, height)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DualgaitInputError(path, "no such video")
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
+    size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    return capture, float(capture.get(cv2.CAP_PROP_FPS) or 0.0), \
+        int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0), size
+
+
+def video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
+    """The decodable frames of a video, in order (BGR)."""
+    capture = open_video(path)[0]
+    try:
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                return
+            yield frame
+    finally:
+        capture.release()
+
+
+def working_scale(size: tuple[int, int], max_side: int) -> float:
+    """The factor that brings an image of ``size`` (width, height) to at most ``max_side``."""
+    return min(1.0, max_side / max(size))
+
+
+def camera_shifts(grays: list[np.ndarray], gap: int) -> np.ndarray:
+    """Translation (pixels) of each frame against the one ``gap`` frames before, by phase correlation."""
+    if len(grays) <= gap:
+        return np.zeros((0, 2))
+    window = cv2.createHanningWindow(grays[0].shape[::-1], cv2.CV_32F)
+    return np.array([cv2.phaseCorrelate(grays[i - gap], grays[i], window)[0]
+                     for i in range(gap, len(grays))])
+
+
+def check_static_camera(shifts: np.ndarray, width: int, fps: float, gap: int,
+                        settings: BackgroundSettings, source: str | os.PathLike | None) -> None:
+    """Refuse, in one line, a video whose background moves between frames."""
+    if len(shifts) == 0:
+        return
+    size = np.hypot(shifts[:, 0], shifts[:, 1]) / width
+    moving = size > settings.max_camera_shift
+    if moving.mean() > settings.moving_share:
+        speed = float(np.median(size[moving])) * 100 / (gap / fps)
+        raise DualgaitInputError(source, f"the camera moves (the background shifts {speed:.0f} % of "
+                                 f"the image width per second in {moving.mean():.0%} of the video): "
+                                 "the video path needs a static camera; pass a folder of masks made "
+                                 "by any segmenter instead")
+
+
+@dataclass
+class Prepass:
+    """What one quick read of the video gives: frame count, rate, size, seed background."""
+
+    n_frames: int
+    fps: float
+    size: tuple[int, int]  # full (width, height)
+    scale: float
+    background: np.ndarray  # working-size BGR median
+
+
+def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSettings(),
+            fps: float | None = None) -> Prepass:
+    """Read the video once: refuse a moving camera, and take the median background."""
+    capture, rate, announced, size = open_video(path)
+    capture.release()
+    rate = fps or rate or 30.0
+    scale = working_scale(size, settings.max_side)
+    work = (max(1, round(size[0] * scale)), max(1, round(size[1] * scale)))
+    reg_scale = settings.registration_side / size[0]
+    reg = (settings.registration_side, max(1, round(size[1] * reg_scale)))
+    stride = max(1, -(-announced // settings.median_frames))
+    grays, sample, n = [], [], 0
+    for n, frame in enumerate(video_frames(path), start=1):
+        small = cv2.resize(frame, reg, interpolation=cv2.INTER_AREA)
+        grays.append(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32))
+        if (n - 1) % stride == 0:
+            sample.append(cv2.resize(frame, work, interpolation=cv2.INTER_AREA))
+    if not sample:
+        raise DualgaitInputError(path, "video has no readable frames")
+    gap = max(1, round(settings.registration_gap_s * rate))
+    check_static_camera(camera_shifts(grays, gap), reg[0], rate, gap, settings, path)
+    background = np.median(np.stack(sample), axis=0).astype(np.uint8)
+    return Prepass(max(n, announced), float(rate), size, scale, background)
+
+
+class BackgroundModel:
+    """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag."""
+
+    def __init__(self, background: np.ndarray, settings: BackgroundSettings = BackgroundSettings()):
+        self.settings = settings
+        self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
+            history=settings.history, varThreshold=settings.var_threshold, detectShadows=True)
+        self.subtractor_.setShadowThreshold(settings.shadow_threshold)
+        for _ in range(30):
+            self.subtractor_.apply(background, learningRate=-1)
+        self.brightness_ = float(background[::4, ::4].mean()) + 1.0
+        self.relearn_left_ = 0
+
+    def apply(self, frame: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Foreground (shadows removed) of a working-size frame, and whether the light changed."""
+        s = self.settings
+        brightness = float(frame[::4, ::4].mean()) + 1.0
+        jump = abs(np.log(brightness / self.brightness_)) > s.lighting_jump
+        self.brightness_ = 0.7 * self.brightness_ + 0.3 * brightness
+        rate = s.relearn_rate if (self.relearn_left_ > 0 or jump) else -1
+        labels = self.subtractor_.apply(frame, learningRate=rate)
+        foreground = labels == 255
+        lit = jump or foreground.mean() > s.lighting_foreground
+        if lit:
+            self.relearn_left_ = s.relearn_frames
+        elif self.relearn_left_ > 0:
+            self.relearn_left_ -= 1
+            lit = True
+        return foreground, lit

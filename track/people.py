@@ -1,0 +1,425 @@
+"""People in a static-camera video: found, confirmed, followed under an identity, one Observation each.
+
+:func:`find_people` reads a video twice: :func:`track.background.prepass`
+refuses a moving camera and seeds the background; then every frame's
+foreground (shadows and lighting changes removed) is cut into person-sized
+candidates (fragments of one body, e.g. split by a post, are joined), and
+:class:`track.association.MultiPersonTracker` follows them. A followed track
+is kept as a person when it is upright, of a size plausible for its image
+row (a ground model, height against foot row, fitted on all tracks), walks
+(it crosses at least half its height) or OpenCV's HOG people detector,
+shipped with OpenCV, finds a person in its crops. Frames in which a person
+is merged, occluded, cut by the image edge, of an implausible size or under
+a lighting change are flagged; :meth:`People.observation` gives the masks of
+one person with those frames flagged, for the tracker to bridge.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import atomic_imwrite, atomic_write_text
+from dualgait.track.association import (FLAG_EDGE, FLAG_LIGHTING, FLAG_MERGED, FLAG_SIZE,
+                                        AssociationSettings, MultiPersonTracker, Track,
+                                        HIST_BINS, colour_histogram)
+from dualgait.track.background import BackgroundModel, BackgroundSettings, prepass, video_frames
+from dualgait.track.observe import Observation, check_silhouette
+
+
+HIST_SIZE = int(np.prod(HIST_BINS))
+
+
+@dataclass(frozen=True)
+class PeopleSettings:
+    """What a person is, in shares of the image or of the person's own height."""
+
+    min_area: float = 0.0006  # of the image: smaller foreground parts are noise
+    min_height: float = 0.04  # of the image height: a smaller candidate is not a person
+    join_gap: float = 0.3  # parts this many heights apart, one above the other, are one body
+    join_overlap: float = 0.3  # ... when they overlap by this share of the narrower one's width
+    side_gap_px: int = 3  # parts side by side this close (working pixels), overlapping in rows, too
+    min_aspect: float = 1.2  # a standing or walking person is at least this much taller than wide
+    size_range: tuple[float, float] = (0.65, 1.45)  # height / the ground model's, one whole person
+    person_size_range: tuple[float, float] = (0.6, 1.6)  # a person's median of that ratio
+    min_walk: float = 0.5  # a person crosses at least this many of their heights ...
+    min_hog: float = 0.5  # ... or HOG finds a person in this share of their crops
+    min_seconds: float = 1.0  # shorter tracks are not listed
+    crop_every_s: float = 0.5  # a colour crop of each person this often (HOG, contact sheet)
+    edge_px: int = 2  # a box this close to the border (working pixels) is cut by the edge
+    sheet_frames: int = 4
+    background: BackgroundSettings = BackgroundSettings()
+    association: AssociationSettings = AssociationSettings()
+
+
+@dataclass
+class Person:
+    """One person's record: frames, full-size boxes (x, y, w, h), flags, image motion."""
+
+    id: int
+    frames: np.ndarray  # (n,) video frame numbers, consecutive
+    boxes: np.ndarray  # (n, 4)
+    velocity: np.ndarray  # (n, 3) centre column, foot row and height rates, pixels per second
+    flags: list[list[str]]
+    hog_share: float
+    crops: list[np.ndarray] = field(default_factory=list, repr=False)  # BGR, for the contact sheet
+    masks: list[np.ndarray | None] = field(default_factory=list, repr=False)  # working-size, per frame
+
+    @property
+    def usable(self) -> np.ndarray:
+        return np.array([not f for f in self.flags], dtype=bool)
+
+    @property
+    def pixel_height(self) -> float:
+        ok = self.usable
+        return float(np.median(self.boxes[ok if ok.any() else slice(None), 3]))
+
+    def image_motion(self, fps: float) -> dict:
+        """Direction across the image and growth (toward the camera) over the usable frames."""
+        ok = self.usable if self.usable.sum() >= 2 else np.ones(len(self.frames), bool)
+        t = self.frames[ok] / fps
+        foot = self.boxes[ok, 0] + self.boxes[ok, 2] / 2, self.boxes[ok, 1] + self.boxes[ok, 3]
+        vx, vy, vh = ((np.polyfit(t, v, 1)[0] if np.ptp(t) > 0 else 0.0)
+                      for v in (foot[0], foot[1], self.boxes[ok, 3]))
+        return {"direction": "left to right" if vx >= 0 else "right to left",
+                "speed_px_s": [round(float(vx), 2), round(float(vy), 2)],
+                "height_change_per_s": round(float(vh / max(self.pixel_height, 1)), 4),
+                "heights_per_s": round(float(np.hypot(vx, vy) / max(self.pixel_height, 1)), 3)}
+
+    def record(self, fps: float) -> dict:
+        return {"id": self.id, "first_frame": int(self.frames[0]), "last_frame": int(self.frames[-1]),
+                "usable_frames": int(self.usable.sum()), "pixel_height": round(self.pixel_height, 1),
+                "hog_share": round(self.hog_share, 3), "image_motion": self.image_motion(fps),
+                "frames": [{"frame": int(f), "box": [round(float(v), 1) for v in b],
+                            "foot": [round(float(b[0] + b[2] / 2), 1), round(float(b[1] + b[3]), 1)],
+                            "velocity_px_s": [round(float(v), 1) for v in vel], "flags": fl}
+                           for f, b, vel, fl in zip(self.frames, self.boxes, self.velocity, self.flags)]}
+
+
+@dataclass
+class People:
+    """Everyone found in a video, and what is needed to hand one of them to the tracker."""
+
+    source: str
+    fps: float
+    size: tuple[int, int]
+    n_frames: int
+    scale: float
+    people: list[Person]
+    lighting_frames: list[int]
+    ground: tuple[float, float]  # height = a + b * foot row (full-size pixels)
+    sheet_frames: list[tuple[int, np.ndarray]] = field(default_factory=list, repr=False)
+
+    def ids(self) -> list[int]:
+        return [p.id for p in self.people]
+
+    def person(self, person_id: int) -> Person:
+        for p in self.people:
+            if p.id == person_id:
+                return p
+        raise ValueError(f"person_id {person_id} is not one of {self.ids()}")
+
+    def default_person(self) -> Person:
+        """The person with the most usable frames."""
+        if not self.people:
+            raise DualgaitInputError(self.source, "no person found in the video")
+        return max(self.people, key=lambda p: (int(p.usable.sum()), -p.id))
+
+    def person_in(self, roi: tuple[float, float, float, float]) -> Person:
+        """The person inside ``roi`` (x, y, w, h) in the earliest usable frame, most inside first."""
+        x, y, w, h = roi
+        if not (w > 0 and h > 0):
+            raise ValueError(f"roi needs a positive width and height, not {roi}")
+        best = None
+        for p in self.people:
+            ok = np.flatnonzero(p.usable)
+            if not len(ok):
+                continue
+            b = p.boxes[ok]
+            ix = np.clip(np.minimum(b[:, 0] + b[:, 2], x + w) - np.maximum(b[:, 0], x), 0, None)
+            iy = np.clip(np.minimum(b[:, 1] + b[:, 3], y + h) - np.maximum(b[:, 1], y), 0, None)
+            inside = ix * iy / (b[:, 2] * b[:, 3])
+            hits = np.flatnonzero(inside >= 0.5)
+            if len(hits):
+                key = (int(p.frames[ok[hits[0]]]), -float(inside[hits[0]]))
+                best = min(best, (key, p.id), key=lambda k: k[0]) if best else (key, p.id)
+        if best is None:
+            raise DualgaitInputError(self.source, f"no person in the region {x:g} {y:g} {w:g} {h:g}")
+        return self.person(best[1])
+
+    def observation(self, person_id: int) -> Observation:
+        """One person's silhouettes from their first to last frame, in a window that follows them.
+
+        The window's size is fixed (the person's largest usable box with a
+        margin); each silhouette is placed with its feet at the same spot,
+        so the uncalibrated tracker crops it by its extent as usual. Flagged
+        frames are empty and carry the reason.
+        """
+        p = self.person(person_id)
+        ok = p.usable
+        ref = p.boxes[ok] if ok.any() else p.boxes
+        wh, ww = int(np.ceil(ref[:, 3].max() * 1.25)) + 8, int(np.ceil(max(ref[:, 2].max(),
+                                                                            0.8 * ref[:, 3].max()) * 1.4)) + 8
+        masks = np.zeros((len(p.frames), wh, ww), dtype=bool)
+        flags: dict[int, str] = {}
+        for i, (box, crop) in enumerate(zip(p.boxes, p.masks)):
+            if p.flags[i] or crop is None:
+                flags[i] = "; ".join(p.flags[i]) or "no silhouette"
+                continue
+            bw, bh = max(1, round(box[2])), max(1, round(box[3]))
+            full = cv2.resize(crop.astype(np.uint8) * 255, (bw, bh), interpolation=cv2.INTER_LINEAR) > 127
+            x0, y0 = ww // 2 - bw // 2, wh - 4 - bh
+            sy, sx = max(0, -y0), max(0, -x0)
+            ey, ex = min(bh, wh - y0), min(bw, ww - x0)
+            masks[i, y0 + sy:y0 + ey, x0 + sx:x0 + ex] = full[sy:ey, sx:ex]
+            if (why := check_silhouette(masks[i])) is not None:
+                flags[i] = why
+        return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})")
+
+    def to_json(self) -> dict:
+        return {"video": self.source, "fps": self.fps, "size": list(self.size),
+                "n_frames": self.n_frames, "lighting_frames": self.lighting_frames,
+                "ground": {"height_px": "a + b * foot_row", "a": round(self.ground[0], 3),
+                           "b": round(self.ground[1], 5)},
+                "people": [p.record(self.fps) for p in self.people]}
+
+    def save(self, out: str | os.PathLike) -> None:
+        """``people.json`` and the contact sheet ``people.png`` into folder ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "people.json", json.dumps(self.to_json(), indent=1) + "\n")
+        atomic_imwrite(out / "people.png", contact_sheet(self))
+
+
+def _joined_parts(stats: np.ndarray, s: PeopleSettings) -> np.ndarray:
+    """Group label of each part: parts one above the other, or side by side and touching, join."""
+    n = len(stats)
+    x, y, w, h = (stats[:, k].astype(float) for k in range(4))
+    ox = np.minimum(x[:, None] + w[:, None], x + w) - np.maximum(x[:, None], x)  # column overlap
+    oy = np.minimum(y[:, None] + h[:, None], y + h) - np.maximum(y[:, None], y)  # row overlap
+    tall = np.maximum(h[:, None], h)
+    above = (ox >= s.join_overlap * np.minimum(w[:, None], w)) & (-oy <= s.join_gap * tall)
+    beside = (-ox <= s.side_gap_px) & (oy >= 0.6 * np.minimum(h[:, None], h))
+    link = above | beside
+    group = np.arange(n)
+    for _ in range(n):  # label propagation: a part takes the smallest label it touches
+        new = np.where(link, group[None, :], n).min(axis=1)
+        new = np.minimum(new, group)
+        if np.array_equal(new, group):
+            break
+        group = new
+    return group
+
+
+def candidates(foreground: np.ndarray, s: PeopleSettings) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Person-sized foreground regions of a working-size mask: (box x, y, w, h; its mask crop)."""
+    k3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    m = cv2.morphologyEx(foreground.astype(np.uint8), cv2.MORPH_OPEN, k3)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= s.min_area * m.size / 4) + 1
+    if not len(keep):
+        return []
+    group = _joined_parts(stats[keep, :4], s)
+    out = []
+    for g in np.unique(group):
+        members = keep[group == g]
+        st = stats[members]
+        if st[:, cv2.CC_STAT_AREA].sum() < s.min_area * m.size:
+            continue
+        x0, y0 = st[:, 0].min(), st[:, 1].min()
+        x1, y1 = (st[:, 0] + st[:, 2]).max(), (st[:, 1] + st[:, 3]).max()
+        if y1 - y0 < s.min_height * m.shape[0]:
+            continue
+        crop = np.isin(labels[y0:y1, x0:x1], members)
+        out.append((np.array([x0, y0, x1 - x0, y1 - y0], float), crop))
+    return out
+
+
+def _hog() -> cv2.HOGDescriptor:
+    hog = cv2.HOGDescriptor()
+    hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    return hog
+
+
+def hog_finds_person(hog: cv2.HOGDescriptor, crop: np.ndarray) -> bool:
+    """Whether OpenCV's HOG people detector finds a person in a crop scaled to 160 rows."""
+    scale = 160 / crop.shape[0]
+    img = cv2.resize(crop, (max(64, round(crop.shape[1] * scale)), 160))
+    img = cv2.copyMakeBorder(img, 0, 0, 16, 16, cv2.BORDER_REPLICATE)
+    rects, _ = hog.detectMultiScale(img, winStride=(8, 8), padding=(8, 8), scale=1.05, hitThreshold=0)
+    return len(rects) > 0
+
+
+def _full_crop(frame: np.ndarray, box: np.ndarray, margin: float = 0.15) -> np.ndarray:
+    x, y, w, h = box
+    m = margin * h
+    x0, y0 = int(max(0, x - m)), int(max(0, y - m))
+    x1, y1 = int(min(frame.shape[1], x + w + m)), int(min(frame.shape[0], y + h + m))
+    return frame[y0:max(y1, y0 + 2), x0:max(x1, x0 + 2)].copy()
+
+
+def fit_ground(bottoms: np.ndarray, heights: np.ndarray, image_height: int) -> tuple[float, float]:
+    """Height against foot row, a + b * row, by a trimmed least-squares line (constant if rows vary little)."""
+    if len(heights) == 0:
+        return 0.0, 0.0
+    keep = np.ones(len(heights), bool)
+    a, b = float(np.median(heights)), 0.0
+    for _ in range(4):
+        if np.ptp(bottoms[keep]) < 0.1 * image_height or keep.sum() < 10:
+            a, b = float(np.median(heights[keep])), 0.0
+        else:
+            b, a = np.polyfit(bottoms[keep], heights[keep], 1)
+            b = max(float(b), 0.0)  # nearer the camera (lower in the image) is never smaller
+            a = float(a)
+        ratio = heights / np.maximum(a + b * bottoms, 1.0)
+        keep = np.abs(np.log(ratio)) < 0.3
+        if keep.sum() < 3:
+            break
+    return a, b
+
+
+def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettings(),
+                fps: float | None = None, progress: bool = True) -> People:
+    """Everyone who walks through a static-camera video, each under one identity."""
+    from tqdm import tqdm
+
+    s = settings
+    pre = prepass(path, s.background, fps)
+    scale = pre.scale
+    work = pre.background.shape[1::-1]
+    bg = BackgroundModel(pre.background, s.background)
+    mot = MultiPersonTracker(pre.fps, s.association)
+    hog = _hog()
+    crop_every = max(1, round(s.crop_every_s * pre.fps))
+    sheet_at = set(np.linspace(0, max(pre.n_frames - 1, 0), s.sheet_frames + 2).round().astype(int)[1:-1])
+    det_masks: list[list[np.ndarray]] = []
+    det_crops: dict[tuple[int, int], np.ndarray] = {}
+    lighting, sheet, n = [], [], 0
+    for n, frame in enumerate(tqdm(video_frames(path), total=pre.n_frames, disable=not progress,
+                                   desc="people", unit="frame")):
+        small = cv2.resize(frame, work, interpolation=cv2.INTER_AREA) if scale < 1 else frame
+        foreground, lit = bg.apply(small)
+        found = [] if lit else candidates(foreground, s)
+        boxes = np.array([b for b, _ in found]).reshape(-1, 4)
+        hists = np.array([colour_histogram(small[int(b[1]):int(b[1] + b[3]), int(b[0]):int(b[0] + b[2])], c)
+                          for b, c in found]).reshape(len(found), HIST_SIZE)
+        edge = ((boxes[:, 0] <= s.edge_px) | (boxes[:, 1] <= s.edge_px)
+                | (boxes[:, 0] + boxes[:, 2] >= work[0] - s.edge_px)
+                | (boxes[:, 1] + boxes[:, 3] >= work[1] - s.edge_px))
+        flags = [[FLAG_EDGE] if e else [] for e in edge]
+        if lit:
+            lighting.append(n)
+        mot.step(n, boxes / scale, hists, flags, [FLAG_LIGHTING] if lit else None)
+        det_masks.append([c for _, c in found])
+        if n % crop_every == 0:
+            for j, (b, _) in enumerate(found):
+                det_crops[n, j] = _full_crop(frame, b / scale)
+        if n in sheet_at:
+            sheet.append((n, small.copy()))
+    tracks = mot.tracks()
+    h_full = pre.size[1]
+    clean = [(np.array([b[1] + b[3] for b, fl in zip(t.boxes, t.flags) if not fl]),
+              np.array([b[3] for b, fl in zip(t.boxes, t.flags) if not fl])) for t in tracks]
+    walkers = [i for i, t in enumerate(tracks) if _walked(t) >= s.min_walk]
+    ground = fit_ground(np.concatenate([clean[i][0] for i in walkers] or [np.zeros(0)]),
+                        np.concatenate([clean[i][1] for i in walkers] or [np.zeros(0)]), h_full)
+    people = []
+    for t, (_, _) in zip(tracks, clean):
+        person = _confirm(t, ground, det_masks, det_crops, hog, pre.fps, s)
+        if person is not None:
+            people.append(person)
+    for new_id, p in enumerate(people, start=1):
+        p.id = new_id
+    return People(str(path), pre.fps, pre.size, max(n + 1, pre.n_frames), scale, people, lighting,
+                  ground, sheet)
+
+
+def _walked(t: Track) -> float:
+    """How far (in its median height) a track's feet moved between its first and last clean frames."""
+    ok = [i for i, fl in enumerate(t.flags) if not fl]
+    if len(ok) < 2:
+        return 0.0
+    b = np.array(t.boxes)[ok]
+    foot = np.c_[b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3]]
+    return float(np.linalg.norm(foot[-3:].mean(0) - foot[:3].mean(0)) / np.median(b[:, 3]))
+
+
+def _confirm(t: Track, ground: tuple[float, float], det_masks, det_crops, hog, fps: float,
+             s: PeopleSettings) -> Person | None:
+    """A followed track as a Person, or None if it is not one (too short, not upright, wrong size, still)."""
+    if len(t.frames) < s.min_seconds * fps:
+        return None
+    boxes = np.array(t.boxes)
+    flags = [list(f) for f in t.flags]
+    expected = np.maximum(ground[0] + ground[1] * (boxes[:, 1] + boxes[:, 3]), 1.0)
+    ratio = boxes[:, 3] / expected if ground[0] > 0 else np.ones(len(boxes))
+    aspect = boxes[:, 3] / np.maximum(boxes[:, 2], 1)
+    for i, f in enumerate(flags):
+        lo, hi = s.size_range
+        if not f and (not lo <= ratio[i] <= hi or aspect[i] < s.min_aspect * 0.9):
+            f.append(FLAG_SIZE)
+    seen = np.array([d >= 0 for d in t.detections])
+    if seen.sum() < s.min_seconds * fps * 0.5:
+        return None
+    lo, hi = s.person_size_range
+    if not (lo <= np.median(ratio[seen]) <= hi and np.median(aspect[seen]) >= s.min_aspect):
+        return None
+    crops = [det_crops[f, d] for f, d, fl in zip(t.frames, t.detections, t.flags)
+             if d >= 0 and (f, d) in det_crops and FLAG_MERGED not in fl]
+    tries = crops[:: max(1, len(crops) // 6)][:6]
+    hog_share = float(np.mean([hog_finds_person(hog, c) for c in tries])) if tries else 0.0
+    if _walked(t) < s.min_walk and hog_share < s.min_hog:
+        return None
+    masks = [det_masks[f][d] if d >= 0 else None for f, d in zip(t.frames, t.detections)]
+    return Person(t.id, np.array(t.frames), boxes, np.array(t.velocity), flags, hog_share,
+                  crops, masks)
+
+
+def _label(img: np.ndarray, text: str, org: tuple[int, int], colour) -> None:
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 4, cv2.LINE_AA)
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
+
+
+def _colour(pid: int) -> tuple[int, int, int]:
+    hue = np.uint8([[[(pid * 47) % 180, 220, 255]]])
+    return tuple(int(v) for v in cv2.cvtColor(hue, cv2.COLOR_HSV2BGR)[0, 0])
+
+
+def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.ndarray:
+    """Frames with each person's id on their box, then a strip of crops per person."""
+    tiles = []
+    for n, img in people.sheet_frames:
+        img = img.copy()
+        for p in people.people:
+            hit = np.flatnonzero(p.frames == n)
+            if len(hit):
+                x, y, w, h = (p.boxes[hit[0]] * people.scale).astype(int)
+                cv2.rectangle(img, (x, y), (x + w, y + h), _colour(p.id), 2)
+                _label(img, str(p.id), (x, max(14, y - 4)), _colour(p.id))
+        _label(img, f"frame {n}", (6, 20), (255, 255, 255))
+        tiles.append(img)
+    width = sum(t.shape[1] for t in tiles[:2]) if tiles else 640
+    rows = [np.hstack(tiles[i:i + 2]) if len(tiles[i:i + 2]) == 2 else
+            np.hstack([tiles[i], np.zeros_like(tiles[i])]) for i in range(0, len(tiles), 2)]
+    for p in people.people:
+        row = np.full((crop_height + 28, width, 3), 40, np.uint8)
+        _label(row, f"person {p.id}: frames {p.frames[0]}-{p.frames[-1]}, {int(p.usable.sum())} usable, "
+               f"{p.pixel_height:.0f} px, {p.image_motion(people.fps)['direction']}", (6, 20), _colour(p.id))
+        x = 6
+        for c in p.crops[:: max(1, len(p.crops) // strip)][:strip]:
+            c = cv2.resize(c, (max(1, round(c.shape[1] * crop_height / c.shape[0])), crop_height))
+            if x + c.shape[1] > width:
+                break
+            row[26:26 + crop_height, x:x + c.shape[1]] = c
+            x += c.shape[1] + 6
+        rows.append(row)
+    if not rows:
+        rows = [np.full((60, width, 3), 40, np.uint8)]
+        _label(rows[0], "no people found", (6, 36), (255, 255, 255))
+    return np.vstack(rows)
