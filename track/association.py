@@ -170,7 +170,15 @@ class MultiPersonTracker:
             boxes, hists, flags = boxes[:0], hists[:0], []
         pred = np.array([t.box() for t in self.active_]).reshape(-1, 4)
         cover = covered(pred, boxes) if len(pred) and len(boxes) else np.zeros((len(pred), len(boxes)))
-        multi = (cover >= s.merge_cover).sum(axis=0) >= 2  # detections holding two people
+        # detections holding two established people of about the same size (a reflection or a
+        # fragment below someone is not a second person)
+        held = cover >= s.merge_cover
+        sizes = np.array([t.x[3] for t in self.active_])
+        established = np.array([t.hits >= s.min_hits for t in self.active_], bool)
+        multi = np.zeros(len(boxes), bool)
+        for j in np.flatnonzero(held.sum(axis=0) >= 2):
+            h = sizes[held[:, j] & established]
+            multi[j] = len(h) >= 2 and np.sort(h)[-2] >= 0.6 * h.max()
         cost = self.costs(boxes, hists)
         rows, cols = (linear_sum_assignment(np.where(np.isinf(cost), 1e6, cost))
                       if cost.size else (np.zeros(0, int), np.zeros(0, int)))

@@ -264,19 +264,24 @@ def _full_crop(frame: np.ndarray, box: np.ndarray, margin: float = 0.15) -> np.n
     return frame[y0:max(y1, y0 + 2), x0:max(x1, x0 + 2)].copy()
 
 
-def fit_ground(bottoms: np.ndarray, heights: np.ndarray, image_height: int) -> tuple[float, float]:
-    """Height against foot row, a + b * row, by a trimmed least-squares line (constant if rows vary little)."""
+def fit_ground(bottoms: np.ndarray, heights: np.ndarray, image_height: int,
+               n_people: int) -> tuple[float, float]:
+    """Height against foot row, a + b * row, by a trimmed least-squares line.
+
+    With fewer than three people, or feet over less than a tenth of the
+    image's rows, the line is flat (the median height).
+    """
     if len(heights) == 0:
         return 0.0, 0.0
     keep = np.ones(len(heights), bool)
     a, b = float(np.median(heights)), 0.0
     for _ in range(4):
-        if np.ptp(bottoms[keep]) < 0.1 * image_height or keep.sum() < 10:
+        if np.ptp(bottoms[keep]) < 0.1 * image_height or keep.sum() < 10 or n_people < 3:
             a, b = float(np.median(heights[keep])), 0.0
         else:
-            b, a = np.polyfit(bottoms[keep], heights[keep], 1)
-            b = max(float(b), 0.0)  # nearer the camera (lower in the image) is never smaller
-            a = float(a)
+            b, a = (float(v) for v in np.polyfit(bottoms[keep], heights[keep], 1))
+            if b < 0:  # nearer the camera (lower in the image) is never smaller
+                a, b = float(np.median(heights[keep])), 0.0
         ratio = heights / np.maximum(a + b * bottoms, 1.0)
         keep = np.abs(np.log(ratio)) < 0.3
         if keep.sum() < 3:
@@ -328,7 +333,8 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
               np.array([b[3] for b, fl in zip(t.boxes, t.flags) if not fl])) for t in tracks]
     walkers = [i for i, t in enumerate(tracks) if _walked(t) >= s.min_walk]
     ground = fit_ground(np.concatenate([clean[i][0] for i in walkers] or [np.zeros(0)]),
-                        np.concatenate([clean[i][1] for i in walkers] or [np.zeros(0)]), h_full)
+                        np.concatenate([clean[i][1] for i in walkers] or [np.zeros(0)]), h_full,
+                        len(walkers))
     people = []
     for t, (_, _) in zip(tracks, clean):
         person = _confirm(t, ground, det_masks, det_crops, hog, pre.fps, s)
@@ -423,3 +429,25 @@ def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.n
         rows = [np.full((60, width, 3), 40, np.uint8)]
         _label(rows[0], "no people found", (6, 36), (255, 255, 255))
     return np.vstack(rows)
+
+
+def select_people(people: People, person_id: int | None = None,
+                  roi: tuple[float, float, float, float] | None = None,
+                  all_people: bool = False) -> list[Person]:
+    """Whom to track: one by id, the one in ``roi``, everyone with usable frames, or by default
+    the person with the most usable frames."""
+    if sum(v is not None and v is not False for v in (person_id, roi, all_people or None)) > 1:
+        raise ValueError("give at most one of person_id, roi and all_people")
+    if not people.people:
+        raise DualgaitInputError(people.source, "no person found in the video")
+    if all_people:
+        return [p for p in people.people if p.usable.any()]
+    if person_id is not None:
+        try:
+            return [people.person(person_id)]
+        except ValueError:
+            raise DualgaitInputError(people.source, f"no person {person_id} (people: "
+                                     f"{', '.join(map(str, people.ids()))})") from None
+    if roi is not None:
+        return [people.person_in(roi)]
+    return [people.default_person()]

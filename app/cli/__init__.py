@@ -27,6 +27,7 @@ def _get_parser() -> argparse.ArgumentParser:
     from dualgait.cli import fit as fit_cli
     from dualgait.cli import lowerbound as lowerbound_cli
     from dualgait.cli import motions as motions_cli
+    from dualgait.cli import people as people_cli
     from dualgait.cli import render as render_cli
     from dualgait.cli import track as track_cli
 
@@ -39,6 +40,7 @@ def _get_parser() -> argparse.ArgumentParser:
     render_cli.add_parser(sub)
     fit_cli.add_parser(sub)
     lowerbound_cli.add_parser(sub)
+    people_cli.add_parser(sub)
     track_cli.add_parser(sub)
     evaluate_cli.add_parser(sub)
     demo.add_parser(sub)

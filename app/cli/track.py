@@ -32,7 +32,70 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_people_arguments(p)
     p.set_defaults(run=run_track)
+
+
+def add_people_arguments(p: argparse.ArgumentParser) -> None:
+    """--person, --all-people, --roi: whom of a video's people to track (see `dualgait people`)."""
+    g = p.add_argument_group("people in a video", "a video's people are found and followed as by "
+                             "`dualgait people`; by default the person with the most usable frames "
+                             "is tracked")
+    who = g.add_mutually_exclusive_group()
+    who.add_argument("--person", type=int, default=None, metavar="ID",
+                     help="track this person (an id of `dualgait people`)")
+    who.add_argument("--all-people", action="store_true",
+                     help="track everyone: one result folder person_ID per person under --out, with "
+                     "people.json beside them")
+    who.add_argument("--roi", type=float, nargs=4, default=None, metavar=("X", "Y", "W", "H"),
+                     help="track the person inside this region (pixels) in their first usable frame")
+
+
+def run_people_track(args: argparse.Namespace, model, tracker_for) -> int:
+    """``track`` on a video: find its people, track the chosen ones, one result folder each."""
+    import numpy as np
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.io import atomic_write_text
+    from dualgait.track.people import find_people, select_people
+
+    out = Path(args.out)
+    people = find_people(args.input, fps=args.fps, progress=not args.quiet)
+    roi = tuple(args.roi) if args.roi else None
+    if roi is not None and not (roi[2] > 0 and roi[3] > 0 and all(map(math.isfinite, roi))):
+        raise DualgaitInputError(None, "--roi needs finite X Y and a positive W H")
+    chosen = select_people(people, args.person, roi, args.all_people)
+    if args.person is None and roi is None and not args.all_people:
+        print(f"tracking person {chosen[0].id} of {len(people.people)} (the most usable frames; "
+              "see `dualgait people`, choose with --person ID)")
+    if args.all_people:
+        out.mkdir(parents=True, exist_ok=True)
+    for person in chosen:
+        obs = people.observation(person.id)
+        where = out / f"person_{person.id}" if args.all_people else out
+        if obs.valid.sum() < 2:
+            print(f"person {person.id}: fewer than 2 usable frames, not tracked")
+            continue
+        tracker = tracker_for()
+        t0 = time.perf_counter()
+        result = tracker.track(model, obs, np.random.default_rng(args.seed), progress=not args.quiet)
+        secs = time.perf_counter() - t0
+        record = person.record(people.fps)
+        result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed, "camera": None,
+                            "seconds": round(secs, 3), "video": str(Path(args.input).resolve()),
+                            "person": person.id, "first_frame": record["first_frame"],
+                            "image_motion": record["image_motion"]})
+        write_result_folder(result, where, obs.masks, tracker.trace_)
+        reasons: dict[str, int] = {}
+        for why in obs.flags.values():
+            reasons[why] = reasons.get(why, 0) + 1
+        bridged = ", ".join(f"{n} {why}" for why, n in sorted(reasons.items(), key=lambda kv: -kv[1]))
+        print(f"{where}: person {person.id}, video frames {record['first_frame']}-{record['last_frame']} "
+              f"({int(result.valid.sum())} of {result.n_frames} used{'; bridged: ' + bridged if bridged else ''}) "
+              f"in {secs:.1f} s")
+    if args.all_people:
+        import json
+        atomic_write_text(out / "people.json", json.dumps(people.to_json(), indent=1) + "\n")
+    return 0
 
 
 
@@ -53,10 +116,19 @@ def run_track(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise DualgaitInputError(out, "--out exists and is not a folder")
+    from dualgait.track.observe import VIDEO_SUFFIXES
+    is_video = Path(args.input).suffix.lower() in VIDEO_SUFFIXES and not Path(args.input).is_dir()
+    if (not is_video or args.camera) and (args.person is not None or args.all_people or args.roi):
+        raise DualgaitInputError(args.input, "--person, --all-people and --roi need a video input "
+                                 "and no --camera")
+    init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
+    if is_video and args.camera is None:
+        model = load_model(args.model)
+        return run_people_track(args, model, lambda: GaitTracker(args.algorithm,
+                                                                 n_particles=args.particles, **init))
     model = load_model(args.model)
     obs = load_observation(args.input, args.fps, args.subtractor)
     camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
-    init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
     tracker = GaitTracker(args.algorithm, n_particles=args.particles, **init)
     t0 = time.perf_counter()
     result = tracker.track(model, obs, np.random.default_rng(args.seed), camera=camera,
