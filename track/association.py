@@ -59,7 +59,8 @@ def bhattacharyya(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _kalman_matrices(dt: float) -> tuple[np.ndarray, np.ndarray]:
     F = np.eye(8)
-    F[:4, 4:] = np.eye(4) * dt
+    F[:2, 4:6] = np.eye(2) * dt  # the position moves; the size is a random walk (no rate)
+    F[6:, 6:] = 0
     H = np.eye(4, 8)
     return F, H
 
@@ -73,7 +74,8 @@ class Track:
     P: np.ndarray  # (8, 8)
     hist: np.ndarray
     hits: int = 1
-    missed: int = 0
+    missed: int = 0  # frames not found at all (dropped after max_missed_s)
+    unseen: int = 0  # frames without a measurement (not found, or merged): the gate widens
     frames: list[int] = field(default_factory=list)
     boxes: list[np.ndarray] = field(default_factory=list)  # (x, y, w, h) full-size pixels
     velocity: list[np.ndarray] = field(default_factory=list)  # (vx, vy, vh) pixels per second
@@ -151,7 +153,7 @@ class MultiPersonTracker:
         size = np.abs(np.log(boxes[None, :, 3] / h))
         colour = bhattacharyya(np.array([t.hist for t in self.active_]), hists)
         cost = dist + s.size_weight * size + s.colour_weight * colour
-        missed = np.array([t.missed for t in self.active_])[:, None]
+        missed = np.array([t.unseen for t in self.active_])[:, None]
         gated = (dist > s.gate + s.gate_growth * missed) | (cost > s.max_cost)
         return np.where(gated, np.inf, cost)
 
@@ -193,15 +195,17 @@ class MultiPersonTracker:
             if j is not None and multi[j]:
                 self._record(t, frame, -1, [FLAG_MERGED] + list(common or []))
                 t.missed = 0
+                t.unseen += 1
                 claimed.add(j)
                 continue
             if j is None:
                 t.missed += 1
+                t.unseen += 1
                 self._record(t, frame, -1, [FLAG_OCCLUDED] + list(common or []))
                 continue
             self._update(t, boxes[j])
             t.hits += 1
-            t.missed = 0
+            t.missed = t.unseen = 0
             if not flags[j]:
                 t.hist = s.hist_memory * t.hist + (1 - s.hist_memory) * hists[j]
             self._record(t, frame, j, list(flags[j]), boxes[j])

@@ -34,8 +34,8 @@ class BackgroundSettings:
     shadow_threshold: float = 0.5  # MOG2 tau: a shadow keeps at least this share of the brightness
     median_frames: int = 60  # frames spread over the video for the initial background
     registration_side: int = 256  # frames are registered for camera motion at this width
-    registration_gap_s: float = 0.5  # registered frames are this far apart
-    max_camera_shift: float = 0.015  # of the image width per registration gap: above, the camera moves
+    registration_gap_s: float = 0.1  # registered frames are this far apart
+    max_camera_speed: float = 0.03  # of the image width per second: faster, the camera moves
     moving_share: float = 0.3  # the camera moves if this share of the frame pairs shifted
     lighting_jump: float = 0.08  # |log| change of the mean brightness in one frame: a lighting change
     lighting_foreground: float = 0.25  # foreground share of the image that is not people but light
@@ -74,13 +74,24 @@ def working_scale(size: tuple[int, int], max_side: int) -> float:
     return min(1.0, max_side / max(size))
 
 
-def camera_shifts(grays: list[np.ndarray], gap: int) -> np.ndarray:
-    """Translation (pixels) of each frame against the one ``gap`` frames before, by phase correlation."""
+def camera_shifts(grays: list[np.ndarray], gap: int, tiles: int = 3) -> np.ndarray:
+    """Translation (pixels) of each frame against the one ``gap`` frames before.
+
+    Each of ``tiles`` x ``tiles`` tiles is registered by phase correlation and
+    the median taken: a moving camera shifts every tile, people only a few.
+    """
     if len(grays) <= gap:
         return np.zeros((0, 2))
-    window = cv2.createHanningWindow(grays[0].shape[::-1], cv2.CV_32F)
-    return np.array([cv2.phaseCorrelate(grays[i - gap], grays[i], window)[0]
-                     for i in range(gap, len(grays))])
+    h, w = grays[0].shape
+    th, tw = h // tiles, w // tiles
+    window = cv2.createHanningWindow((tw, th), cv2.CV_32F)
+    cells = [(r * th, c * tw) for r in range(tiles) for c in range(tiles)]
+    out = np.empty((len(grays) - gap, 2))
+    for k, i in enumerate(range(gap, len(grays))):
+        a, b = grays[i - gap], grays[i]
+        out[k] = np.median([cv2.phaseCorrelate(a[y:y + th, x:x + tw], b[y:y + th, x:x + tw], window)[0]
+                            for y, x in cells], axis=0)
+    return out
 
 
 def check_static_camera(shifts: np.ndarray, width: int, fps: float, gap: int,
@@ -88,10 +99,10 @@ def check_static_camera(shifts: np.ndarray, width: int, fps: float, gap: int,
     """Refuse, in one line, a video whose background moves between frames."""
     if len(shifts) == 0:
         return
-    size = np.hypot(shifts[:, 0], shifts[:, 1]) / width
-    moving = size > settings.max_camera_shift
+    speed = np.hypot(shifts[:, 0], shifts[:, 1]) / width / (gap / fps)
+    moving = speed > settings.max_camera_speed
     if moving.mean() > settings.moving_share:
-        speed = float(np.median(size[moving])) * 100 / (gap / fps)
+        speed = float(np.median(speed[moving])) * 100
         raise DualgaitInputError(source, f"the camera moves (the background shifts {speed:.0f} % of "
                                  f"the image width per second in {moving.mean():.0%} of the video): "
                                  "the video path needs a static camera; pass a folder of masks made "
@@ -120,17 +131,22 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     reg_scale = settings.registration_side / size[0]
     reg = (settings.registration_side, max(1, round(size[1] * reg_scale)))
     stride = max(1, -(-announced // settings.median_frames))
-    grays, sample, n = [], [], 0
+    grays, sample, at, n = [], [], [], 0
     for n, frame in enumerate(video_frames(path), start=1):
         small = cv2.resize(frame, reg, interpolation=cv2.INTER_AREA)
         grays.append(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32))
         if (n - 1) % stride == 0:
             sample.append(cv2.resize(frame, work, interpolation=cv2.INTER_AREA))
+            at.append(n - 1)
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")
     gap = max(1, round(settings.registration_gap_s * rate))
     check_static_camera(camera_shifts(grays, gap), reg[0], rate, gap, settings, path)
-    background = np.median(np.stack(sample), axis=0).astype(np.uint8)
+    # the background is seeded under the light of the first frames: up to the first sudden change
+    light = np.log(np.array([g.mean() + 1.0 for g in grays]))
+    jumps = np.flatnonzero(np.abs(np.diff(light)) > settings.lighting_jump)
+    first = [im for im, i in zip(sample, at) if not len(jumps) or i <= jumps[0]]
+    background = np.median(np.stack(first if len(first) >= 3 else sample), axis=0).astype(np.uint8)
     return Prepass(max(n, announced), float(rate), size, scale, background)
 
 

@@ -1,0 +1,225 @@
+"""People in real scenes: foreground, a moving camera refused, identities, `dualgait people`, track --person."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from dualgait.cli import main
+from dualgait.render.errors import DualgaitInputError
+from dualgait.track.association import FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
+from dualgait.track.observe import from_folder
+from dualgait.track.people import find_people, select_people
+
+W, H, FPS = 480, 320, 20
+
+
+def _scene(rng, w=W, h=H):
+    """A static textured scene: blurred noise with a few edges, like a street."""
+    img = cv2.GaussianBlur(rng.integers(60, 190, (h, w, 3), dtype=np.uint8), (15, 15), 0)
+    cv2.rectangle(img, (0, 0), (w, h // 4), (150, 120, 90), -1)  # a wall
+    for x in range(20, w, 60):
+        cv2.rectangle(img, (x, 10), (x + 25, h // 4 - 10), (60, 70, 80), -1)  # its windows
+    return img
+
+
+def _walker(img, x, foot, height, phase, colour):
+    """A person-like figure: head, torso and two swinging legs, ``height`` pixels tall."""
+    x, foot, h = int(x), int(foot), height
+    head = max(2, h // 14)
+    hip = foot - int(0.47 * h)
+    cv2.circle(img, (x, foot - h + head), head, colour, -1)
+    cv2.rectangle(img, (x - h // 10, foot - h + 2 * head), (x + h // 10, hip), colour, -1)
+    swing = int(0.22 * h * np.sin(phase))
+    for s in (swing, -swing):
+        cv2.line(img, (x, hip), (x + s, foot), colour, max(2, h // 12))
+
+
+def _write(path, frames, fps=FPS):
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, frames[0].shape[1::-1])
+    for f in frames:
+        writer.write(f)
+    writer.release()
+    return path
+
+
+def _crossing(tmp_path, n=90, lighting_at=None):
+    """Two walkers crossing in opposite directions, the nearer one in front; optional light change."""
+    rng = np.random.default_rng(0)
+    scene = _scene(rng)
+    frames = []
+    for i in range(n):
+        f = scene.copy()
+        if lighting_at is not None and i >= lighting_at:
+            f = cv2.convertScaleAbs(f, alpha=1.35, beta=10)
+        t = i / n
+        _walker(f, 40 + t * 400, 250, 110, i * 0.6, (40, 40, 200))  # red, left to right, behind
+        _walker(f, 440 - t * 400, 262, 118, i * 0.6 + 1, (200, 80, 30))  # blue, right to left, in front
+        frames.append(f)
+    return _write(tmp_path / "crossing.avi", frames)
+
+
+@pytest.fixture(scope="module")
+def crossing(tmp_path_factory):
+    path = _crossing(tmp_path_factory.mktemp("crossing"))
+    return path, find_people(path, progress=False)
+
+
+def test_two_walkers_keep_their_identities_through_a_crossing(crossing):
+    _, people = crossing
+    assert len(people.people) == 2, [(p.id, p.frames[0], p.frames[-1]) for p in people.people]
+    directions = sorted(p.image_motion(people.fps)["direction"] for p in people.people)
+    assert directions == ["left to right", "right to left"]
+    for p in people.people:
+        foot_x = p.boxes[:, 0] + p.boxes[:, 2] / 2
+        # one identity from one side to the other: it starts and ends where that walker does
+        assert len(p.frames) >= 80 and abs(foot_x[-1] - foot_x[0]) > 300
+        left_to_right = p.image_motion(people.fps)["direction"] == "left to right"
+        assert (foot_x[-1] > foot_x[0]) == left_to_right
+        flagged = [i for i, f in enumerate(p.flags) if FLAG_MERGED in f or FLAG_OCCLUDED in f]
+        # they meet in the middle: those frames are flagged, the rest usable
+        assert flagged and all(25 <= p.frames[i] <= 65 for i in flagged)
+        assert p.usable.sum() >= 60
+        assert 95 <= p.pixel_height <= 130
+
+
+def test_a_person_s_observation_is_their_silhouettes_with_flags(crossing):
+    _, people = crossing
+    p = people.people[0]
+    obs = people.observation(p.id)
+    assert len(obs.masks) == len(p.frames) and obs.fps == pytest.approx(FPS)
+    assert set(obs.flags) == {i for i, f in enumerate(p.flags) if f} | set(obs.flags)
+    ok = obs.valid
+    assert ok.sum() >= 55 and not obs.masks[~ok].any()
+    heights = np.array([np.ptp(np.flatnonzero(m.any(axis=1))) + 1 for m in obs.masks[ok]])
+    assert np.median(heights) == pytest.approx(p.pixel_height, rel=0.1)
+
+
+def test_whom_to_track(crossing):
+    _, people = crossing
+    default = select_people(people)[0]
+    assert default.usable.sum() == max(p.usable.sum() for p in people.people)
+    right = max(people.people, key=lambda p: p.boxes[0, 0])
+    x, y, w, h = right.boxes[np.flatnonzero(right.usable)[0]]
+    assert select_people(people, roi=(x - 10, y - 10, w + 20, h + 20))[0].id == right.id
+    assert len(select_people(people, all_people=True)) == 2
+    with pytest.raises(DualgaitInputError, match="no person 7"):
+        select_people(people, person_id=7)
+    with pytest.raises(DualgaitInputError, match="no person in the region"):
+        people.person_in((0, 0, 20, 20))
+
+
+def test_people_command_writes_json_and_contact_sheet(crossing, tmp_path, capsys):
+    path, _ = crossing
+    assert main(["people", str(path), "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "person 1:" in printed and "person 2:" in printed
+    data = json.loads((tmp_path / "p" / "people.json").read_text())
+    assert [p["id"] for p in data["people"]] == [1, 2]
+    rec = data["people"][0]
+    assert {"first_frame", "last_frame", "usable_frames", "pixel_height", "image_motion"} <= set(rec)
+    assert len(rec["frames"]) == rec["last_frame"] - rec["first_frame"] + 1
+    assert {"box", "flags", "foot", "velocity_px_s"} <= set(rec["frames"][0])
+    sheet = cv2.imread(str(tmp_path / "p" / "people.png"))
+    assert sheet is not None and sheet.shape[0] > H  # frames and one strip per person
+
+
+def test_lighting_change_is_flagged_and_no_person(tmp_path):
+    path = _crossing(tmp_path, lighting_at=30)
+    people = find_people(path, progress=False)
+    assert people.lighting_frames and min(people.lighting_frames) == 30
+    assert len(people.people) == 2  # the lit wall and windows are not people
+    for p in people.people:
+        lit = [f for f, fl in zip(p.frames, p.flags) if any("lighting" in x for x in fl)]
+        assert 30 in lit
+
+
+def test_panning_camera_is_refused_in_one_line_and_masks_still_work(tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    still = _scene(rng, 900, H)
+    frames = []
+    for i in range(60):  # the crop window slides 6 px a frame across the photo; a walker in it
+        f = still[:, i * 6: i * 6 + W].copy()
+        _walker(f, 100 + i * 3, 260, 110, i * 0.6, (40, 40, 200))
+        frames.append(np.ascontiguousarray(f))
+    path = _write(tmp_path / "pan.avi", frames)
+    assert main(["people", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "camera moves" in err and "folder of masks" in err
+    assert not (tmp_path / "out").exists()
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    for i in range(5):  # the same walk, segmented by something else: accepted as a folder
+        m = np.zeros((H, W), np.uint8)
+        _walker(m, 100 + i * 3, 260, 110, i * 0.6, 255)
+        cv2.imwrite(str(masks / f"{i:03d}.png"), m)
+    assert from_folder(masks).valid.all()
+
+
+def test_video_without_people_says_so(tmp_path, capsys, tracking_model):
+    rng = np.random.default_rng(2)
+    scene = _scene(rng)
+    frames = [cv2.add(scene, rng.integers(0, 6, scene.shape, dtype=np.uint8)) for _ in range(40)]
+    path = _write(tmp_path / "empty.avi", frames)
+    assert main(["people", str(path), "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    assert "no person found" in capsys.readouterr().out
+    assert json.loads((tmp_path / "p" / "people.json").read_text())["people"] == []
+    _, model_path = tracking_model
+    assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "t"), "--quiet"]) == 2
+    assert "no person found" in capsys.readouterr().err
+
+
+def test_track_all_people_one_result_each(crossing, tracking_model, tmp_path, capsys):
+    path, people = crossing
+    _, model_path = tracking_model
+    out = tmp_path / "all"
+    assert main(["track", str(model_path), str(path), "--out", str(out), "--all-people",
+                 "--particles", "40", "--algorithm", "alg1", "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["people.json", "person_1", "person_2"]
+    for pid in (1, 2):
+        assert (out / f"person_{pid}" / "result.npz").is_file()
+    assert "person_1" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # one way of choosing at a time
+        main(["track", str(model_path), str(path), "--out", str(out / "x"), "--person", "1",
+              "--roi", "0", "0", "9", "9"])
+
+
+def test_tracker_rejects_a_bad_rate():
+    with pytest.raises(ValueError, match="fps"):
+        MultiPersonTracker(0)
+
+
+@pytest.fixture(scope="module")
+def vtest(shared_data):
+    return find_people(shared_data / "real" / "video" / "vtest.avi", progress=False)
+
+
+# Hand-checked on frames of vtest.avi (full-size pixels, foot point): the same person seen
+# at least 3 s apart, walking through others on the path.
+VTEST_IDENTITIES = []
+
+
+def test_vtest_people_are_on_the_ground_not_the_building(vtest):
+    assert 8 <= len(vtest.people) <= 40
+    assert not vtest.lighting_frames
+    for p in vtest.people:
+        foot = p.boxes[:, 1] + p.boxes[:, 3]
+        cx = p.boxes[:, 0] + p.boxes[:, 2] / 2
+        # the building's facade: feet above its base row, between its corners
+        on_facade = (np.median(foot) < 95) & (310 < np.median(cx) < 600)
+        assert not on_facade, p.id
+        assert 25 <= p.pixel_height <= 180
+
+
+def test_demo_videos(shared_data):
+    video = shared_data / "real" / "video"
+    one = find_people(video / "demo1.mp4", progress=False)
+    assert len(one.people) == 1 and one.people[0].usable.sum() >= 0.4 * one.n_frames
+    assert one.people[0].image_motion(one.fps)["direction"] == "left to right"
+    two = find_people(video / "demo4.mp4", progress=False)
+    assert len(two.people) == 2
+    first, second = sorted(two.people, key=lambda p: p.frames[0])
+    assert first.frames[0] < 40 and second.frames[-1] > 190 and first.frames[-1] < second.frames[-1]
+    assert all(p.usable.sum() >= 40 for p in two.people)
