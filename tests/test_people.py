@@ -196,9 +196,35 @@ def vtest(shared_data):
     return find_people(shared_data / "real" / "video" / "vtest.avi", progress=False)
 
 
-# Hand-checked on frames of vtest.avi (full-size pixels, foot point): the same person seen
-# at least 3 s apart, walking through others on the path.
-VTEST_IDENTITIES = []
+# Hand-checked on frames of vtest.avi (10 fps): the centre (x, y, full-size pixels) of one person in
+# two frames at least 3 s apart, looked at side by side (same clothes, the walk in between); all four
+# pass each other and two people standing at the lamp post between frames 140 and 180.
+VTEST_IDENTITIES = {
+    "white hat, light blue jacket, right to left": [(120, 707, 259), (200, 98, 182)],
+    "brown jacket, jeans, from the lamp post down": [(150, 406, 235), (230, 523, 328)],
+    "striped navy jumper, right to left": [(150, 607, 274), (220, 112, 217)],
+    "black leather jacket, paper in hand, left to right": [(170, 536, 252), (200, 722, 302)],
+}
+
+
+def _who(people, frame, x, y):
+    """The id of the person whose box holds (x, y) in ``frame`` (the nearest centre if several)."""
+    best = None
+    for p in people.people:
+        hit = np.flatnonzero(p.frames == frame)
+        if len(hit):
+            bx, by, bw, bh = p.boxes[hit[0]]
+            if bx - 5 <= x <= bx + bw + 5 and by - 5 <= y <= by + bh + 5:
+                d = np.hypot(bx + bw / 2 - x, by + bh / 2 - y)
+                best = min(best or (d, p.id), (d, p.id))
+    return best and best[1]
+
+
+def test_vtest_hand_checked_identities_survive_crossings(vtest):
+    ids = {name: [_who(vtest, *pt) for pt in pts] for name, pts in VTEST_IDENTITIES.items()}
+    for name, (a, b) in ids.items():
+        assert a is not None and a == b, (name, a, b)
+    assert len({a for a, _ in ids.values()}) == len(ids)  # four people, four identities
 
 
 def test_vtest_people_are_on_the_ground_not_the_building(vtest):

@@ -1,0 +1,127 @@
+"""Benchmark: people detection and association on a real video, against the tracker's own rate.
+
+    python bench/people.py [--video ../shared/data/real/video/vtest.avi] [--model MODEL]
+                           [--particles 300] [--all-people] [--repeats 2]
+
+Times :func:`track.people.find_people` (both passes: camera check and
+background seed, then foreground, candidates, Kalman/Hungarian association
+and person confirmation) on the video at its full size, the best of
+``--repeats`` runs, and the tracker (alg3) on the person with the most usable
+frames, and prints both rates and their ratio: the two share the machine in
+the same run, so the ratio holds when other work slows both. The issue asks
+for >= 30 frames/s of people detection on vtest.avi on 2 cores.
+
+With ``--all-people`` every listed person is tracked and, per person, the
+cadence (steps/min, from the phase's rate: a gait cycle is two steps), the
+median estimated view and the view their image motion suggests are printed.
+The view from image motion assumes view 90 = the walker crossing right to
+left, 270 = left to right, 0 = walking toward the camera, and a focal length
+of about the image width (to turn growth into speed toward the camera); it
+is a sanity check, not ground truth. Without ``--model`` a small model is
+fitted as tests/conftest.py does (8 default gaits x 3 characters).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dualgait.track.people import find_people, select_people  # noqa: E402
+from dualgait.track.tracker import GaitTracker  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def small_model(workdir: Path):
+    from dualgait.assets import default_motions
+    from dualgait.model.fit import fit_dual_model
+    from dualgait.render.characters import default_characters
+    from dualgait.render.dataset import load_training, render_training
+
+    render_training(default_motions()[:8], default_characters()[:3], workdir / "train", workers=2,
+                    progress=False)
+    return fit_dual_model(load_training(workdir / "train"), progress=False)
+
+
+def cadence_steps_min(result) -> float:
+    """Steps per minute from the phase's rate over the used frames (one cycle, 2 pi, is two steps)."""
+    phase = np.unwrap(result.phase)
+    t = np.arange(len(phase)) / result.fps
+    ok = result.valid
+    rate = np.polyfit(t[ok], phase[ok], 1)[0] if ok.sum() >= 2 else np.nan
+    return float(abs(rate) / (2 * np.pi) * 2 * 60)
+
+
+def view_from_image_motion(motion: dict, pixel_height: float, width: int) -> float:
+    """The view (deg) a walker's image motion suggests: lateral from the column, approach from growth."""
+    lateral = -motion["speed_px_s"][0] / pixel_height  # heights/s, positive right to left
+    approach = motion["height_change_per_s"] * width / pixel_height  # heights/s toward the camera
+    return float(np.degrees(np.arctan2(lateral, approach)) % 360)
+
+
+def angle_gap(a: float, b: float) -> float:
+    return float(abs((a - b + 180) % 360 - 180))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--video", default=str(ROOT.parent / "shared" / "data" / "real" / "video" / "vtest.avi"))
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--particles", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--all-people", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    times = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        people = find_people(args.video, progress=False)
+        times.append(time.perf_counter() - t0)
+    people_fps = people.n_frames / min(times)
+    print(f"{args.video}: {people.size[0]}x{people.size[1]}, {people.n_frames} frames, "
+          f"{len(people.people)} people, {len(people.lighting_frames)} lighting-change frames")
+    print(f"people detection + association: {people_fps:.1f} frames/s (best of {args.repeats})")
+
+    from dualgait.model.dual import load_model
+    with tempfile.TemporaryDirectory() as tmp:
+        model = load_model(args.model) if args.model else small_model(Path(tmp))
+    chosen = select_people(people, all_people=args.all_people)
+    rates, rows = [], []
+    for person in chosen:
+        obs = people.observation(person.id)
+        if obs.valid.sum() < 10:
+            continue
+        tracker = GaitTracker("alg3", n_particles=args.particles)
+        t0 = time.perf_counter()
+        result = tracker.track(model, obs, np.random.default_rng(args.seed), progress=False)
+        rates.append(result.n_frames / (time.perf_counter() - t0))
+        motion = person.image_motion(people.fps)
+        view = float(np.degrees(np.angle(np.exp(1j * np.radians(result.view_deg[result.valid]))
+                                         .mean())) % 360)
+        expected = view_from_image_motion(motion, person.pixel_height, people.size[0])
+        rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result), view, expected,
+                     motion["direction"]))
+    tracker_fps = float(np.mean(rates))
+    print(f"tracker (alg3, {args.particles} particles): {tracker_fps:.1f} frames/s")
+    print(f"ratio people / tracker: {people_fps / tracker_fps:.1f}")
+    if args.all_people:
+        print(f"{'id':>3} {'used':>5} {'steps/min':>9} {'view':>6} {'motion':>6} {'gap':>5}  direction")
+        for pid, used, cad, view, exp, direction in rows:
+            print(f"{pid:>3} {used:>5} {cad:>9.1f} {view:>6.0f} {exp:>6.0f} {angle_gap(view, exp):>5.0f}  "
+                  f"{direction}")
+        cads = np.array([r[2] for r in rows])
+        gaps = np.array([angle_gap(r[3], r[4]) for r in rows])
+        print(f"cadence in 70-140 steps/min: {np.mean((cads >= 70) & (cads <= 140)):.0%}; view within "
+              f"30 deg of the image motion: {np.mean(gaps <= 30):.0%}")
+
+
+if __name__ == "__main__":
+    main()
