@@ -24,6 +24,7 @@ fitted as tests/conftest.py does (8 default gaits x 3 characters).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -72,7 +73,9 @@ def angle_gap(a: float, b: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--video", default=str(ROOT.parent / "shared" / "data" / "real" / "video" / "vtest.avi"))
+    data = Path(os.environ.get("DUALGAIT_DATA", ROOT.parent / "shared" / "data"))
+    ap.add_argument("--video", default=str(data / "real" / "video" / "vtest.avi"),
+                    help="default: vtest.avi of $DUALGAIT_DATA or ../shared/data")
     ap.add_argument("--model", default=None)
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=2)

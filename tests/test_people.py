@@ -171,12 +171,12 @@ def test_video_without_people_says_so(tmp_path, capsys, tracking_model):
     assert "no person found" in capsys.readouterr().err
 
 
-def test_track_all_people_one_result_each(crossing, tracking_model, tmp_path, capsys):
-    path, people = crossing
+def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):
+    path = _crossing(tmp_path, n=36)
     _, model_path = tracking_model
     out = tmp_path / "all"
     assert main(["track", str(model_path), str(path), "--out", str(out), "--all-people",
-                 "--particles", "40", "--algorithm", "alg1", "--quiet"]) == 0
+                 "--particles", "20", "--algorithm", "alg1", "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["people.json", "person_1", "person_2"]
     for pid in (1, 2):
         assert (out / f"person_{pid}" / "result.npz").is_file()

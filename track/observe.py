@@ -17,6 +17,7 @@ from typing import Iterable, Iterator
 import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
+from dualgait.track.background import prepass
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
@@ -159,11 +160,15 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     :func:`clean_silhouette` applied. ``threshold`` is the subtractor's
     (MOG2 ``varThreshold``, KNN ``dist2Threshold``); the defaults, above
     OpenCV's, ignore the block noise of compressed video. Frames the file announces but cannot
-    decode (a truncated video) are flagged as missing.
+    decode (a truncated video) are flagged as missing. A moving camera is refused
+    (:func:`track.background.prepass`). For several people, :func:`track.people.find_people`.
     """
     path = Path(path)
     if not path.is_file():
         raise DualgaitInputError(path, "no such video")
+    capture = _open(path)
+    capture.release()
+    prepass(path, fps=fps)  # refuses a moving camera in one line
     capture = _open(path)
     rate = fps or capture.get(cv2.CAP_PROP_FPS) or 30.0
     announced = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
