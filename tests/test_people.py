@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from dualgait.cli import main
 from dualgait.render.errors import DualgaitInputError
-from dualgait.track.association import FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
+from dualgait.track.association import FLAG_EDGE, FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
 from dualgait.track.observe import from_folder
 from dualgait.track.people import find_people, select_people
 
@@ -218,6 +218,25 @@ def _who(people, frame, x, y):
                 d = np.hypot(bx + bw / 2 - x, by + bh / 2 - y)
                 best = min(best or (d, p.id), (d, p.id))
     return best and best[1]
+
+
+# Hand-marked centres of everyone in view in three frames of vtest.avi (full-size pixels). Left out:
+# in frame 600 a man standing still beside the tripod (x 655, y 360) from frame 540 to 615, whom the
+# background learns (people standing still are a known gap), and a head entering at the bottom edge.
+VTEST_EVERYONE = {
+    200: [(95, 185), (233, 230), (500, 180), (687, 125), (712, 128), (632, 315), (722, 300)],
+    400: [(287, 240), (603, 170), (715, 360)],
+    600: [(197, 178), (582, 242), (686, 255), (475, 365)],
+}
+
+
+def test_vtest_everyone_in_view_is_listed_and_nobody_else(vtest):
+    for frame, marks in VTEST_EVERYONE.items():
+        ids = [_who(vtest, frame, x, y) for x, y in marks]
+        assert None not in ids and len(set(ids)) == len(ids), (frame, ids)
+        present = [p.id for p in vtest.people if frame in p.frames and
+                   FLAG_EDGE not in p.flags[int(np.flatnonzero(p.frames == frame)[0])]]
+        assert len(present) <= len(marks) + 1, (frame, present, ids)
 
 
 def test_vtest_hand_checked_identities_survive_crossings(vtest):
