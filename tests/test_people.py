@@ -220,13 +220,13 @@ def _who(people, frame, x, y):
     return best and best[1]
 
 
-# Hand-marked centres of everyone in view in three frames of vtest.avi (full-size pixels). Left out:
-# in frame 600 a man standing still beside the tripod (x 655, y 360) from frame 540 to 615, whom the
-# background learns (people standing still are a known gap), and a head entering at the bottom edge.
+# Hand-marked centres of everyone in view in three frames of vtest.avi (full-size pixels), among them
+# in frame 600 a man standing still beside the tripod (655, 360) from frame 540 to 615; left out: a
+# head entering at the bottom edge.
 VTEST_EVERYONE = {
     200: [(95, 185), (233, 230), (500, 180), (687, 125), (712, 128), (632, 315), (722, 300)],
     400: [(287, 240), (603, 170), (715, 360)],
-    600: [(197, 178), (582, 242), (686, 255), (475, 365)],
+    600: [(197, 178), (582, 242), (686, 255), (475, 365), (655, 360)],
 }
 
 

@@ -29,7 +29,8 @@ class BackgroundSettings:
     """How the background is modelled; sizes are in pixels of the working image."""
 
     max_side: int = 480  # frames are processed at most this large (speed; people stay > 30 px)
-    history: int = 300  # MOG2 history in frames (the learning rate is 1 / history)
+    history_s: float = 100.0  # MOG2 history (the learning rate is 1 / frames of it): someone standing
+    # still for about a tenth of it becomes background
     var_threshold: float = 25.0  # MOG2 squared Mahalanobis distance for foreground
     shadow_threshold: float = 0.5  # MOG2 tau: a shadow keeps at least this share of the brightness
     median_frames: int = 60  # frames spread over the video for the initial background
@@ -153,10 +154,12 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
 class BackgroundModel:
     """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag."""
 
-    def __init__(self, background: np.ndarray, settings: BackgroundSettings = BackgroundSettings()):
+    def __init__(self, background: np.ndarray, fps: float,
+                 settings: BackgroundSettings = BackgroundSettings()):
         self.settings = settings
         self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
-            history=settings.history, varThreshold=settings.var_threshold, detectShadows=True)
+            history=max(50, round(settings.history_s * fps)), varThreshold=settings.var_threshold,
+            detectShadows=True)
         self.subtractor_.setShadowThreshold(settings.shadow_threshold)
         for _ in range(30):
             self.subtractor_.apply(background, learningRate=-1)
