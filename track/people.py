@@ -57,6 +57,21 @@ class PeopleSettings:
     association: AssociationSettings = AssociationSettings()
 
 
+@dataclass(frozen=True)
+class PackedMask:
+    """A boolean crop stored as bits (a long video's silhouettes stay small in memory)."""
+
+    shape: tuple[int, int]
+    bits: np.ndarray
+
+    @classmethod
+    def pack(cls, mask: np.ndarray) -> "PackedMask":
+        return cls(mask.shape, np.packbits(mask, axis=None))
+
+    def unpack(self) -> np.ndarray:
+        return np.unpackbits(self.bits, count=self.shape[0] * self.shape[1]).reshape(self.shape).astype(bool)
+
+
 @dataclass
 class Person:
     """One person's record: frames, full-size boxes (x, y, w, h), flags, image motion."""
@@ -68,7 +83,7 @@ class Person:
     flags: list[list[str]]
     hog_share: float
     crops: list[np.ndarray] = field(default_factory=list, repr=False)  # BGR, for the contact sheet
-    masks: list[np.ndarray | None] = field(default_factory=list, repr=False)  # working-size, per frame
+    masks: list[PackedMask | None] = field(default_factory=list, repr=False)  # working-size, per frame
 
     @property
     def usable(self) -> np.ndarray:
@@ -172,7 +187,8 @@ class People:
                 flags[i] = "; ".join(p.flags[i]) or "no silhouette"
                 continue
             bw, bh = max(1, round(box[2])), max(1, round(box[3]))
-            full = cv2.resize(crop.astype(np.uint8) * 255, (bw, bh), interpolation=cv2.INTER_LINEAR) > 127
+            full = cv2.resize(crop.unpack().astype(np.uint8) * 255, (bw, bh),
+                              interpolation=cv2.INTER_LINEAR) > 127
             x0, y0 = ww // 2 - bw // 2, wh - 4 - bh
             sy, sx = max(0, -y0), max(0, -x0)
             ey, ex = min(bh, wh - y0), min(bw, ww - x0)
@@ -303,7 +319,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     hog = _hog()
     crop_every = max(1, round(s.crop_every_s * pre.fps))
     sheet_at = set(np.linspace(0, max(pre.n_frames - 1, 0), s.sheet_frames + 2).round().astype(int)[1:-1])
-    det_masks: list[list[np.ndarray]] = []
+    det_masks: list[list[PackedMask]] = []
     det_crops: dict[tuple[int, int], np.ndarray] = {}
     lighting, sheet, n = [], [], 0
     for n, frame in enumerate(tqdm(video_frames(path), total=pre.n_frames, disable=not progress,
@@ -321,7 +337,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
         if lit:
             lighting.append(n)
         mot.step(n, boxes / scale, hists, flags, [FLAG_LIGHTING] if lit else None)
-        det_masks.append([c for _, c in found])
+        det_masks.append([PackedMask.pack(c) for _, c in found])
         if n % crop_every == 0:
             for j, (b, _) in enumerate(found):
                 det_crops[n, j] = _full_crop(frame, b / scale)
