@@ -90,7 +90,7 @@ def test_a_person_s_observation_is_their_silhouettes_with_flags(crossing):
     p = people.people[0]
     obs = people.observation(p.id)
     assert len(obs.masks) == len(p.frames) and obs.fps == pytest.approx(FPS)
-    assert set(obs.flags) == {i for i, f in enumerate(p.flags) if f} | set(obs.flags)
+    assert {i for i, f in enumerate(p.flags) if f} <= set(obs.flags)
     ok = obs.valid
     assert ok.sum() >= 55 and not obs.masks[~ok].any()
     heights = np.array([np.ptp(np.flatnonzero(m.any(axis=1))) + 1 for m in obs.masks[ok]])
@@ -121,7 +121,10 @@ def test_people_command_writes_json_and_contact_sheet(crossing, tmp_path, capsys
     rec = data["people"][0]
     assert {"first_frame", "last_frame", "usable_frames", "pixel_height", "image_motion"} <= set(rec)
     assert len(rec["frames"]) == rec["last_frame"] - rec["first_frame"] + 1
-    assert {"box", "flags", "foot", "velocity_px_s"} <= set(rec["frames"][0])
+    assert {"box", "flags", "foot", "velocity_px_s", "height_rate_px_s"} <= set(rec["frames"][0])
+    speeds = [f["velocity_px_s"][0] for f in rec["frames"][10:-10]]
+    direction = rec["image_motion"]["direction"]
+    assert np.median(speeds) * (1 if direction == "left to right" else -1) > 50  # ~90 px/s synthetic
     sheet = cv2.imread(str(tmp_path / "p" / "people.png"))
     assert sheet is not None and sheet.shape[0] > H  # frames and one strip per person
 

@@ -78,7 +78,7 @@ class Track:
     unseen: int = 0  # frames without a measurement (not found, or merged): the gate widens
     frames: list[int] = field(default_factory=list)
     boxes: list[np.ndarray] = field(default_factory=list)  # (x, y, w, h) full-size pixels
-    velocity: list[np.ndarray] = field(default_factory=list)  # (vx, vy, vh) pixels per second
+    velocity: list[np.ndarray] = field(default_factory=list)  # (vx, vy) of the centre and feet, px/s
     flags: list[list[str]] = field(default_factory=list)
     detections: list[int] = field(default_factory=list)  # index of the frame's detection, -1: none
 
@@ -224,7 +224,7 @@ class MultiPersonTracker:
                 box: np.ndarray | None = None) -> None:
         t.frames.append(frame)
         t.boxes.append(t.box() if box is None else np.asarray(box, float))
-        t.velocity.append(t.x[[4, 5, 7]].copy())
+        t.velocity.append(t.x[4:6].copy())
         t.flags.append(flags)
         t.detections.append(detection)
 

@@ -79,7 +79,7 @@ class Person:
     id: int
     frames: np.ndarray  # (n,) video frame numbers, consecutive
     boxes: np.ndarray  # (n, 4)
-    velocity: np.ndarray  # (n, 3) centre column, foot row and height rates, pixels per second
+    velocity: np.ndarray  # (n, 2) centre column and foot row rates (Kalman), pixels per second
     flags: list[list[str]]
     hog_share: float
     crops: list[np.ndarray] = field(default_factory=list, repr=False)  # BGR, for the contact sheet
@@ -112,8 +112,18 @@ class Person:
                 "hog_share": round(self.hog_share, 3), "image_motion": self.image_motion(fps),
                 "frames": [{"frame": int(f), "box": [round(float(v), 1) for v in b],
                             "foot": [round(float(b[0] + b[2] / 2), 1), round(float(b[1] + b[3]), 1)],
-                            "velocity_px_s": [round(float(v), 1) for v in vel], "flags": fl}
-                           for f, b, vel, fl in zip(self.frames, self.boxes, self.velocity, self.flags)]}
+                            "velocity_px_s": [round(float(v), 1) for v in vel],
+                            "height_rate_px_s": round(float(g), 1), "flags": fl}
+                           for f, b, vel, g, fl in zip(self.frames, self.boxes, self.velocity,
+                                                       self.height_rate(fps), self.flags)]}
+
+    def height_rate(self, fps: float, window_s: float = 1.0) -> np.ndarray:
+        """Per frame, the rate (px/s) at which the usable boxes grow (toward the camera) over ~1 s."""
+        ok = self.usable if self.usable.sum() >= 2 else np.ones(len(self.frames), bool)
+        h = np.interp(self.frames, self.frames[ok], self.boxes[ok, 3])
+        k = max(1, round(window_s * fps))
+        smooth = np.convolve(np.pad(h, k, mode="edge"), np.ones(2 * k + 1) / (2 * k + 1), "valid")
+        return np.gradient(smooth) * fps if len(h) > 1 else np.zeros(len(h))
 
 
 @dataclass
@@ -351,11 +361,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     ground = fit_ground(np.concatenate([clean[i][0] for i in walkers] or [np.zeros(0)]),
                         np.concatenate([clean[i][1] for i in walkers] or [np.zeros(0)]), h_full,
                         len(walkers))
-    people = []
-    for t, (_, _) in zip(tracks, clean):
-        person = _confirm(t, ground, det_masks, det_crops, hog, pre.fps, s)
-        if person is not None:
-            people.append(person)
+    people = [p for t in tracks if (p := _confirm(t, ground, det_masks, det_crops, hog, pre.fps, s))]
     for new_id, p in enumerate(people, start=1):
         p.id = new_id
     return People(str(path), pre.fps, pre.size, max(n + 1, pre.n_frames), scale, people, lighting,
@@ -452,7 +458,7 @@ def select_people(people: People, person_id: int | None = None,
                   all_people: bool = False) -> list[Person]:
     """Whom to track: one by id, the one in ``roi``, everyone with usable frames, or by default
     the person with the most usable frames."""
-    if sum(v is not None and v is not False for v in (person_id, roi, all_people or None)) > 1:
+    if (person_id is not None) + (roi is not None) + bool(all_people) > 1:
         raise ValueError("give at most one of person_id, roi and all_people")
     if not people.people:
         raise DualgaitInputError(people.source, "no person found in the video")
