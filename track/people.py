@@ -409,9 +409,9 @@ def _confirm(t: Track, ground: tuple[float, float], det_masks, det_crops, hog, f
                   crops, masks)
 
 
-def _label(img: np.ndarray, text: str, org: tuple[int, int], colour) -> None:
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 4, cv2.LINE_AA)
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
+def _label(img: np.ndarray, text: str, org: tuple[int, int], colour, size: float = 0.6) -> None:
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, size, (0, 0, 0), 4, cv2.LINE_AA)
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, size, colour, 2 if size >= 0.5 else 1, cv2.LINE_AA)
 
 
 def _colour(pid: int) -> tuple[int, int, int]:
@@ -438,7 +438,8 @@ def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.n
     for p in people.people:
         row = np.full((crop_height + 28, width, 3), 40, np.uint8)
         _label(row, f"person {p.id}: frames {p.frames[0]}-{p.frames[-1]}, {int(p.usable.sum())} usable, "
-               f"{p.pixel_height:.0f} px, {p.image_motion(people.fps)['direction']}", (6, 20), _colour(p.id))
+               f"{p.pixel_height:.0f} px, {p.image_motion(people.fps)['direction']}", (6, 20), _colour(p.id),
+               min(0.6, width / 1150))
         x = 6
         for c in p.crops[:: max(1, len(p.crops) // strip)][:strip]:
             c = cv2.resize(c, (max(1, round(c.shape[1] * crop_height / c.shape[0])), crop_height))
