@@ -184,11 +184,12 @@ def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):
     for pid in (1, 2):
         assert (out / f"person_{pid}" / "result.npz").is_file()
     assert "person_1" in capsys.readouterr().out
-    assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "x"), "--person", "9"]) == 2
+    assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "x"), "--person", "9",
+                 "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no person 9 (people: 1, 2)" in err[0]
     assert main(["track", str(model_path), str(out / "person_1" / "silhouettes"), "--out",
-                 str(tmp_path / "x"), "--person", "1"]) == 2
+                 str(tmp_path / "x"), "--person", "1", "--quiet"]) == 2
     assert "need a video input" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
     with pytest.raises(SystemExit):  # one way of choosing at a time

@@ -28,7 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "enables the hip filter, the global motion and ERR-II")
     p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
-                   help="background subtraction for video (default mog2)")
+                   help="background subtraction for a video with --camera (default mog2; "
+                   "without --camera a video's people are found as by `dualgait people`)")
     p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
