@@ -70,6 +70,21 @@ def video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
         capture.release()
 
 
+def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` at ``size`` (width, height): an integer pixel-area step, then bilinear.
+
+    OpenCV's area resampling is fast for integer factors only; this keeps its
+    anti-aliasing at a fraction of the cost of a fractional area resize.
+    """
+    h, w = image.shape[:2]
+    k = int(min(w / size[0], h / size[1]))
+    if k >= 2:
+        image = cv2.resize(image, (w // k, h // k), interpolation=cv2.INTER_AREA)
+    if image.shape[1::-1] == tuple(size):
+        return image
+    return cv2.resize(image, tuple(size), interpolation=cv2.INTER_LINEAR)
+
+
 def working_scale(size: tuple[int, int], max_side: int) -> float:
     """The factor that brings an image of ``size`` (width, height) to at most ``max_side``."""
     return min(1.0, max_side / max(size))
@@ -134,10 +149,10 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     stride = max(1, -(-announced // settings.median_frames))
     grays, sample, at, n = [], [], [], 0
     for n, frame in enumerate(video_frames(path), start=1):
-        small = cv2.resize(frame, reg, interpolation=cv2.INTER_AREA)
+        small = shrink(frame, reg)
         grays.append(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32))
         if (n - 1) % stride == 0:
-            sample.append(cv2.resize(frame, work, interpolation=cv2.INTER_AREA))
+            sample.append(shrink(frame, work))
             at.append(n - 1)
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")

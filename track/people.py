@@ -28,7 +28,8 @@ from dualgait.render.io import atomic_imwrite, atomic_write_text
 from dualgait.track.association import (FLAG_EDGE, FLAG_LIGHTING, FLAG_MERGED, FLAG_SIZE,
                                         AssociationSettings, MultiPersonTracker, Track,
                                         HIST_BINS, colour_histogram)
-from dualgait.track.background import BackgroundModel, BackgroundSettings, prepass, video_frames
+from dualgait.track.background import (BackgroundModel, BackgroundSettings, prepass, shrink,
+                                       video_frames)
 from dualgait.track.observe import Observation, check_silhouette
 
 
@@ -334,7 +335,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     lighting, sheet, n = [], [], 0
     for n, frame in enumerate(tqdm(video_frames(path), total=pre.n_frames, disable=not progress,
                                    desc="people", unit="frame")):
-        small = cv2.resize(frame, work, interpolation=cv2.INTER_AREA) if scale < 1 else frame
+        small = shrink(frame, work) if scale < 1 else frame
         foreground, lit = bg.apply(small)
         found = [] if lit else candidates(foreground, s)
         boxes = np.array([b for b, _ in found]).reshape(-1, 4)
