@@ -1,4 +1,4 @@
-"""People in real scenes: foreground, a moving camera refused, identities, `dualgait people`, track --person."""
+"""People in real scenes: foreground, a moving camera refused, identities, `people`, track --person."""
 
 from __future__ import annotations
 

@@ -25,13 +25,19 @@ import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import atomic_imwrite, atomic_write_text
-from dualgait.track.association import (FLAG_EDGE, FLAG_LIGHTING, FLAG_MERGED, FLAG_SIZE,
-                                        AssociationSettings, MultiPersonTracker, Track,
-                                        HIST_BINS, colour_histogram)
-from dualgait.track.background import (BackgroundModel, BackgroundSettings, prepass, shrink,
-                                       video_frames)
+from dualgait.track.association import (
+    FLAG_EDGE,
+    FLAG_LIGHTING,
+    FLAG_MERGED,
+    FLAG_SIZE,
+    HIST_BINS,
+    AssociationSettings,
+    MultiPersonTracker,
+    Track,
+    colour_histogram,
+)
+from dualgait.track.background import BackgroundModel, BackgroundSettings, prepass, shrink, video_frames
 from dualgait.track.observe import Observation, check_silhouette
-
 
 HIST_SIZE = int(np.prod(HIST_BINS))
 

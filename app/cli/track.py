@@ -90,9 +90,9 @@ def run_people_track(args: argparse.Namespace, model, tracker_for) -> int:
         for why in obs.flags.values():
             reasons[why] = reasons.get(why, 0) + 1
         bridged = ", ".join(f"{n} {why}" for why, n in sorted(reasons.items(), key=lambda kv: -kv[1]))
+        bridged = f"; bridged: {bridged}" if bridged else ""
         print(f"{where}: person {person.id}, video frames {record['first_frame']}-{record['last_frame']} "
-              f"({int(result.valid.sum())} of {result.n_frames} used{'; bridged: ' + bridged if bridged else ''}) "
-              f"in {secs:.1f} s")
+              f"({int(result.valid.sum())} of {result.n_frames} used{bridged}) in {secs:.1f} s")
     if args.all_people:
         import json
         atomic_write_text(out / "people.json", json.dumps(people.to_json(), indent=1) + "\n")
