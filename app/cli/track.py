@@ -69,7 +69,9 @@ def run_people_track(args: argparse.Namespace, model, tracker_for) -> int:
         print(f"tracking person {chosen[0].id} of {len(people.people)} (the most usable frames; "
               "see `dualgait people`, choose with --person ID)")
     if args.all_people:
+        import json
         out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "people.json", json.dumps(people.to_json(), indent=1) + "\n")
     for person in chosen:
         obs = people.observation(person.id)
         where = out / f"person_{person.id}" if args.all_people else out
@@ -93,9 +95,6 @@ def run_people_track(args: argparse.Namespace, model, tracker_for) -> int:
         bridged = f"; bridged: {bridged}" if bridged else ""
         print(f"{where}: person {person.id}, video frames {record['first_frame']}-{record['last_frame']} "
               f"({int(result.valid.sum())} of {result.n_frames} used{bridged}) in {secs:.1f} s")
-    if args.all_people:
-        import json
-        atomic_write_text(out / "people.json", json.dumps(people.to_json(), indent=1) + "\n")
     return 0
 
 
