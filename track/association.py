@@ -58,10 +58,10 @@ def bhattacharyya(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _kalman_matrices(dt: float) -> tuple[np.ndarray, np.ndarray]:
-    F = np.eye(8)
-    F[:2, 4:6] = np.eye(2) * dt  # the position moves; the size is a random walk (no rate)
-    F[6:, 6:] = 0
-    H = np.eye(4, 8)
+    """Constant velocity of the centre column and the feet; width and height as random walks."""
+    F = np.eye(6)
+    F[:2, 4:] = np.eye(2) * dt
+    H = np.eye(4, 6)
     return F, H
 
 
@@ -70,8 +70,8 @@ class Track:
     """One followed person: Kalman state, colour model and the per-frame record."""
 
     id: int
-    x: np.ndarray  # (8,) cx, bottom, w, h and their rates per second
-    P: np.ndarray  # (8, 8)
+    x: np.ndarray  # (6,) centre column, bottom row, width, height; the first two's rates per second
+    P: np.ndarray  # (6, 6)
     hist: np.ndarray
     hits: int = 1
     missed: int = 0  # frames not found at all (dropped after max_missed_s)
@@ -87,10 +87,13 @@ class Track:
         return np.array([cx - w / 2, bottom - h, w, h])
 
 
+# Process noise, in the person's heights per sqrt(second): box position and size, then the speed
+# (a walker starts, stops and turns within a second or two).
+_STATE_NOISE = np.array([0.16, 0.16, 0.16, 0.16, 1.6, 1.6])
+
+
 def _state_noise(h: float, dt: float) -> np.ndarray:
-    """Process noise: a walker's speed changes by about a tenth of a height per second."""
-    q = np.array([0.05, 0.05, 0.05, 0.05, 0.5, 0.5, 0.2, 0.2]) * h
-    return np.diag((q * max(dt, 1e-3) ** 0.5) ** 2) * 10
+    return np.diag((_STATE_NOISE * h) ** 2 * dt)
 
 
 def _measure_noise(h: float) -> np.ndarray:
@@ -122,7 +125,7 @@ class MultiPersonTracker:
 
     def _predict(self, t: Track) -> None:
         t.x = self.F_ @ t.x
-        t.x[2:4] = np.maximum(t.x[2:4], 2.0)
+        t.x[2:4] = np.maximum(t.x[2:4], 2.0)  # a box keeps a size
         t.P = self.F_ @ t.P @ self.F_.T + _state_noise(t.x[3], 1 / self.fps)
 
     def _update(self, t: Track, box: np.ndarray) -> None:
@@ -130,12 +133,12 @@ class MultiPersonTracker:
         S = self.H_ @ t.P @ self.H_.T + _measure_noise(t.x[3])
         K = t.P @ self.H_.T @ np.linalg.inv(S)
         t.x = t.x + K @ (z - self.H_ @ t.x)
-        t.P = (np.eye(8) - K @ self.H_) @ t.P
+        t.P = (np.eye(6) - K @ self.H_) @ t.P
 
     def _new(self, box: np.ndarray, hist: np.ndarray) -> Track:
-        x = np.zeros(8)
+        x = np.zeros(6)
         x[:4] = [box[0] + box[2] / 2, box[1] + box[3], box[2], box[3]]
-        P = np.diag(np.r_[np.full(4, 0.1 * box[3]), np.full(4, 1.0 * box[3])] ** 2)
+        P = np.diag(np.r_[np.full(4, 0.1 * box[3]), np.full(2, 1.0 * box[3])] ** 2)
         track = Track(self.next_id_, x, P, hist.copy())
         self.next_id_ += 1
         return track
