@@ -10,7 +10,7 @@ import pytest
 from dualgait.cli import main
 from dualgait.render.errors import DualgaitInputError
 from dualgait.track.association import FLAG_EDGE, FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
-from dualgait.track.observe import from_folder
+from dualgait.track.observe import from_folder, from_video
 from dualgait.track.people import find_people, select_people
 
 W, H, FPS = 480, 320, 20
@@ -152,6 +152,8 @@ def test_panning_camera_is_refused_in_one_line_and_masks_still_work(tmp_path, ca
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "camera moves" in err and "folder of masks" in err
     assert not (tmp_path / "out").exists()
+    with pytest.raises(DualgaitInputError, match="camera moves"):  # the single-silhouette video path too
+        from_video(path)
     masks = tmp_path / "masks"
     masks.mkdir()
     for i in range(5):  # the same walk, segmented by something else: accepted as a folder
