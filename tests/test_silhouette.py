@@ -47,9 +47,8 @@ def test_uncalibrated_extent_and_opengait():
 def test_signed_distance_is_the_exact_euclidean_one():
     """Equal to scipy's exact EDT on every pixel (IPP's transform was an ulp off, differently in
     each process, which made fits irreproducible)."""
-    from scipy.ndimage import distance_transform_edt
-
     from dualgait.render.silhouette import signed_distance
+    from scipy.ndimage import distance_transform_edt
 
     rng = np.random.default_rng(0)
     for _ in range(20):

@@ -1,0 +1,199 @@
+"""Static-camera foreground: a background model with shadows, lighting changes and a moving camera.
+
+The video is first read once at a small size: consecutive frames half a
+second apart are registered by phase correlation, and a camera that moves
+(pans, tilts, is carried) is refused with one clear line before anything
+else is done, since background subtraction then returns the scene itself.
+The per-pixel median of frames spread over the video seeds OpenCV's MOG2
+model (a walker passes, so each pixel shows the background most of the
+time). Each frame is then labelled at the working size: MOG2's shadow label
+(darker, same chromaticity) is background, and a sudden global change of
+brightness or a foreground covering much of the image is a lighting change:
+the frame is flagged, not passed on, and the model re-learns quickly.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+from dualgait.render.errors import DualgaitInputError
+
+
+@dataclass(frozen=True)
+class BackgroundSettings:
+    """How the background is modelled; sizes are in pixels of the working image."""
+
+    max_side: int = 480  # frames are processed at most this large (speed; people stay > 30 px)
+    history_s: float = 100.0  # MOG2 history (the learning rate is 1 / frames of it): someone standing
+    # still for about a tenth of it becomes background
+    var_threshold: float = 25.0  # MOG2 squared Mahalanobis distance for foreground
+    shadow_threshold: float = 0.5  # MOG2 tau: a shadow keeps at least this share of the brightness
+    median_frames: int = 60  # frames spread over the video for the initial background
+    registration_side: int = 256  # frames are registered for camera motion at this width
+    registration_gap_s: float = 0.1  # registered frames are this far apart
+    max_camera_speed: float = 0.03  # of the image width per second: faster, the camera moves
+    moving_share: float = 0.3  # the camera moves if this share of the frame pairs shifted
+    lighting_jump: float = 0.08  # |log| change of the mean brightness in one frame: a lighting change
+    lighting_foreground: float = 0.25  # foreground share of the image that is not people but light
+    relearn_frames: int = 5  # frames of fast learning after a lighting change
+    relearn_rate: float = 0.2
+
+
+def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
+    """A capture, its frame rate (0 if unknown), announced frame count and (width, height)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DualgaitInputError(path, "no such video")
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
+    size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    return capture, float(capture.get(cv2.CAP_PROP_FPS) or 0.0), \
+        int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0), size
+
+
+def video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
+    """The decodable frames of a video, in order (BGR)."""
+    capture = open_video(path)[0]
+    try:
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                return
+            yield frame
+    finally:
+        capture.release()
+
+
+def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` at ``size`` (width, height): an integer pixel-area step, then bilinear.
+
+    OpenCV's area resampling is fast for integer factors only; this keeps its
+    anti-aliasing at a fraction of the cost of a fractional area resize.
+    """
+    h, w = image.shape[:2]
+    k = int(min(w / size[0], h / size[1]))
+    if k >= 2:
+        image = cv2.resize(image, (w // k, h // k), interpolation=cv2.INTER_AREA)
+    if image.shape[1::-1] == tuple(size):
+        return image
+    return cv2.resize(image, tuple(size), interpolation=cv2.INTER_LINEAR)
+
+
+def working_scale(size: tuple[int, int], max_side: int) -> float:
+    """The factor that brings an image of ``size`` (width, height) to at most ``max_side``."""
+    return min(1.0, max_side / max(size))
+
+
+def camera_shifts(grays: list[np.ndarray], gap: int, tiles: int = 3) -> np.ndarray:
+    """Translation (pixels) of each frame against the one ``gap`` frames before.
+
+    Each of ``tiles`` x ``tiles`` tiles is registered by phase correlation and
+    the median taken: a moving camera shifts every tile, people only a few.
+    """
+    if len(grays) <= gap:
+        return np.zeros((0, 2))
+    h, w = grays[0].shape
+    th, tw = h // tiles, w // tiles
+    window = cv2.createHanningWindow((tw, th), cv2.CV_32F)
+    cells = [(r * th, c * tw) for r in range(tiles) for c in range(tiles)]
+    out = np.empty((len(grays) - gap, 2))
+    for k, i in enumerate(range(gap, len(grays))):
+        a, b = grays[i - gap], grays[i]
+        out[k] = np.median([cv2.phaseCorrelate(a[y:y + th, x:x + tw], b[y:y + th, x:x + tw], window)[0]
+                            for y, x in cells], axis=0)
+    return out
+
+
+def check_static_camera(shifts: np.ndarray, width: int, fps: float, gap: int,
+                        settings: BackgroundSettings, source: str | os.PathLike | None) -> None:
+    """Refuse, in one line, a video whose background moves between frames."""
+    if len(shifts) == 0:
+        return
+    speed = np.hypot(shifts[:, 0], shifts[:, 1]) / width / (gap / fps)
+    moving = speed > settings.max_camera_speed
+    if moving.mean() > settings.moving_share:
+        speed = float(np.median(speed[moving])) * 100
+        raise DualgaitInputError(source, f"the camera moves (the background shifts {speed:.0f} % of "
+                                 f"the image width per second in {moving.mean():.0%} of the video): "
+                                 "the video path needs a static camera; pass a folder of masks made "
+                                 "by any segmenter instead")
+
+
+@dataclass
+class Prepass:
+    """What one quick read of the video gives: frame count, rate, size, seed background."""
+
+    n_frames: int
+    fps: float
+    size: tuple[int, int]  # full (width, height)
+    scale: float
+    background: np.ndarray  # working-size BGR median
+
+
+def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSettings(),
+            fps: float | None = None) -> Prepass:
+    """Read the video once: refuse a moving camera, and take the median background."""
+    capture, rate, announced, size = open_video(path)
+    capture.release()
+    rate = fps or rate or 30.0
+    scale = working_scale(size, settings.max_side)
+    work = (max(1, round(size[0] * scale)), max(1, round(size[1] * scale)))
+    reg_scale = settings.registration_side / size[0]
+    reg = (settings.registration_side, max(1, round(size[1] * reg_scale)))
+    stride = max(1, -(-announced // settings.median_frames))
+    grays, sample, at, n = [], [], [], 0
+    for n, frame in enumerate(video_frames(path), start=1):
+        small = shrink(frame, reg)
+        grays.append(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32))
+        if (n - 1) % stride == 0:
+            sample.append(shrink(frame, work))
+            at.append(n - 1)
+    if not sample:
+        raise DualgaitInputError(path, "video has no readable frames")
+    gap = max(1, round(settings.registration_gap_s * rate))
+    check_static_camera(camera_shifts(grays, gap), reg[0], rate, gap, settings, path)
+    # the background is seeded under the light of the first frames: up to the first sudden change
+    light = np.log(np.array([g.mean() + 1.0 for g in grays]))
+    jumps = np.flatnonzero(np.abs(np.diff(light)) > settings.lighting_jump)
+    first = [im for im, i in zip(sample, at) if not len(jumps) or i <= jumps[0]]
+    background = np.median(np.stack(first if len(first) >= 3 else sample), axis=0).astype(np.uint8)
+    return Prepass(max(n, announced), float(rate), size, scale, background)
+
+
+class BackgroundModel:
+    """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag."""
+
+    def __init__(self, background: np.ndarray, fps: float,
+                 settings: BackgroundSettings = BackgroundSettings()):
+        self.settings = settings
+        self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
+            history=max(50, round(settings.history_s * fps)), varThreshold=settings.var_threshold,
+            detectShadows=True)
+        self.subtractor_.setShadowThreshold(settings.shadow_threshold)
+        for _ in range(30):
+            self.subtractor_.apply(background, learningRate=-1)
+        self.brightness_ = float(background[::4, ::4].mean()) + 1.0
+        self.relearn_left_ = 0
+
+    def apply(self, frame: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Foreground (shadows removed) of a working-size frame, and whether the light changed."""
+        s = self.settings
+        brightness = float(frame[::4, ::4].mean()) + 1.0
+        jump = abs(np.log(brightness / self.brightness_)) > s.lighting_jump
+        self.brightness_ = 0.7 * self.brightness_ + 0.3 * brightness
+        rate = s.relearn_rate if (self.relearn_left_ > 0 or jump) else -1
+        labels = self.subtractor_.apply(frame, learningRate=rate)
+        foreground = labels == 255
+        lit = jump or foreground.mean() > s.lighting_foreground
+        if lit:
+            self.relearn_left_ = s.relearn_frames
+        elif self.relearn_left_ > 0:
+            self.relearn_left_ -= 1
+            lit = True
+        return foreground, lit
