@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 from dualgait.render.camera import DEFAULT_VIEWS, view_camera
@@ -125,12 +125,56 @@ def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> d
             "config_key": np.array(config.key())}
 
 
-def _render_task(args: tuple) -> tuple[str, str]:
-    motion_path, char_path, bone_map, config, out_path = args
-    data = render_shard(_cached_cycle(motion_path, config.n_poses),
-                        _cached_character(char_path, bone_map), config)
-    atomic_savez(out_path, **data)
-    return out_path, sha256_of(out_path)
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard to render: the motion of gait ``gait`` on the character of shape ``shape``."""
+
+    gait: int
+    shape: int
+    motion: str
+    character: str
+    bone_map: str | None
+    config: RenderConfig
+    path: str  # the shard file, ``OUT/shards/g..._s...npz``
+
+    @property
+    def name(self) -> str:
+        return Path(self.path).name
+
+
+def render_shard_file(task: ShardTask) -> str:
+    """Render one shard, write it atomically and return its sha256.
+
+    A pure function of the task: the same inputs give the same bytes on any
+    process or node, so the local pool, a Ray cluster and a resumed job agree.
+    """
+    data = render_shard(_cached_cycle(task.motion, task.config.n_poses),
+                        _cached_character(task.character, task.bone_map), task.config)
+    atomic_savez(task.path, **data)
+    return sha256_of(task.path)
+
+
+# A shard runner takes the shards still to render and yields (task, sha256, node) as each one
+# finishes, in any order; ``node`` names the machine that rendered it (None: this one).
+ShardRunner = Callable[[Sequence[ShardTask]], Iterable[tuple[ShardTask, str, "str | None"]]]
+
+
+def local_runner(workers: int = 1) -> ShardRunner:
+    """Render shards here: in this process, or a pool of ``workers`` processes."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, not {workers}")
+
+    def run(tasks: Sequence[ShardTask]) -> Iterator[tuple[ShardTask, str, None]]:
+        if workers > 1 and len(tasks) > 1:
+            ctx = get_context("spawn" if tasks[0].config.backend == "bpy" else "fork")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                for task, digest in zip(tasks, pool.map(render_shard_file, tasks, chunksize=1)):
+                    yield task, digest, None
+        else:
+            for task in tasks:
+                yield task, render_shard_file(task), None
+
+    return run
 
 
 def _shard_ok(path: Path, config: RenderConfig) -> bool:
@@ -185,11 +229,14 @@ def _versions(backend: str) -> dict[str, str]:
 def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[str | os.PathLike],
                     out: str | os.PathLike, config: RenderConfig = RenderConfig(),
                     workers: int = 1, force: bool = False, progress: bool = True,
-                    bone_map: str | os.PathLike | None = None) -> dict:
+                    bone_map: str | os.PathLike | None = None,
+                    runner: ShardRunner | None = None) -> dict:
     """Render (or finish rendering) a training set into ``out``; return its manifest.
 
     ``bone_map`` (a JSON file, see :func:`render.motion.skeletons.layout_from_json`)
-    serves characters whose joint names no known layout fits.
+    serves characters whose joint names no known layout fits. ``runner`` renders
+    the missing shards (default: :func:`local_runner` with ``workers``); any
+    runner gives the same files, since each shard is :func:`render_shard_file`.
     """
     from tqdm import tqdm
 
@@ -215,26 +262,21 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
                                      "(or the input files changed since; use another --out, or --force)")
     atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
     (out / "shards").mkdir(exist_ok=True)
-    tasks = [(m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))
+    tasks = [ShardTask(g, s, m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))
              for g, m in enumerate(motions) for s, c in enumerate(characters)]
-    todo = [t for t in tasks if force or not _shard_ok(Path(t[-1]), config)]
-    hashes = {}
+    todo = [t for t in tasks if force or not _shard_ok(Path(t.path), config)]
+    hashes, nodes = {}, set()
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
                desc=f"render {len(motions)}x{len(characters)}x{len(config.views)}x{config.n_poses}")
-    if workers > 1 and len(todo) > 1:
-        ctx = get_context("spawn" if config.backend == "bpy" else "fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            for path, digest in pool.map(_render_task, todo, chunksize=1):
-                hashes[Path(path).name] = digest
-                bar.update()
-    else:
-        for task in todo:
-            path, digest = _render_task(task)
-            hashes[Path(path).name] = digest
-            bar.update()
+    for task, digest, node in (runner or local_runner(workers))(todo) if todo else ():
+        hashes[task.name] = digest
+        if node is not None:
+            nodes.add(node)
+            bar.set_postfix(nodes=len(nodes), refresh=False)
+        bar.update()
     bar.close()
     for t in tasks:
-        hashes.setdefault(Path(t[-1]).name, sha256_of(t[-1]))
+        hashes.setdefault(t.name, sha256_of(t.path))
     names = [Path(m).stem for m in motions]
     atomic_savez(out / "kinematics.npz", **kinematics_arrays(cycles, names))
     manifest = {"format": FORMAT, "version": VERSION, "config": asdict(config), "key": config.key(),

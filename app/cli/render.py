@@ -35,6 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--bone-map", default=None, metavar="JSON",
                    help="canonical joint -> rig joint names, for rigs no known layout fits "
                    "(examples in assets/bone_maps)")
+    add_ray_argument(q, "one Ray task per shard; --out must be a folder every node sees")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_training)
 
@@ -61,6 +62,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("source", metavar="DIR", help="a training set or a sequence folder")
     q.add_argument("--out", required=True, metavar="ROOT")
     q.set_defaults(run=run_opengait)
+
+
+def add_ray_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--ray [ADDRESS]``: run on a Ray cluster (the ``cluster`` extra)."""
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help=f"run on a Ray cluster: 'auto', HOST:PORT or ray://HOST:PORT; alone, a "
+                   f"local Ray instance ({what}; needs pip install 'dualgait[cluster]')")
+
+
+def ray_nodes_line(nodes: dict[str, str], addresses: dict[str, str], unit: str) -> str:
+    """``on 2 Ray nodes: 10.0.0.1 (7 shards), 10.0.0.2 (5 shards)``."""
+    from collections import Counter
+
+    counts = Counter(nodes.values())
+    parts = [f"{addresses.get(n, n[:8])} ({k} {unit})" for n, k in counts.most_common()]
+    return f"on {len(counts)} Ray node{'s' if len(counts) != 1 else ''}: " + ", ".join(parts)
 
 
 def run_opengait(args: argparse.Namespace) -> int:
@@ -115,8 +132,18 @@ def run_training(args: argparse.Namespace) -> int:
                           focal_px=100.0 * args.distance)
     motions = _expand(args.motions, (".bvh",), "--motions")
     characters = _expand(args.characters, CHARACTER_SUFFIXES, "--characters")
-    manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
-                               bone_map=args.bone_map)
+    if args.ray is None:
+        manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
+                                   bone_map=args.bone_map)
+    else:
+        from dualgait.cluster import ClusterSettings, RayShardRunner, connected
+
+        runner = RayShardRunner(ClusterSettings())
+        with connected(args.ray):
+            manifest = render_training(motions, characters, args.out, config, force=args.force,
+                                       bone_map=args.bone_map, runner=runner)
+        if getattr(runner, "nodes_", None):
+            print(ray_nodes_line(runner.nodes_, runner.addresses_, "shards"))
     data = load_training(args.out)
     write_training_montage(data.masks[0, 0], Path(args.out) / "montage.png", scale=2)
     c = manifest["counts"]

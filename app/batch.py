@@ -1,0 +1,214 @@
+"""Batch tracking: many sequences or videos, one result folder each, and a summary table.
+
+Each input is tracked exactly as ``dualgait track MODEL INPUT --out DIR/NAME`` would
+track it (same seed, same arrays), here or as Ray tasks; an input that fails is a
+row of the summary and the others finish.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Iterable, Iterator, Sequence
+
+from dualgait.render.errors import DualgaitInputError
+
+SUMMARY_FIELDS = ("input", "status", "folder", "frames", "used", "seconds", "node", "error")
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """The options of one tracking run (those of ``dualgait track``)."""
+
+    algorithm: str = "alg3"
+    particles: int = 300
+    seed: int = 0
+    camera: str | None = None  # K, R, t file
+    fps: float | None = None
+    subtractor: str = "mog2"
+    init: tuple[float, float] | None = None  # phase and view, degrees
+
+    def check(self) -> None:
+        if self.particles < 10:
+            raise DualgaitInputError(None, "--particles must be >= 10")
+        if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
+            raise DualgaitInputError(None, "--fps must be a positive number")
+        if self.init is not None and not all(math.isfinite(v) for v in self.init):
+            raise DualgaitInputError(None, "--init takes two finite angles in degrees")
+
+
+@dataclass(frozen=True)
+class TrackJob:
+    """One input to track into its own result folder."""
+
+    model: str
+    input: str
+    out: str
+    settings: TrackSettings
+    progress: bool = False
+
+
+def track_input(job: TrackJob) -> dict:
+    """Track one input and write its result folder; return its summary row."""
+    import numpy as np
+    from dualgait.model.dual import load_model
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import load_observation
+    from dualgait.track.tracker import GaitTracker
+
+    s = job.settings
+    out = Path(job.out)
+    if out.exists() and not out.is_dir():
+        raise DualgaitInputError(out, "--out exists and is not a folder")
+    model = load_model(job.model)
+    obs = load_observation(job.input, s.fps, s.subtractor)
+    camera = load_camera(s.camera, len(obs.masks)) if s.camera else None
+    init = dict(init_phase=np.radians(s.init[0]), init_view_deg=s.init[1]) if s.init else {}
+    tracker = GaitTracker(s.algorithm, n_particles=s.particles, **init)
+    t0 = time.perf_counter()
+    result = tracker.track(model, obs, np.random.default_rng(s.seed), camera=camera,
+                           progress=job.progress)
+    secs = time.perf_counter() - t0
+    result.meta.update({"model": str(Path(job.model).resolve()), "seed": s.seed,
+                        "camera": str(Path(s.camera).resolve()) if s.camera else None,
+                        "seconds": round(secs, 3)})
+    write_result_folder(result, out, obs.masks, tracker.trace_)
+    return {"input": job.input, "status": "ok", "folder": str(out), "frames": result.n_frames,
+            "used": int(result.valid.sum()), "seconds": round(secs, 3), "flags": dict(obs.flags)}
+
+
+def write_result_folder(result, out: Path, masks, trace) -> None:
+    """The whole result folder (arrays, BVH, silhouettes, plots), built aside and moved in at once.
+
+    A failure leaves ``out`` as it was; a finished folder replaces an earlier
+    result there (and its stale evaluation).
+    """
+    from dualgait.render.io import atomic_dir
+    from dualgait.track.plots import write_track_plots
+    from dualgait.track.result import save_result
+
+    with atomic_dir(out) as tmp:
+        save_result(result, tmp, masks)
+        write_track_plots(result, tmp / "plots", trace)
+
+
+def track_or_report(job: TrackJob) -> dict:
+    """:func:`track_input`, with a failure (bad input, or a bug) turned into a ``failed`` row."""
+    try:
+        return track_input(job)
+    except Exception as err:  # one input's failure must not stop the batch: it is reported
+        why = str(err).strip().splitlines()
+        text = why[0] if isinstance(err, DualgaitInputError) and why else \
+            f"{type(err).__name__}: {why[-1] if why else ''}"
+        return {"input": job.input, "status": "failed", "folder": "", "error": text}
+
+
+def frames_of(path: str) -> str:
+    """A rendered sequence folder stands for its ``frames/``; other inputs for themselves."""
+    p = Path(path)
+    if p.is_dir() and (p / "frames").is_dir() and not any(f.is_file() for f in p.glob("*.png")):
+        return str(p / "frames")
+    return path
+
+
+def result_names(inputs: Sequence[str]) -> list[str]:
+    """One folder name per input: its name (a ``frames`` folder: its parent's), made unique."""
+    names, seen = [], {}
+    for path in inputs:
+        p = Path(path)
+        base = (p.parent.name if p.name == "frames" else p.stem) or "input"
+        k = seen.get(base, 0)
+        seen[base] = k + 1
+        names.append(base if k == 0 else f"{base}_{k + 1}")
+    return names
+
+
+def batch_jobs(model: str, inputs: Sequence[str], out: str | os.PathLike,
+               settings: TrackSettings) -> list[TrackJob]:
+    """The jobs of a batch: ``out/NAME`` per input, the model path absolute for remote workers."""
+    settings.check()
+    if not Path(model).is_file():
+        raise DualgaitInputError(model, "no such model file")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise DualgaitInputError(out, "--out exists and is not a folder")
+    absolute = replace(settings, camera=os.path.abspath(settings.camera) if settings.camera else None)
+    paths = [frames_of(os.path.abspath(p)) for p in inputs]
+    return [TrackJob(os.path.abspath(model), p, str(out.resolve() / n), absolute)
+            for p, n in zip(paths, result_names(paths))]
+
+
+Runner = Callable[[Sequence[TrackJob]], Iterable[tuple[TrackJob, dict, str | None]]]
+
+
+def local_jobs(jobs: Sequence[TrackJob]) -> Iterator[tuple[TrackJob, dict, None]]:
+    """Track the jobs one after the other in this process."""
+    for job in jobs:
+        yield job, track_or_report(job), None
+
+
+def track_batch(jobs: Sequence[TrackJob], out: str | os.PathLike, runner: Runner = local_jobs,
+                progress: bool = True) -> list[dict]:
+    """Run every job, write ``out/summary.csv`` and return its rows in input order."""
+    from dualgait.render.io import atomic_write_text
+    from tqdm import tqdm
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
+    rows: dict[str, dict] = {}
+    nodes = set()
+    with tqdm(total=len(jobs), unit="input", desc="track", disable=not progress) as bar:
+        for job, row, node in runner(jobs):
+            rows[job.out] = {**row, "node": node or ""}
+            if node:
+                nodes.add(node)
+                bar.set_postfix(nodes=len(nodes), refresh=False)
+            bar.update()
+    ordered = [rows[j.out] for j in jobs]
+    atomic_write_text(out / "summary.csv", summary_csv(ordered))
+    return ordered
+
+
+def summary_csv(rows: Sequence[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, SUMMARY_FIELDS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def format_summary(rows: Sequence[dict]) -> str:
+    """The summary as an aligned text table."""
+    head = ("input", "status", "frames", "used", "seconds", "result / error")
+    table = [head] + [(Path(r["input"]).parent.name + "/" + Path(r["input"]).name
+                       if Path(r["input"]).name == "frames" else Path(r["input"]).name,
+                       r["status"], str(r.get("frames", "")), str(r.get("used", "")),
+                       f"{r['seconds']:.1f}" if r.get("seconds") is not None and r["status"] == "ok"
+                       else "", r.get("folder") or r.get("error", "")) for r in rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(head) - 1)]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[-1]
+                     for row in table)
+
+
+def find_truth(result_input: str | None) -> Path | None:
+    """The truth of a tracked input: ``truth.npz`` in its folder or beside it (a rendered sequence)."""
+    if not result_input:
+        return None
+    p = Path(result_input)
+    for cand in (p / "truth.npz", p.parent / "truth.npz", p.with_suffix(".truth.npz")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def result_folders(folder: str | os.PathLike) -> list[Path]:
+    """The result folders of a batch folder (those holding a result.npz), sorted by name."""
+    return sorted(p.parent for p in Path(folder).glob("*/result.npz"))
