@@ -99,7 +99,7 @@ class LoopbackCluster:
                 os.killpg(proc.pid, signal.SIGTERM)
             except ProcessLookupError:
                 pass
-        gone, alive = psutil.wait_procs(procs, timeout=10)
+        gone, alive = psutil.wait_procs(procs, timeout=3)
         for p in alive:  # Ray workers run in their own sessions: kill them by the pids we saw
             try:
                 p.kill()

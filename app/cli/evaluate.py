@@ -97,15 +97,16 @@ def run_batch_evaluate(args: argparse.Namespace) -> int:
             row.update(status="failed", error=str(err))
         rows.append(row)
     ok = [r for r in rows if r["status"] == "ok"]
-    mean = {k: float(np.nanmean([np.nan if r.get(k) is None else r[k] for r in ok]))
-            for k in BATCH_COLUMNS if k != "frames"} if ok else {}
+    values = {k: [r[k] for r in ok if r.get(k) is not None and np.isfinite(r[k])]
+              for k in BATCH_COLUMNS if k != "frames"}
+    mean = {k: float(np.mean(v)) if v else None for k, v in values.items()} if ok else {}
     buf = io.StringIO()
     w = csv.DictWriter(buf, ["result", "status", *BATCH_COLUMNS, "truth", "error"], lineterminator="\n",
                        extrasaction="ignore")
     w.writeheader()
     w.writerows([{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
     if ok:
-        w.writerow({"result": "mean", "status": f"{len(ok)} ok", **{k: round(v, 3) for k, v in mean.items()}})
+        w.writerow({"result": "mean", "status": f"{len(ok)} ok", **{k: None if v is None else round(v, 3) for k, v in mean.items()}})
     atomic_write_text(Path(args.result) / "evaluation.csv", buf.getvalue())
     if args.json:
         print(json.dumps(json_safe({"results": rows, "mean": mean}), indent=1))
