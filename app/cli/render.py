@@ -121,6 +121,10 @@ def run_training(args: argparse.Namespace) -> int:
     from dualgait.render.errors import DualgaitInputError
     from dualgait.render.montage import write_training_montage
 
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()  # before any work: without Ray, one line naming the extra
     for name in ("views", "poses", "workers"):
         if getattr(args, name) < 1:
             raise DualgaitInputError(None, f"--{name} must be >= 1")

@@ -51,6 +51,10 @@ def settings_of(args: argparse.Namespace):
 def run_track(args: argparse.Namespace) -> int:
     from dualgait.batch import TrackJob, track_input
 
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()  # before any work: without Ray, one line naming the extra
     settings = settings_of(args)
     settings.check()
     if len(args.input) > 1:
