@@ -57,9 +57,9 @@ def connected(address: str | None = "local") -> Iterator[Any]:
     if ray.is_initialized():  # a caller's own session: use it, leave it open
         yield ray
         return
+    own = {"include_dashboard": False} if address in (None, "local") else {}
     try:
-        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
-                 log_to_driver=False)
+        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False, **own)
     except (ConnectionError, ValueError, RuntimeError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise DualgaitInputError(None, f"--ray {address or '(local)'}: cannot connect: {first}") from None

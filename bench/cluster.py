@@ -1,16 +1,17 @@
 """Benchmark: Ray against the local process pool, and bpy on a two-node cluster.
 
     python bench/cluster.py [--gaits 20] [--characters 5] [--views 12] [--poses 30]
-                            [--workers 2] [--rounds 1] [--bpy 4x2x4x8] [--skip-bpy]
+                            [--workers 2] [--rounds 2] [--bpy 4x2x6x10] [--skip-bpy]
 
-1. The paper-size raster training set (20 gaits x 5 characters x 12 views x 30
+1. A bpy set (``GxCxVxP``) through a two-node Ray cluster started on this machine
+   (one CPU per node, as in tests/test_cluster.py), in silhouettes per second,
+   beside the same set with a local pool of two processes.
+2. The paper-size raster training set (20 gaits x 5 characters x 12 views x 30
    poses: 100 shards) rendered with ``--workers`` local processes and through a
    local Ray instance with as many CPUs, rounds alternating so that background
    load hits both alike; the ratio of the best times is Ray's overhead (target
-   <= 1.2). Ray's start-up is timed apart (a session pays it once).
-2. A bpy set (``GxCxVxP``) through a two-node Ray cluster started on this machine
-   (one CPU per node, as in tests/test_cluster.py), in silhouettes per second,
-   beside the same set with a local pool of two processes.
+   <= 1.2). Ray's start-up is timed apart (a session pays it once); the first
+   round also starts Ray's worker processes.
 
 Both datasets are checked equal to the local run's, shard hash for shard hash.
 """
@@ -108,15 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--poses", type=int, default=30)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--bpy", default="4x2x4x8", metavar="GxCxVxP", help="the bpy set")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--bpy", default="4x2x6x10", metavar="GxCxVxP", help="the bpy set")
     ap.add_argument("--skip-bpy", action="store_true")
     args = ap.parse_args(argv)
     root = Path(tempfile.mkdtemp(prefix="dgbench"))
     try:
-        raster_overhead(args, root)
-        if not args.skip_bpy:
+        if not args.skip_bpy:  # first: a local Ray would settle this process's auth token
             bpy_two_nodes(args, root)
+        raster_overhead(args, root)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return 0

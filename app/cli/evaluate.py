@@ -106,7 +106,8 @@ def run_batch_evaluate(args: argparse.Namespace) -> int:
     w.writeheader()
     w.writerows([{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
     if ok:
-        w.writerow({"result": "mean", "status": f"{len(ok)} ok", **{k: None if v is None else round(v, 3) for k, v in mean.items()}})
+        w.writerow({"result": "mean", "status": f"{len(ok)} ok",
+                    **{k: None if v is None else round(v, 3) for k, v in mean.items()}})
     atomic_write_text(Path(args.result) / "evaluation.csv", buf.getvalue())
     if args.json:
         print(json.dumps(json_safe({"results": rows, "mean": mean}), indent=1))
