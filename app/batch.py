@@ -78,7 +78,8 @@ def track_input(job: TrackJob) -> dict:
                         "camera": str(Path(s.camera).resolve()) if s.camera else None,
                         "seconds": round(secs, 3)})
     write_result_folder(result, out, obs.masks, tracker.trace_)
-    return {"input": job.input, "status": "ok", "folder": str(out), "frames": result.n_frames,
+    return {"input": job.input, "name": out.name, "status": "ok", "folder": str(out),
+            "frames": result.n_frames,
             "used": int(result.valid.sum()), "seconds": round(secs, 3), "flags": dict(obs.flags)}
 
 
@@ -102,10 +103,8 @@ def track_or_report(job: TrackJob) -> dict:
     try:
         return track_input(job)
     except Exception as err:  # one input's failure must not stop the batch: it is reported
-        why = str(err).strip().splitlines()
-        text = why[0] if isinstance(err, DualgaitInputError) and why else \
-            f"{type(err).__name__}: {why[-1] if why else ''}"
-        return {"input": job.input, "status": "failed", "folder": "", "error": text}
+        return {"input": job.input, "name": Path(job.out).name, "status": "failed", "folder": "",
+                "error": _one_line(err)}
 
 
 def frames_of(path: str) -> str:
@@ -143,7 +142,7 @@ def batch_jobs(model: str, inputs: Sequence[str], out: str | os.PathLike,
             for p, n in zip(paths, result_names(paths))]
 
 
-Runner = Callable[[Sequence[TrackJob]], Iterable[tuple[TrackJob, dict, str | None]]]
+Runner = Callable[[Sequence], Iterable[tuple[object, dict, "str | None"]]]
 
 
 def local_jobs(jobs: Sequence[TrackJob]) -> Iterator[tuple[TrackJob, dict, None]]:
@@ -152,29 +151,88 @@ def local_jobs(jobs: Sequence[TrackJob]) -> Iterator[tuple[TrackJob, dict, None]
         yield job, track_or_report(job), None
 
 
+def run_jobs(jobs: Sequence, runner: Runner, desc: str, progress: bool = True) -> list[dict]:
+    """Every job's row, in job order, with the node that ran it; one bar over the jobs."""
+    from tqdm import tqdm
+
+    rows: dict[int, dict] = {}
+    index = {id(j): k for k, j in enumerate(jobs)}
+    nodes = set()
+    with tqdm(total=len(jobs), unit="job", desc=desc, disable=not progress) as bar:
+        for job, row, node in runner(jobs):
+            rows[index[id(job)]] = {**row, "node": node or ""}
+            if node:
+                nodes.add(node)
+                bar.set_postfix(nodes=len(nodes), refresh=False)
+            bar.update()
+    return [rows[k] for k in range(len(jobs))]
+
+
 def track_batch(jobs: Sequence[TrackJob], out: str | os.PathLike, runner: Runner = local_jobs,
                 progress: bool = True) -> list[dict]:
     """Run every job, write ``out/summary.csv`` and return its rows in input order."""
     from dualgait.render.io import atomic_write_text
-    from tqdm import tqdm
 
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
-    rows: dict[str, dict] = {}
-    nodes = set()
-    with tqdm(total=len(jobs), unit="input", desc="track", disable=not progress) as bar:
-        for job, row, node in runner(jobs):
-            rows[job.out] = {**row, "node": node or ""}
-            if node:
-                nodes.add(node)
-                bar.set_postfix(nodes=len(nodes), refresh=False)
-            bar.update()
-    ordered = [rows[j.out] for j in jobs]
-    atomic_write_text(out / "summary.csv", summary_csv(ordered))
-    return ordered
+    rows = run_jobs(jobs, runner, "track", progress)
+    atomic_write_text(out / "summary.csv", summary_csv(rows))
+    return rows
+
+
+@dataclass(frozen=True)
+class SequenceJob:
+    """One test sequence to render: a motion on a character, into its own folder."""
+
+    motion: str
+    character: str
+    out: str
+    camera: object  # render.sequence.SequenceCamera
+    fps: float = 30.0
+    backend: str = "raster"
+    bone_map: str | None = None
+
+
+def sequence_jobs(motions: Sequence[str], characters: Sequence[str], out: str | os.PathLike,
+                  camera, fps: float, backend: str, bone_map: str | None) -> list[SequenceJob]:
+    """Every motion on every character: ``out/MOTION_CHARACTER`` each (absolute paths)."""
+    pairs = [(m, c) for m in motions for c in characters]
+    names = result_names([f"{Path(m).stem}_{Path(c).stem}" for m, c in pairs])
+    bone_map = os.path.abspath(bone_map) if bone_map else None
+    return [SequenceJob(os.path.abspath(m), os.path.abspath(c), str(Path(out).resolve() / n), camera,
+                        fps, backend, bone_map) for (m, c), n in zip(pairs, names)]
+
+
+def render_sequence_or_report(job: SequenceJob) -> dict:
+    """Render one sequence; a failure is a ``failed`` row, as in :func:`track_or_report`."""
+    from dualgait.render.sequence import render_sequence
+
+    name = f"{Path(job.motion).name} on {Path(job.character).name}"
+    t0 = time.perf_counter()
+    try:
+        info = render_sequence(job.motion, job.character, job.out, job.camera, job.fps, job.backend,
+                               progress=False, bone_map=job.bone_map)
+    except Exception as err:  # one pair's failure must not stop the batch: it is reported
+        return {"input": name, "name": Path(job.out).name, "status": "failed", "folder": "",
+                "error": _one_line(err)}
+    return {"input": name, "name": Path(job.out).name, "status": "ok", "folder": job.out,
+            "frames": info["frames"],
+            "seconds": round(time.perf_counter() - t0, 3)}
+
+
+def local_sequences(jobs: Sequence[SequenceJob]) -> Iterator[tuple[SequenceJob, dict, None]]:
+    for job in jobs:
+        yield job, render_sequence_or_report(job), None
+
+
+def _one_line(err: Exception) -> str:
+    why = str(err).strip().splitlines()
+    if isinstance(err, DualgaitInputError) and why:
+        return why[0]
+    return f"{type(err).__name__}: {why[-1] if why else ''}"
 
 
 def summary_csv(rows: Sequence[dict]) -> str:
@@ -188,14 +246,19 @@ def summary_csv(rows: Sequence[dict]) -> str:
 def format_summary(rows: Sequence[dict]) -> str:
     """The summary as an aligned text table."""
     head = ("input", "status", "frames", "used", "seconds", "result / error")
-    table = [head] + [(Path(r["input"]).parent.name + "/" + Path(r["input"]).name
-                       if Path(r["input"]).name == "frames" else Path(r["input"]).name,
+    table = [head] + [(r["name"],
                        r["status"], str(r.get("frames", "")), str(r.get("used", "")),
                        f"{r['seconds']:.1f}" if r.get("seconds") is not None and r["status"] == "ok"
                        else "", r.get("folder") or r.get("error", "")) for r in rows]
     widths = [max(len(row[i]) for row in table) for i in range(len(head) - 1)]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[-1]
                      for row in table)
+
+
+def error_line(row: dict) -> str:
+    """``dualgait: error: ...`` for a failed row, naming its input once."""
+    err = row["error"]
+    return f"dualgait: error: {err}" if row["input"] in err else f"dualgait: error: {row['input']}: {err}"
 
 
 def find_truth(result_input: str | None) -> Path | None:

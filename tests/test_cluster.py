@@ -136,21 +136,39 @@ def _divide(x):
 
 
 @pytest.fixture(scope="module")
-def sequences(tmp_path_factory):
-    """A small model and 4 short rendered sequences (other gaits and characters than the model's)."""
+def sequences(cluster, tmp_path_factory):
+    """A small model, and 4 short sequences rendered through the cluster by ``render sequence``
+    (other gaits and a character than the model's)."""
     from dualgait.model.fit import fit_dual_model
-    from dualgait.render.sequence import SequenceCamera, render_sequence
 
     root = tmp_path_factory.mktemp("batch")
     views = RenderConfig(views=tuple(float(v) for v in range(0, 360, 45)), n_poses=12)
     render_training(MOTIONS[:3], CHARS[:2], root / "train", views, workers=1, progress=False)
     fit_dual_model(load_training(root / "train"), progress=False).save(root / "model.npz")
-    seqs = []
-    for k in range(4):
-        render_sequence(str(default_motions()[5 + k]), str(default_characters()[3 + k % 2]),
-                        root / f"seq{k}", SequenceCamera(view_deg=30 + 40 * k), fps=10, progress=False)
-        seqs.append(root / f"seq{k}")
+    walks = [str(m) for m in default_motions()[5:9]]
+    assert main(["render", "sequence", "--motion", *walks, "--character", str(default_characters()[3]),
+                 "--view", "60", "--fps", "10", "--ray", cluster.address, "--out", str(root / "seqs")]) == 0
+    seqs = sorted(p.parent for p in (root / "seqs").glob("*/truth.npz"))
+    assert [p.name for p in seqs] == sorted(f"{Path(w).stem}_{default_characters()[3].stem}" for w in walks)
     return root / "model.npz", seqs
+
+
+def test_sequences_rendered_on_the_cluster_equal_local_ones(sequences, tmp_path):
+    import cv2
+    from dualgait.render.sequence import SequenceCamera, render_sequence
+
+    seq = sequences[1][2]
+    walk = next(m for m in default_motions() if seq.name.startswith(Path(m).stem + "_"))
+    render_sequence(walk, default_characters()[3], tmp_path / "here", SequenceCamera(view_deg=60), fps=10,
+                    progress=False)
+    a, b = np.load(tmp_path / "here" / "truth.npz"), np.load(seq / "truth.npz")
+    for key in ("joints", "K", "R", "t", "view_deg", "hip2d"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    frames = sorted((seq / "frames").glob("*.png"))
+    assert len(frames) == len(list((tmp_path / "here" / "frames").glob("*.png")))
+    for f in frames[::7]:
+        here = cv2.imread(str(tmp_path / "here" / "frames" / f.name))
+        np.testing.assert_array_equal(cv2.imread(str(f)), here)
 
 
 def test_batch_tracking_on_the_cluster_equals_one_by_one(cluster, sequences, tmp_path, capsys):
@@ -166,6 +184,7 @@ def test_batch_tracking_on_the_cluster_equals_one_by_one(cluster, sequences, tmp
     assert [r["status"] for r in rows] == ["ok"] * 4 + ["failed"]
     assert "missing.mp4" in rows[-1]["error"] and len({r["node"] for r in rows}) == 2
     for seq, name in zip(seqs, result_names([f"{s}/frames" for s in seqs])):
+        assert name == seq.name
         alone = tmp_path / "alone" / name
         track_input(TrackJob(str(model), str(seq / "frames"), str(alone), SETTINGS))
         a, b = load_result(alone), load_result(tmp_path / "ray" / name)
@@ -179,8 +198,8 @@ def test_batch_tracking_on_the_cluster_equals_one_by_one(cluster, sequences, tmp
     assert "4 of 4 results evaluated" in out and "mean" in out
     table = (tmp_path / "ray" / "evaluation.csv").read_text().splitlines()
     assert len(table) == 6 and table[-1].startswith("mean,4 ok")
-    for name in ("seq0", "seq3"):
-        assert (tmp_path / "ray" / name / "evaluation.json").is_file()
+    for seq in seqs:
+        assert (tmp_path / "ray" / seq.name / "evaluation.json").is_file()
 
 
 def test_batch_command_reports_a_failed_input_and_finishes_the_rest(sequences, tmp_path, capsys):
@@ -189,9 +208,10 @@ def test_batch_command_reports_a_failed_input_and_finishes_the_rest(sequences, t
             "--algorithm", "alg1", "--particles", "20", "--seed", "3", "--quiet"]
     assert main(argv) == 1
     out, err = capsys.readouterr()
-    assert "1 of 2 inputs tracked" in out and "seq0" in out
+    assert "1 of 2 inputs tracked" in out and seqs[0].name in out
     assert err.count("\n") == 1 and "nothing" in err and "Traceback" not in err
-    assert (tmp_path / "b" / "seq0" / "result.npz").is_file() and not (tmp_path / "b" / "nothing").exists()
+    assert (tmp_path / "b" / seqs[0].name / "result.npz").is_file()
+    assert not (tmp_path / "b" / "nothing").exists()
     rows = track_batch(batch_jobs(str(model), [str(seqs[0])], tmp_path / "c", SETTINGS), tmp_path / "c",
                        local_jobs, progress=False)
     assert rows[0]["status"] == "ok" and rows[0]["frames"] > 10

@@ -42,8 +42,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q = rsub.add_parser("sequence", help="a whole trial as a camera sees it, with truth.npz",
                         description="Render full-frame silhouettes (PNG) of the walker moving "
                         "through the scene, and truth.npz (joints, cameras, view, hip, cycles).")
-    q.add_argument("--motion", required=True, metavar="BVH")
-    q.add_argument("--character", required=True, metavar="MESH")
+    q.add_argument("--motion", required=True, nargs="+", metavar="BVH",
+                   help="the walk (several, or several characters: a batch, every motion on every "
+                   "character, into --out/MOTION_CHARACTER)")
+    q.add_argument("--character", required=True, nargs="+", metavar="MESH")
     where = q.add_mutually_exclusive_group()
     where.add_argument("--view", type=float, default=None, metavar="DEG",
                        help="fixed camera at this view angle (default 90)")
@@ -53,6 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--distance", type=float, default=6.0, help="camera distance in metres")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
     q.add_argument("--bone-map", default=None, metavar="JSON", help="as for render training")
+    add_ray_argument(q, "a batch: one Ray task per sequence; --out must be a folder every node sees")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_sequence)
 
@@ -165,7 +168,46 @@ def run_sequence(args: argparse.Namespace) -> int:
     else:
         spec = SequenceCamera(view_deg=90.0 if args.view is None else args.view,
                               distance=args.distance)
-    info = render_sequence(args.motion, args.character, args.out, spec, args.fps, args.backend,
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()
+    if len(args.motion) * len(args.character) > 1 or args.ray is not None:
+        return run_sequences(args, spec)
+    info = render_sequence(args.motion[0], args.character[0], args.out, spec, args.fps, args.backend,
                            bone_map=args.bone_map)
     print(f"{args.out}: {info['frames']} frames, truth.npz")
     return 0
+
+
+def run_sequences(args: argparse.Namespace, spec) -> int:
+    """Every motion on every character, one folder each under --out; 1 if any failed."""
+    import sys
+
+    from dualgait.batch import (
+        error_line,
+        format_summary,
+        local_sequences,
+        render_sequence_or_report,
+        run_jobs,
+        sequence_jobs,
+    )
+
+    jobs = sequence_jobs(args.motion, args.character, args.out, spec, args.fps, args.backend,
+                         args.bone_map)
+    if args.ray is None:
+        rows = run_jobs(jobs, local_sequences, "render sequences")
+    else:
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            rows = run_jobs(jobs, lambda js: run_on_cluster(render_sequence_or_report, js,
+                                                            ClusterSettings(), Path(args.out),
+                                                            lambda j: j.out), "render sequences")
+    print(format_summary(rows))
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(error_line(r), file=sys.stderr)
+    print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} sequences, each frames/ and truth.npz")
+    return 1 if failed else 0

@@ -83,7 +83,7 @@ def run_batch(args: argparse.Namespace, settings) -> int:
     """Several inputs: one result folder each under --out, a summary; 1 if any input failed."""
     import sys
 
-    from dualgait.batch import batch_jobs, format_summary, local_jobs, track_batch
+    from dualgait.batch import batch_jobs, error_line, format_summary, local_jobs, track_batch
 
     jobs = batch_jobs(args.model, args.input, args.out, settings)
     if args.ray is None:
@@ -100,6 +100,6 @@ def run_batch(args: argparse.Namespace, settings) -> int:
     print(format_summary(rows))
     failed = [r for r in rows if r["status"] != "ok"]
     for r in failed:
-        print(f"dualgait: error: {r['input']}: {r['error']}", file=sys.stderr)
+        print(error_line(r), file=sys.stderr)
     print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} inputs tracked; summary.csv")
     return 1 if failed else 0
