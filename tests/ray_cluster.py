@@ -49,7 +49,7 @@ class LoopbackCluster:
 
     def start(self, timeout: float = 90.0) -> "LoopbackCluster":
         self._start("--head", "--port", str(self.port), "--include-dashboard=false", log="head.log")
-        self._wait(1, timeout)
+        # the worker node waits for the head's GCS itself: start both, then wait once
         self._start("--address", self.address, "--resources", '{"worker2": 1}', log="worker.log")
         self._wait(2, timeout)
         return self

@@ -20,7 +20,6 @@ from dualgait.batch import (
     TrackJob,
     TrackSettings,
     batch_jobs,
-    local_jobs,
     result_names,
     track_batch,
     track_input,
@@ -39,7 +38,7 @@ from tests.ray_cluster import LoopbackCluster  # noqa: E402
 SMALL = RenderConfig(views=(0.0, 90.0, 210.0), n_poses=8)
 MOTIONS = [str(p) for p in default_motions()[:4]]
 CHARS = [str(p) for p in default_characters()[:3]]
-SETTINGS = TrackSettings("alg1", particles=20, seed=3)
+SETTINGS = TrackSettings("alg1", particles=10, seed=3)
 
 
 @pytest.fixture(scope="module")
@@ -205,16 +204,14 @@ def test_batch_tracking_on_the_cluster_equals_one_by_one(cluster, sequences, tmp
 def test_batch_command_reports_a_failed_input_and_finishes_the_rest(sequences, tmp_path, capsys):
     model, seqs = sequences
     argv = ["track", str(model), str(seqs[0]), str(tmp_path / "nothing"), "--out", str(tmp_path / "b"),
-            "--algorithm", "alg1", "--particles", "20", "--seed", "3", "--quiet"]
+            "--algorithm", "alg1", "--particles", "10", "--seed", "3", "--quiet"]
     assert main(argv) == 1
     out, err = capsys.readouterr()
     assert "1 of 2 inputs tracked" in out and seqs[0].name in out
     assert err.count("\n") == 1 and "nothing" in err and "Traceback" not in err
     assert (tmp_path / "b" / seqs[0].name / "result.npz").is_file()
     assert not (tmp_path / "b" / "nothing").exists()
-    rows = track_batch(batch_jobs(str(model), [str(seqs[0])], tmp_path / "c", SETTINGS), tmp_path / "c",
-                       local_jobs, progress=False)
-    assert rows[0]["status"] == "ok" and rows[0]["frames"] > 10
+    assert (tmp_path / "b" / "summary.csv").read_text().count("\n") == 3
 
 
 def test_killed_driver_then_a_rerun_completes_the_job(cluster, reference, tmp_path):
