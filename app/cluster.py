@@ -174,7 +174,7 @@ class RayShardRunner:
         remote = ray.remote(_render_remote).options(**opts)
         folder = Path(tasks[0].path).parent
         with _probe(folder) as (probe, token):
-            refs = {remote.remote(t, probe, token): t for t in tasks}
+            refs = {remote.remote(_absolute(t), probe, token): t for t in tasks}
             for task, (digest, node, where) in _results(ray, refs, lambda t: t.path):
                 if digest is None:
                     raise DualgaitInputError(folder, f"not visible from the node at {where}: "
@@ -182,6 +182,15 @@ class RayShardRunner:
                 self.nodes_[task.name] = node
                 self.addresses_[node] = where
                 yield task, digest, node
+
+
+def _absolute(task: ShardTask) -> ShardTask:
+    """The task with absolute paths: a worker's current folder is not the driver's."""
+    from dataclasses import replace
+
+    return replace(task, motion=os.path.abspath(task.motion), character=os.path.abspath(task.character),
+                   bone_map=os.path.abspath(task.bone_map) if task.bone_map else None,
+                   path=os.path.abspath(task.path))
 
 
 def run_on_cluster(fn: Callable, items: Sequence, settings: ClusterSettings, folder: Path,

@@ -8,6 +8,7 @@ file order: the last one kills the worker node.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -93,7 +94,7 @@ def test_resources_per_backend(monkeypatch):
     assert opts["num_cpus"] == 2 and "num_gpus" not in opts
 
 
-def test_training_on_two_nodes_equals_a_local_run(cluster, reference, tmp_path, capsys):
+def test_training_on_two_nodes_equals_a_local_run(cluster, reference, tmp_path, capsys, monkeypatch):
     runner = RayShardRunner()
     with connected(cluster.address):
         manifest = render_training(MOTIONS, CHARS, tmp_path / "ray", SMALL, runner=runner,
@@ -103,11 +104,13 @@ def test_training_on_two_nodes_equals_a_local_run(cluster, reference, tmp_path, 
     assert manifest["kinematics_sha256"] == reference["kinematics_sha256"]
     used = set(runner.nodes_.values())
     assert len(runner.nodes_) == 12 and len(used) == 2 and used > heads  # the head and the worker
-    # the command line: the same files again (all present: nothing to render), and a bad address
+    # the command line, with --out relative to the driver's folder (not the workers')
+    (tmp_path / "ray" / "shards" / "g002_s01.npz").unlink()
+    monkeypatch.chdir(tmp_path)
     assert main(["render", "training", "--motions", *MOTIONS, "--characters", *CHARS, "--angles", "0",
-                 "90", "210", "--poses", "8", "--ray", cluster.address, "--out", str(tmp_path / "ray")]) == 0
+                 "90", "210", "--poses", "8", "--ray", cluster.address, "--out", "ray"]) == 0
+    assert re.search(r"^on 1 Ray node: \S+ \(1 shard\)$", capsys.readouterr().out, re.M)
     assert load_training(tmp_path / "ray").manifest["shards"] == reference["shards"]
-    capsys.readouterr()
 
 
 def test_a_node_that_cannot_see_the_folder_fails_in_one_line(cluster, tmp_path, monkeypatch):

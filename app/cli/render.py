@@ -79,7 +79,8 @@ def ray_nodes_line(nodes: dict[str, str], addresses: dict[str, str], unit: str) 
     from collections import Counter
 
     counts = Counter(nodes.values())
-    parts = [f"{addresses.get(n, n[:8])} ({k} {unit})" for n, k in counts.most_common()]
+    parts = [f"{addresses.get(n, n[:8])} ({k} {unit if k != 1 else unit.rstrip('s')})"
+             for n, k in counts.most_common()]
     return f"on {len(counts)} Ray node{'s' if len(counts) != 1 else ''}: " + ", ".join(parts)
 
 
