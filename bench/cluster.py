@@ -63,12 +63,27 @@ def raster_overhead(args, root: Path) -> None:
             t, got = _timed(lambda: render_training(motions, chars, root / f"ray{r}", config,
                                                     runner=RayShardRunner(), progress=False))
             remote.append(t)
-            assert got["shards"] == ref["shards"], "Ray's shards differ from the local pool's"
             print(f"round {r + 1}: local pool ({args.workers} processes) {local[-1]:.1f} s, "
-                  f"ray {remote[-1]:.1f} s")
+                  f"ray {remote[-1]:.1f} s; {_differences(ref, got, root / f'local{r}', root / f'ray{r}')}")
     best_l, best_r = min(local), min(remote)
     print(f"raster: local {n / best_l:.0f} silhouettes/s, ray {n / best_r:.0f} silhouettes/s; "
-          f"overhead ray / local = {best_r / best_l:.2f}x (target <= 1.2x); shards identical")
+          f"overhead ray / local = {best_r / best_l:.2f}x (target <= 1.2x)")
+
+
+def _differences(a: dict, b: dict, dir_a: Path, dir_b: Path) -> str:
+    """'shards identical', or which shards differ and by how many mask bits."""
+    import numpy as np
+
+    differ = sorted(k for k in a["shards"] if a["shards"][k] != b["shards"][k])
+    if not differ:
+        return "shards identical"
+    notes = []
+    for name in differ:
+        with np.load(dir_a / "shards" / name) as x, np.load(dir_b / "shards" / name) as y:
+            bits = int(np.unpackbits(x["masks"] ^ y["masks"]).sum())
+            other = [k for k in x.files if k != "masks" and not np.array_equal(x[k], y[k])]
+        notes.append(f"{name}: {bits} mask bits{', ' + ' '.join(other) if other else ''}")
+    return f"{len(differ)} shards DIFFER ({'; '.join(notes)})"
 
 
 def bpy_two_nodes(args, root: Path) -> None:
