@@ -172,7 +172,7 @@ class RayShardRunner:
         opts = shard_options(tasks[0].config.backend, ray.cluster_resources(), self.settings)
         _check_feasible(ray, opts)
         remote = ray.remote(_render_remote).options(**opts)
-        folder = Path(tasks[0].path).parent
+        folder = Path(os.path.abspath(tasks[0].path)).parent
         with _probe(folder) as (probe, token):
             refs = {remote.remote(_absolute(t), probe, token): t for t in tasks}
             for task, (digest, node, where) in _results(ray, refs, lambda t: t.path):
@@ -205,6 +205,7 @@ def run_on_cluster(fn: Callable, items: Sequence, settings: ClusterSettings, fol
     opts = {"num_cpus": settings.light_cpus, "max_retries": settings.max_retries}
     _check_feasible(ray, opts)
     remote = ray.remote(_call_remote).options(**opts)
+    folder = Path(os.path.abspath(folder))
     with _probe(folder) as (probe, token):
         refs = {remote.remote(fn, item, probe, token): item for item in items}
         for item, (seen, value, node, where) in _results(ray, refs, describe):
