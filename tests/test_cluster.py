@@ -155,7 +155,7 @@ def sequences(cluster, tmp_path_factory):
     return root / "model.npz", seqs
 
 
-def test_sequences_rendered_on_the_cluster_equal_local_ones(sequences, tmp_path):
+def test_sequences_rendered_on_the_cluster_equal_local_ones(cluster, sequences, tmp_path):
     import cv2
     from dualgait.render.sequence import SequenceCamera, render_sequence
 
@@ -166,6 +166,11 @@ def test_sequences_rendered_on_the_cluster_equal_local_ones(sequences, tmp_path)
     a, b = np.load(tmp_path / "here" / "truth.npz"), np.load(seq / "truth.npz")
     for key in ("joints", "K", "R", "t", "view_deg", "hip2d"):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    # one sequence with --ray: one task, into --out itself, as without --ray
+    assert main(["render", "sequence", "--motion", str(walk), "--character", str(default_characters()[3]),
+                 "--view", "60", "--fps", "10", "--ray", cluster.address,
+                 "--out", str(tmp_path / "one")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "one" / "truth.npz")["joints"], a["joints"])
     frames = sorted((seq / "frames").glob("*.png"))
     assert len(frames) == len(list((tmp_path / "here" / "frames").glob("*.png")))
     for f in frames[::7]:
@@ -204,7 +209,7 @@ def test_batch_tracking_on_the_cluster_equals_one_by_one(cluster, sequences, tmp
         assert (tmp_path / "ray" / seq.name / "evaluation.json").is_file()
 
 
-def test_batch_command_reports_a_failed_input_and_finishes_the_rest(sequences, tmp_path, capsys):
+def test_batch_command_reports_a_failed_input_and_finishes_the_rest(cluster, sequences, tmp_path, capsys):
     model, seqs = sequences
     argv = ["track", str(model), str(seqs[0]), str(tmp_path / "nothing"), "--out", str(tmp_path / "b"),
             "--algorithm", "alg1", "--particles", "10", "--seed", "3", "--quiet"]
@@ -215,6 +220,14 @@ def test_batch_command_reports_a_failed_input_and_finishes_the_rest(sequences, t
     assert (tmp_path / "b" / seqs[0].name / "result.npz").is_file()
     assert not (tmp_path / "b" / "nothing").exists()
     assert (tmp_path / "b" / "summary.csv").read_text().count("\n") == 3
+    # one input with --ray: tracked by one task into --out itself, the same arrays
+    from dualgait.track.result import _ARRAYS, load_result
+
+    assert main(argv[:2] + [str(seqs[0] / "frames"), "--out", str(tmp_path / "one")] + argv[6:] +
+                ["--ray", cluster.address]) == 0
+    a, b = load_result(tmp_path / "one"), load_result(tmp_path / "b" / seqs[0].name)
+    for key in _ARRAYS:
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
 
 
 def test_killed_driver_then_a_rerun_completes_the_job(cluster, reference, tmp_path):

@@ -173,12 +173,35 @@ def run_sequence(args: argparse.Namespace) -> int:
         from dualgait.cluster import import_ray
 
         import_ray()
-    if len(args.motion) * len(args.character) > 1 or args.ray is not None:
+    if len(args.motion) * len(args.character) > 1:
         return run_sequences(args, spec)
-    info = render_sequence(args.motion[0], args.character[0], args.out, spec, args.fps, args.backend,
-                           bone_map=args.bone_map)
-    print(f"{args.out}: {info['frames']} frames, truth.npz")
+    if args.ray is None:
+        frames = render_sequence(args.motion[0], args.character[0], args.out, spec, args.fps,
+                                 args.backend, bone_map=args.bone_map)["frames"]
+    else:  # one sequence as one Ray task, into --out itself
+        from dataclasses import replace
+
+        from dualgait.batch import sequence_jobs
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        (job,) = sequence_jobs(args.motion, args.character, args.out, spec, args.fps, args.backend,
+                               args.bone_map)
+        job = replace(job, out=os.path.abspath(args.out))
+        Path(job.out).parent.mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            ((_, info, _),) = run_on_cluster(_render_one, [job], ClusterSettings(),
+                                             Path(job.out).parent, lambda j: j.out)
+        frames = info["frames"]
+    print(f"{args.out}: {frames} frames, truth.npz")
     return 0
+
+
+def _render_one(job) -> dict:
+    """One sequence on a Ray worker (errors fail the command, as a local run's would)."""
+    from dualgait.render.sequence import render_sequence
+
+    return render_sequence(job.motion, job.character, job.out, job.camera, job.fps, job.backend,
+                           progress=False, bone_map=job.bone_map)
 
 
 def run_sequences(args: argparse.Namespace, spec) -> int:
