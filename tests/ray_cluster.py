@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -108,3 +109,4 @@ class LoopbackCluster:
         psutil.wait_procs(alive, timeout=10)
         for proc in self.nodes:
             proc.wait(timeout=10)
+        shutil.rmtree(self.temp, ignore_errors=True)  # the Ray session: logs, sockets
