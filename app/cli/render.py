@@ -35,6 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--bone-map", default=None, metavar="JSON",
                    help="canonical joint -> rig joint names, for rigs no known layout fits "
                    "(examples in assets/bone_maps)")
+    add_ray_argument(q, "one Ray task per shard; --out must be a folder every node sees")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_training)
 
@@ -50,8 +51,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "about 5.5 to 17 m; --subject-px H picks the focal length that makes "
                         "the subject H px tall at the middle of the walk (80-250 is typical of "
                         "real footage).")
-    q.add_argument("--motion", required=True, metavar="BVH")
-    q.add_argument("--character", required=True, metavar="MESH")
+    q.add_argument("--motion", required=True, nargs="+", metavar="BVH",
+                   help="the walk (several, or several characters: a batch, every motion on every "
+                   "character, into --out/MOTION_CHARACTER)")
+    q.add_argument("--character", required=True, nargs="+", metavar="MESH")
     where = q.add_mutually_exclusive_group()
     where.add_argument("--view", type=float, default=None, metavar="DEG",
                        help="fixed camera at this view angle from the middle of the walk, at "
@@ -108,6 +111,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="renderer of the silhouettes in frames/ (the composite is always "
                    "the numpy raster)")
     q.add_argument("--bone-map", default=None, metavar="JSON", help="as for render training")
+    add_ray_argument(q, "a batch: one Ray task per sequence; --out must be a folder every node sees")
     q.add_argument("--out", required=True, metavar="DIR")
     q.set_defaults(run=run_sequence)
 
@@ -117,6 +121,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("source", metavar="DIR", help="a training set or a sequence folder")
     q.add_argument("--out", required=True, metavar="ROOT")
     q.set_defaults(run=run_opengait)
+
+
+def add_ray_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--ray [ADDRESS]``: run on a Ray cluster (the ``cluster`` extra)."""
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help=f"run on a Ray cluster: 'auto', HOST:PORT or ray://HOST:PORT; alone, a "
+                   f"local Ray instance ({what}; needs pip install 'dualgait[cluster]')")
+
+
+def ray_nodes_line(nodes: dict[str, str], addresses: dict[str, str], unit: str) -> str:
+    """``on 2 Ray nodes: 10.0.0.1 (7 shards), 10.0.0.2 (5 shards)``."""
+    from collections import Counter
+
+    counts = Counter(nodes.values())
+    parts = [f"{addresses.get(n, n[:8])} ({k} {unit if k != 1 else unit.rstrip('s')})"
+             for n, k in counts.most_common()]
+    return f"on {len(counts)} Ray node{'s' if len(counts) != 1 else ''}: " + ", ".join(parts)
 
 
 def run_opengait(args: argparse.Namespace) -> int:
@@ -160,6 +181,10 @@ def run_training(args: argparse.Namespace) -> int:
     from dualgait.render.errors import DualgaitInputError
     from dualgait.render.montage import write_training_montage
 
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()  # before any work: without Ray, one line naming the extra
     for name in ("views", "poses", "workers"):
         if getattr(args, name) < 1:
             raise DualgaitInputError(None, f"--{name} must be >= 1")
@@ -171,8 +196,18 @@ def run_training(args: argparse.Namespace) -> int:
                           focal_px=100.0 * args.distance)
     motions = _expand(args.motions, (".bvh",), "--motions")
     characters = _expand(args.characters, CHARACTER_SUFFIXES, "--characters")
-    manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
-                               bone_map=args.bone_map)
+    if args.ray is None:
+        manifest = render_training(motions, characters, args.out, config, args.workers, args.force,
+                                   bone_map=args.bone_map)
+    else:
+        from dualgait.cluster import ClusterSettings, RayShardRunner, connected
+
+        runner = RayShardRunner(ClusterSettings())
+        with connected(args.ray):
+            manifest = render_training(motions, characters, args.out, config, force=args.force,
+                                       bone_map=args.bone_map, runner=runner)
+        if getattr(runner, "nodes_", None):
+            print(ray_nodes_line(runner.nodes_, runner.addresses_, "shards"))
     data = load_training(args.out)
     write_training_montage(data.masks[0, 0], Path(args.out) / "montage.png", scale=2)
     c = manifest["counts"]
@@ -222,12 +257,77 @@ def run_sequence(args: argparse.Namespace) -> int:
                       distractor_motions=motions, distractor_characters=characters,
                       noise=args.noise, blur=args.blur,
                       drift=args.drift, seed=args.seed)
-    try:
-        info = render_sequence(args.motion, args.character, args.out, spec, args.fps,
-                               args.backend, bone_map=args.bone_map, scene=scene)
-    except ValueError as err:  # the library names its parameter; one line, not a traceback
-        raise DualgaitInputError(None, str(err)) from None
-    extra = ", video.mp4, masks/" if info["video"] else ""
-    who = "1 person" if info["people"] == 1 else f"{info['people']} people"
+    batch = len(args.motion) * len(args.character) > 1
+    if (batch or args.ray is not None) and scene != SceneSpec(seed=args.seed):
+        raise DualgaitInputError(None, "--background, --distractors, --noise, --blur and --drift "
+                                 "render one sequence at a time, without --ray")
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()
+    if batch:
+        return run_sequences(args, spec)
+    if args.ray is None:
+        try:
+            info = render_sequence(args.motion[0], args.character[0], args.out, spec, args.fps,
+                                   args.backend, bone_map=args.bone_map, scene=scene)
+        except ValueError as err:  # the library names its parameter; one line, not a traceback
+            raise DualgaitInputError(None, str(err)) from None
+    else:  # one sequence as one Ray task, into --out itself
+        from dataclasses import replace
+
+        from dualgait.batch import sequence_jobs
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        (job,) = sequence_jobs(args.motion, args.character, args.out, spec, args.fps, args.backend,
+                               args.bone_map)
+        job = replace(job, out=os.path.abspath(args.out))
+        Path(job.out).parent.mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            ((_, info, _),) = run_on_cluster(_render_one, [job], ClusterSettings(),
+                                             Path(job.out).parent, lambda j: j.out)
+    extra = ", video.mp4, masks/" if info.get("video") else ""
+    who = "1 person" if info.get("people", 1) == 1 else f"{info['people']} people"
     print(f"{args.out}: {info['frames']} frames, {who}, truth.npz{extra}")
     return 0
+
+
+def _render_one(job) -> dict:
+    """One sequence on a Ray worker (errors fail the command, as a local run's would)."""
+    from dualgait.render.sequence import render_sequence
+
+    return render_sequence(job.motion, job.character, job.out, job.camera, job.fps, job.backend,
+                           progress=False, bone_map=job.bone_map)
+
+
+def run_sequences(args: argparse.Namespace, spec) -> int:
+    """Every motion on every character, one folder each under --out; 1 if any failed."""
+    import sys
+
+    from dualgait.batch import (
+        error_line,
+        format_summary,
+        local_sequences,
+        render_sequence_or_report,
+        run_jobs,
+        sequence_jobs,
+    )
+
+    jobs = sequence_jobs(args.motion, args.character, args.out, spec, args.fps, args.backend,
+                         args.bone_map)
+    if args.ray is None:
+        rows = run_jobs(jobs, local_sequences, "render sequences")
+    else:
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            rows = run_jobs(jobs, lambda js: run_on_cluster(render_sequence_or_report, js,
+                                                            ClusterSettings(), Path(args.out),
+                                                            lambda j: j.out), "render sequences")
+    print(format_summary(rows))
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(error_line(r), file=sys.stderr)
+    print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} sequences, each frames/ and truth.npz")
+    return 1 if failed else 0

@@ -12,28 +12,35 @@ from dualgait.track.tracker import ALGORITHMS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli.render import add_ray_argument
+
     p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
                        description="Track pose, view, shape and gait through a silhouette sequence "
                        "(a folder of images or a static-camera video) with a fitted model, and write "
-                       "a result folder: result.npz, estimated.bvh, latents.csv, silhouettes/, plots/.")
+                       "a result folder: result.npz, estimated.bvh, latents.csv, silhouettes/, plots/. "
+                       "Several inputs: one result folder each under --out (a rendered sequence "
+                       "folder stands for its frames/), summary.csv and a printed table.")
     p.add_argument("model", metavar="MODEL")
-    p.add_argument("input", metavar="INPUT", help="folder of silhouette images, or a video file")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("input", metavar="INPUT", nargs="+",
+                   help="folder of silhouette images, or a video file (several: a batch)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="the result folder (several inputs: the folder of their result folders)")
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
                    help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
                    "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
     p.add_argument("--particles", type=int, default=DEFAULT_PARTICLES,
                    help=f"pose-and-view particles (default {DEFAULT_PARTICLES})")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0; every input of a batch)")
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
-                   "enables the hip filter, the global motion and ERR-II")
+                   "enables the hip filter, the global motion and ERR-II (a batch: every input)")
     p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
                    "without --camera a video's people are found as by `dualgait people`)")
     p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
+    add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_people_arguments(p)
     p.set_defaults(run=run_track)
@@ -61,7 +68,7 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
     from dualgait.track.people import find_people, select_people
 
     out = Path(args.out)
-    people = find_people(args.input, fps=args.fps, progress=not args.quiet)
+    people = find_people(args.input[0], fps=args.fps, progress=not args.quiet)
     roi = tuple(args.roi) if args.roi else None
     if roi is not None and not (roi[2] > 0 and roi[3] > 0 and all(map(math.isfinite, roi))):
         raise DualgaitInputError(None, "--roi needs finite X Y and a positive W H")
@@ -85,7 +92,7 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
         secs = time.perf_counter() - t0
         record = person.record(people.fps)
         result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed, "camera": None,
-                            "seconds": round(secs, 3), "video": str(Path(args.input).resolve()),
+                            "seconds": round(secs, 3), "video": str(Path(args.input[0]).resolve()),
                             "person": person.id, "first_frame": record["first_frame"],
                             "image_motion": record["image_motion"]})
         result.save(where)
@@ -99,50 +106,88 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
     return 0
 
 
+def settings_of(args: argparse.Namespace):
+    from dualgait.batch import TrackSettings
+
+    return TrackSettings(args.algorithm, args.particles, args.seed, args.camera, args.fps,
+                         args.subtractor, tuple(args.init) if args.init else None)
+
 
 def run_track(args: argparse.Namespace) -> int:
-    import numpy as np
-    from dualgait.model.dual import load_model
+    from dualgait.batch import TrackJob, track_input
     from dualgait.render.errors import DualgaitInputError
-    from dualgait.track.globalmotion import load_camera
-    from dualgait.track.observe import load_observation
-    from dualgait.track.tracker import GaitTracker
 
-    if args.particles < 10:
-        raise DualgaitInputError(None, "--particles must be >= 10")
-    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
-        raise DualgaitInputError(None, "--fps must be a positive number")
-    if args.init is not None and not all(math.isfinite(v) for v in args.init):
-        raise DualgaitInputError(None, "--init takes two finite angles in degrees")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise DualgaitInputError(out, "--out exists and is not a folder")
+    if args.ray is not None:
+        from dualgait.cluster import import_ray
+
+        import_ray()  # before any work: without Ray, one line naming the extra
+    settings = settings_of(args)
+    settings.check()
+    choose = args.person is not None or args.all_people or args.roi
+    if len(args.input) > 1:
+        if choose:
+            raise DualgaitInputError(None, "--person, --all-people and --roi take one video")
+        return run_batch(args, settings)
     from dualgait.track.observe import VIDEO_SUFFIXES
-    is_video = Path(args.input).suffix.lower() in VIDEO_SUFFIXES and not Path(args.input).is_dir()
-    if (not is_video or args.camera) and (args.person is not None or args.all_people or args.roi):
-        raise DualgaitInputError(args.input, "--person, --all-people and --roi need a video input "
+
+    source = Path(args.input[0])
+    is_video = source.suffix.lower() in VIDEO_SUFFIXES and not source.is_dir()
+    if (not is_video or args.camera) and choose:
+        raise DualgaitInputError(source, "--person, --all-people and --roi need a video input "
                                  "and no --camera")
-    init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
-    if is_video and args.camera is None:
+    if is_video and args.camera is None:  # a video's people, found and followed
+        if args.ray is not None:
+            raise DualgaitInputError(source, "--ray tracks a batch of inputs; a video's people are "
+                                     "tracked here")
+        from dualgait.model.dual import load_model
+        from dualgait.track.tracker import GaitTracker
+
         model = load_model(args.model)
-        return run_people_track(args, lambda: GaitTracker(model, algorithm=args.algorithm,
-                                                          n_particles=args.particles, random_state=args.seed,
-                                                          progress=not args.quiet, **init))
-    model = load_model(args.model)
-    obs = load_observation(args.input, args.fps, args.subtractor)
-    camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
-    tracker = GaitTracker(model, algorithm=args.algorithm, n_particles=args.particles,
-                          random_state=args.seed, progress=not args.quiet, **init)
-    t0 = time.perf_counter()
-    result = tracker.track(obs, camera=camera)
-    secs = time.perf_counter() - t0
-    result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed,
-                        "camera": str(Path(args.camera).resolve()) if args.camera else None,
-                        "seconds": round(secs, 3)})
-    result.save(out)
-    for frame, why in obs.flags.items():
+        init = dict(init_phase=math.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
+        return run_people_track(args, lambda: GaitTracker(
+            model, algorithm=args.algorithm, n_particles=args.particles, random_state=args.seed,
+            progress=not args.quiet, **init))
+    if args.ray is not None:
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        job = TrackJob(str(Path(args.model).resolve()), str(Path(args.input[0]).resolve()),
+                       str(Path(args.out).resolve()), settings)
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            ((_, row, _),) = run_on_cluster(track_input, [job], ClusterSettings(),
+                                            Path(job.out).parent, lambda j: j.input)
+    else:
+        row = track_input(TrackJob(args.model, args.input[0], args.out, settings,
+                                   progress=not args.quiet))
+    for frame, why in row["flags"].items():
         print(f"frame {frame}: {why} (bridged by prediction)")
-    print(f"{out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
-          f"in {secs:.1f} s ({result.n_frames / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
+    secs = row["seconds"]
+    print(f"{args.out}: {row['frames']} frames ({row['used']} used) with {args.algorithm} "
+          f"in {secs:.1f} s ({row['frames'] / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
     return 0
 
+
+def run_batch(args: argparse.Namespace, settings) -> int:
+    """Several inputs: one result folder each under --out, a summary; 1 if any input failed."""
+    import sys
+
+    from dualgait.batch import batch_jobs, error_line, format_summary, local_jobs, track_batch
+
+    jobs = batch_jobs(args.model, args.input, args.out, settings)
+    if args.ray is None:
+        rows = track_batch(jobs, args.out, local_jobs, progress=not args.quiet)
+    else:
+        from dualgait.batch import track_or_report
+        from dualgait.cluster import ClusterSettings, connected, run_on_cluster
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        with connected(args.ray):
+            rows = track_batch(jobs, args.out, lambda js: run_on_cluster(
+                track_or_report, js, ClusterSettings(), Path(args.out), lambda j: j.input),
+                progress=not args.quiet)
+    print(format_summary(rows))
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(error_line(r), file=sys.stderr)
+    print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} inputs tracked; summary.csv")
+    return 1 if failed else 0
