@@ -5,6 +5,11 @@ subtraction (MOG2 or KNN), a morphological clean-up and the largest connected
 component, the steps of Section VII-A2 of the paper. Every frame is checked;
 a frame with no person or a broken silhouette is flagged with the reason and
 later bridged by the tracker's prediction alone, never fed to the likelihood.
+
+Pre-cropped, height-normalized silhouettes (OpenGait ``.pkl`` sequences, read
+by :mod:`track.opengait`, or image folders whose every silhouette spans the
+image's full height, like CASIA-B's 64 x 64) are marked ``precropped``: there
+a silhouette touching the top and bottom is the crop, not a person cut off.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from typing import Iterable, Iterator
 import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
+from dualgait.track.opengait import OPENGAIT_FPS, opengait_sequences, read_pkl, sequence_pkl, silhouettes_of
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
@@ -27,12 +33,17 @@ ASPECT_RANGE = (1.0, 9.0)  # bounding-box height / width of a walking person, lo
 
 @dataclass(eq=False)
 class Observation:
-    """Per-frame silhouettes (F, H, W) and the frames not to trust, with why."""
+    """Per-frame silhouettes (F, H, W) and the frames not to trust, with why.
+
+    ``precropped``: each frame is already cropped to the person and scaled to
+    the image height (the image position and size of the walker are gone).
+    """
 
     masks: np.ndarray
     fps: float
     flags: dict[int, str] = field(default_factory=dict)
     source: str | None = None
+    precropped: bool = False
 
     @property
     def valid(self) -> np.ndarray:
@@ -51,8 +62,11 @@ def largest_component(mask: np.ndarray) -> tuple[np.ndarray, float]:
     return labels == k, float(areas.max() / areas.sum())
 
 
-def check_silhouette(mask: np.ndarray) -> str | None:
-    """Why a silhouette cannot be used (no person, fragments, wrong shape, cut off), or None."""
+def check_silhouette(mask: np.ndarray, precropped: bool = False) -> str | None:
+    """Why a silhouette cannot be used (no person, fragments, wrong shape, cut off), or None.
+
+    A ``precropped`` silhouette spans the image height by construction: it is never "cut off".
+    """
     area = int(mask.sum())
     if area < MIN_AREA_FRACTION * mask.size:
         return "no person (foreground too small)"
@@ -63,7 +77,7 @@ def check_silhouette(mask: np.ndarray) -> str | None:
     aspect = (rows[-1] - rows[0] + 1) / (cols[-1] - cols[0] + 1)
     if not ASPECT_RANGE[0] <= aspect <= ASPECT_RANGE[1]:
         return f"broken silhouette (height/width {aspect:.2f} is not a walking person)"
-    if rows[0] == 0 or rows[-1] == mask.shape[0] - 1:
+    if not precropped and (rows[0] == 0 or rows[-1] == mask.shape[0] - 1):
         return "silhouette cut off at the top or bottom of the image"
     return None
 
@@ -82,13 +96,20 @@ def clean_silhouette(mask: np.ndarray, kernel: int = 3) -> np.ndarray:
     return filled.astype(bool)
 
 
+def height_normalized(masks: np.ndarray) -> bool:
+    """Whether every non-empty silhouette spans the full image height (a pre-cropped sequence)."""
+    rows = masks.any(axis=2)
+    full = rows.any(axis=1)
+    return bool(full.any() and (rows[full, 0] & rows[full, -1]).all())
+
+
 def _checked(masks: np.ndarray, fps: float, source: str | None,
-             extra: dict[int, str] | None = None) -> Observation:
+             extra: dict[int, str] | None = None, precropped: bool = False) -> Observation:
     flags = dict(extra or {})
     for i, m in enumerate(masks):
-        if i not in flags and (why := check_silhouette(m)) is not None:
+        if i not in flags and (why := check_silhouette(m, precropped)) is not None:
             flags[i] = why
-    return Observation(masks, fps, dict(sorted(flags.items())), source)
+    return Observation(masks, fps, dict(sorted(flags.items())), source, precropped)
 
 
 def from_arrays(masks: Iterable[np.ndarray], fps: float = 30.0, source: str | None = None) -> Observation:
@@ -123,7 +144,13 @@ def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
             raise DualgaitInputError(f, f"image is {img.shape[1]}x{img.shape[0]}, the others "
                                      f"{shape[1]}x{shape[0]}")
         masks.append(img > 127)
-    return _checked(np.stack(masks), fps, str(root), flags)
+    stack = np.stack(masks)
+    return _checked(stack, fps, str(root), flags, height_normalized(stack))
+
+
+def from_opengait(path: str | os.PathLike, fps: float = OPENGAIT_FPS) -> Observation:
+    """An OpenGait ``.pkl`` sequence (pre-cropped), read with :func:`track.opengait.read_pkl`."""
+    return _checked(silhouettes_of(read_pkl(path)), fps, str(path), precropped=True)
 
 
 def _open(path: Path) -> cv2.VideoCapture:
@@ -190,13 +217,40 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     return _checked(np.stack(masks), float(rate), str(path), flags)
 
 
+def sequence_input(path: str | os.PathLike) -> Path:
+    """What ``path`` names, resolved to one sequence: a ``render sequence`` folder's ``frames/``,
+    an OpenGait sequence folder's ``.pkl``, else ``path`` itself.
+
+    An OpenGait tree of several sequences is refused with how many it holds
+    (:func:`track.opengait.opengait_sequences` lists them for a batch).
+    """
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    if (path / "frames").is_dir():
+        return path / "frames"
+    if (pkl := sequence_pkl(path)) is not None:
+        return pkl
+    if not any(f.suffix.lower() in IMAGE_SUFFIXES for f in path.iterdir()):
+        seqs = opengait_sequences(path)
+        if len(seqs) == 1:
+            return seqs[0].path
+        if seqs:
+            raise DualgaitInputError(path, f"an OpenGait tree of {len(seqs)} sequences: track one "
+                                     f"(e.g. {seqs[0].path.parent}) or pass them as a batch")
+    return path
+
+
 def load_observation(path: str | os.PathLike, fps: float | None = None,
                      subtractor: str = "mog2") -> Observation:
-    """A folder of silhouette images or a video file, by what ``path`` is."""
-    path = Path(path)
+    """Silhouettes by what ``path`` is: a folder of images, a ``render sequence`` folder (its
+    ``frames/``), an OpenGait ``.pkl`` or sequence folder (see :func:`sequence_input`), or a video."""
+    path = sequence_input(path)
     if path.is_dir():
         return from_folder(path, fps or 30.0)
+    if path.suffix.lower() == ".pkl":
+        return from_opengait(path, fps or OPENGAIT_FPS)
     if path.suffix.lower() in VIDEO_SUFFIXES:
         return from_video(path, subtractor, fps=fps)
-    raise DualgaitInputError(path, "input must be a folder of silhouette images or a video "
-                             f"({', '.join(VIDEO_SUFFIXES)})")
+    raise DualgaitInputError(path, "input must be a folder of silhouette images, a rendered sequence, "
+                             f"an OpenGait .pkl or a video ({', '.join(VIDEO_SUFFIXES)})")

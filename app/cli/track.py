@@ -13,10 +13,14 @@ from dualgait.track.tracker import ALGORITHMS
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
                        description="Track pose, view, shape and gait through a silhouette sequence "
-                       "(a folder of images or a static-camera video) with a fitted model, and write "
+                       "(a folder of images, a rendered sequence folder, an OpenGait .pkl sequence or a "
+                       "static-camera video) with a fitted model, and write "
                        "a result folder: result.npz, estimated.bvh, latents.csv, silhouettes/, plots/.")
     p.add_argument("model", metavar="MODEL")
-    p.add_argument("input", metavar="INPUT", help="folder of silhouette images, or a video file")
+    p.add_argument("input", metavar="INPUT",
+                   help="folder of silhouette images; a `render sequence` folder (its frames/); an "
+                   "OpenGait sequence: its view.pkl or view folder (pre-cropped silhouettes, 25 fps "
+                   "unless --fps); or a video file")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
                    help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
@@ -24,8 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--particles", type=int, default=300, help="pose-and-view particles (default 300)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--camera", metavar="NPZ", default=None,
-                   help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
-                   "enables the hip filter, the global motion and ERR-II")
+                   help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz, or "
+                   "'truth' for the input sequence folder's own truth.npz; enables the hip filter, "
+                   "the global motion and ERR-II (default: uncalibrated, even for a sequence folder)")
     p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for video (default mog2)")
@@ -53,9 +58,13 @@ def run_track(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise DualgaitInputError(out, "--out exists and is not a folder")
+    obs = load_observation(args.input, args.fps, args.subtractor)  # bad input fails before the model loads
+    camera_path = camera_file(args.camera, args.input)
+    if camera_path is not None and obs.precropped:
+        raise DualgaitInputError(args.input, "pre-cropped silhouettes keep no image position: "
+                                 "--camera cannot apply to them")
+    camera = load_camera(camera_path, len(obs.masks)) if camera_path else None
     model = load_model(args.model)
-    obs = load_observation(args.input, args.fps, args.subtractor)
-    camera = load_camera(args.camera, len(obs.masks)) if args.camera else None
     init = dict(init_phase=np.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
     tracker = GaitTracker(args.algorithm, n_particles=args.particles, **init)
     t0 = time.perf_counter()
@@ -63,7 +72,7 @@ def run_track(args: argparse.Namespace) -> int:
                            progress=not args.quiet)
     secs = time.perf_counter() - t0
     result.meta.update({"model": str(Path(args.model).resolve()), "seed": args.seed,
-                        "camera": str(Path(args.camera).resolve()) if args.camera else None,
+                        "camera": str(Path(camera_path).resolve()) if camera_path else None,
                         "seconds": round(secs, 3)})
     write_result_folder(result, out, obs.masks, tracker.trace_)
     for frame, why in obs.flags.items():
@@ -71,6 +80,19 @@ def run_track(args: argparse.Namespace) -> int:
     print(f"{out}: {result.n_frames} frames ({int(result.valid.sum())} used) with {args.algorithm} "
           f"in {secs:.1f} s ({result.n_frames / secs:.1f} frames/s); estimated.bvh, result.npz, plots/")
     return 0
+
+
+def camera_file(camera: str | None, input_path: str) -> Path | None:
+    """``--camera``'s file: a path as given, or ``truth``: the input sequence folder's truth.npz."""
+    from dualgait.render.errors import DualgaitInputError
+
+    if camera is None or camera != "truth" or Path(camera).is_file():
+        return Path(camera) if camera else None
+    src = Path(input_path)
+    folder = src.parent if src.name == "frames" else src  # the sequence folder, or its frames/
+    if src.is_dir() and (folder / "truth.npz").is_file():
+        return folder / "truth.npz"
+    raise DualgaitInputError(src, "--camera truth needs a `render sequence` folder with truth.npz")
 
 
 def write_result_folder(result, out: Path, masks, trace) -> None:
