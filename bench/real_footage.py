@@ -1,0 +1,626 @@
+"""Benchmark: real silhouettes (CASIA-B) and realistic composites with truth (issue 12's numbers).
+
+    python bench/real_footage.py [--quick] [--data DIR] [--cache DIR] [--subjects 001,011,012,013,014,015]
+                                 [--algorithm alg3] [--particles 200] [--seed 0]
+                                 [--out bench/results/real_footage.md] [--sheets DIR]
+
+CASIA-B (``DATA/real/casiab``, OpenGait ``.pkl``): every sequence of the
+subjects asked for (001: nm/bg/cl x 11 views = 110; 011-015: nm-01 x 11 views)
+is tracked uncalibrated (the silhouettes are pre-cropped) with one model
+trained on the shared CMU level walks and the shipped characters, rendered by
+a horizontal camera (CASIA-B's geometry). Per view: the error of the
+sequence's view estimate (circular mean over its usable frames) raw and
+modulo the front/back mirror (theta vs 180 - theta), its mean and the share
+within 15 deg; per sequence: the cadence (steps/min) from the tracked phase
+speed beside one from the silhouette's own leg-width periodicity.
+
+CASIA-B's view convention is worked out from the data, not assumed: side-on
+(``090``) silhouettes are matched against renders of a walker seen from its
+left (dualgait's 90 deg) and their mirror image (seen from its right, 270 deg);
+the better match decides the side, and CASIA-B's 0 (camera in front), 90
+(side-on) and 180 (behind) map onto dualgait's angle accordingly.
+
+Composites (CMU walks over the real videos and empty backgrounds made from
+them, static cameras at 0/20/40 deg elevation, 0 and 3 distractors, one model
+per left-out CMU subject, characters not in the model) need ``render sequence
+--background`` (issue 12's other half); until it exists the section says so.
+
+Models and renders are cached under ``--cache`` (re-runs skip them). Contact
+sheets (PNG) go to ``--sheets`` (default: the cache): CASIA-B's silhouettes
+are for research use only and never committed. ``--quick`` is the test
+suite's short version (a small model, a few sequences and frames).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import io
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dualgait.model.dual import DualGaitModel, load_model  # noqa: E402
+from dualgait.model.fit import fit_dual_model  # noqa: E402
+from dualgait.render.characters import default_characters  # noqa: E402
+from dualgait.render.dataset import RenderConfig, load_training, render_training  # noqa: E402
+from dualgait.render.silhouette import opengait_silhouette  # noqa: E402
+from dualgait.track.appearance import AppearanceModel  # noqa: E402
+from dualgait.track.circular import angle_diff, circular_mean  # noqa: E402
+from dualgait.track.observe import Observation, load_observation  # noqa: E402
+from dualgait.track.opengait import OpenGaitSequence, opengait_sequences  # noqa: E402
+from dualgait.track.tracker import GaitTracker  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+# Level-ground walking trials of the shared CMU set (its SOURCES.md categories; as tests/conftest.py)
+LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in range(1, 13)] + \
+    [f"08_{i:02d}" for i in range(1, 12)]
+CASIAB_VIEWS = tuple(range(0, 181, 18))
+WITHIN_DEG = 15.0
+STEP_PERIOD_S = (0.3, 0.9)  # one step of adult walking: 67-200 steps/min
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """Sizes of the models and the tracking, full or ``--quick``."""
+
+    walks: tuple[str, ...] = tuple(LEVEL_WALKS[::2])  # 14 of the 27 level walks, every subject
+    n_characters: int = 6
+    views: int = 12
+    n_poses: int = 24
+    algorithm: str = "alg3"
+    particles: int = 200
+    max_frames: int | None = None
+    seed: int = 0
+
+
+QUICK = BenchSettings(walks=("02_01", "05_01", "07_01", "07_05", "08_01", "08_04"), n_characters=2,
+                      views=12, n_poses=16, algorithm="alg1", particles=60, max_frames=40)
+
+
+# -- models ---------------------------------------------------------------------------------------
+def _key(*parts) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def cached_model(motions: list[Path], characters: list[Path], config: RenderConfig, cache: Path,
+                 name: str) -> tuple[DualGaitModel, Path]:
+    """Render and fit once, then reuse ``cache/models/<name>-<key>.npz`` (keyed by inputs and config)."""
+    key = _key([(m.name, m.stat().st_size) for m in motions], [c.name for c in characters], asdict(config))
+    path = cache / "models" / f"{name}-{key}.npz"
+    if not path.is_file():
+        train = cache / "training" / f"{name}-{key}"
+        render_training(motions, characters, train, config, workers=2, progress=False)
+        model = fit_dual_model(load_training(train), progress=False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+    return load_model(path), path
+
+
+# -- CASIA-B's view convention, from the data ---------------------------------------------------------
+def _iou_best(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each silhouette of ``a`` (N, H, W) the best IoU against any of ``b`` (M, H, W)."""
+    fa, fb = a.reshape(len(a), -1).astype(np.float32), b.reshape(len(b), -1).astype(np.float32)
+    inter = fa @ fb.T
+    union = fa.sum(1)[:, None] + fb.sum(1)[None, :] - inter
+    return (inter / np.maximum(union, 1)).max(axis=1)
+
+
+def side_convention(casia: list[np.ndarray], motion: Path, character: Path, cache: Path) -> dict:
+    """Which side CASIA-B's 090 camera sees, from the silhouettes' own asymmetry (lean, feet).
+
+    A walk is rendered by a fixed camera at dualgait's 90 deg (the walker's
+    left side); each CASIA-B side-on frame is matched to its best render and to
+    its best mirrored render (the right side, 270 deg). Also measured: which
+    way the walker crosses that camera's image (the projected hip's motion).
+    """
+    from dualgait.render.sequence import SequenceCamera, render_sequence
+    from dualgait.track.observe import from_folder
+
+    seq = cache / "convention" / f"{motion.stem}-{character.stem}"
+    if not (seq / "truth.npz").is_file():
+        render_sequence(motion, character, seq, SequenceCamera(view_deg=90.0, distance=8.0), fps=25,
+                        progress=False)
+    rendered = np.stack([opengait_silhouette(m) >= 128 for m in from_folder(seq / "frames").masks])
+    left = float(np.mean([_iou_best(c, rendered).mean() for c in casia]))
+    right = float(np.mean([_iou_best(c, rendered[:, :, ::-1]).mean() for c in casia]))
+    with np.load(seq / "truth.npz") as t:
+        dx = float(np.polyfit(np.arange(len(t["hip2d"])), t["hip2d"][:, 0], 1)[0])
+    return {"iou_left": left, "iou_right": right, "left": left >= right,
+            "dualgait_90_moves": "right to left" if dx < 0 else "left to right"}
+
+
+def casia_to_dualgait(view: float, left: bool) -> float:
+    """CASIA-B's view (0 front, 90 side, 180 behind) as dualgait's (0 front, 90 the left side)."""
+    return float(view % 360.0) if left else float((360.0 - view) % 360.0)
+
+
+def view_errors(est_deg, true_deg) -> tuple[float, float]:
+    """Mean raw error and mean error modulo the front/back mirror (theta vs 180 - theta), degrees."""
+    raw = np.abs(angle_diff(np.asarray(est_deg, float), np.asarray(true_deg, float), 360.0))
+    mirror = np.abs(angle_diff(np.asarray(est_deg, float), 180.0 - np.asarray(true_deg, float), 360.0))
+    return float(np.mean(raw)), float(np.mean(np.minimum(raw, mirror)))
+
+
+# -- cadence --------------------------------------------------------------------------------------
+def cadence_from_phase(phase: np.ndarray, valid: np.ndarray, fps: float) -> float:
+    """Steps/min from the tracked phase speed: one cycle (2 pi) is two steps."""
+    unwrapped = np.unwrap(phase)
+    idx = np.flatnonzero(valid)
+    if len(idx) < 3:
+        return float("nan")
+    slope = np.polyfit(idx, unwrapped[idx], 1)[0]  # radians per frame
+    return float(abs(slope) * fps / (2 * np.pi) * 2 * 60)
+
+
+def cadence_from_legs(masks: np.ndarray, fps: float) -> float:
+    """Steps/min from the silhouette alone: the period of its leg-region width (autocorrelation peak).
+
+    The width of the lowest quarter of each silhouette opens and closes once
+    per step; the first autocorrelation peak inside :data:`STEP_PERIOD_S`
+    is the step period. NaN where no peak stands out (a front view's legs
+    hardly widen).
+    """
+    h = masks.shape[1]
+    legs = masks[:, -h // 4:].any(axis=1)
+    cols = np.arange(legs.shape[1])
+    width = np.where(legs.any(axis=1), np.where(legs, cols, -1).max(1) - np.where(legs, cols, 1e9).min(1),
+                     np.nan)
+    width = width[np.isfinite(width)]
+    lo, hi = int(np.floor(STEP_PERIOD_S[0] * fps)), int(np.ceil(STEP_PERIOD_S[1] * fps))
+    if len(width) < 2 * hi:
+        return float("nan")
+    x = (width - width.mean()) / (width.std() + 1e-9)
+    ac = np.array([np.mean(x[:-k] * x[k:]) for k in range(1, hi + 1)])
+    window = ac[lo - 1:]
+    k = int(np.argmax(window))
+    if window[k] < 0.2 or k in (0, len(window) - 1):  # no clear peak inside the range
+        return float("nan")
+    return float(60.0 * fps / (k + lo))
+
+
+# -- contact sheets -------------------------------------------------------------------------------
+def _tile(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A silhouette (bool) or grey image (uint8) scaled to ``size`` (height, width), aspect kept."""
+    import cv2
+
+    img = image.astype(np.uint8) * 255 if image.dtype == bool else image.astype(np.uint8)
+    scale = min(size[0] / img.shape[0], size[1] / img.shape[1])
+    w, h = max(1, int(img.shape[1] * scale)), max(1, int(img.shape[0] * scale))
+    img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+    out = np.zeros(size, np.uint8)
+    y, x = (size[0] - h) // 2, (size[1] - w) // 2
+    out[y:y + h, x:x + w] = img
+    return out
+
+
+def contact_sheet(rows: list[tuple[str, list[list[np.ndarray]]]], path: Path, n_cols: int = 6,
+                  tile: tuple[int, int] = (80, 56), titles: tuple[str, ...] = ()) -> Path:
+    """A PNG: per row a label and groups of images (e.g. input | the fit | the truth) side by side,
+    ``n_cols`` evenly spread frames of each."""
+    import cv2
+
+    from dualgait.render.io import atomic_imwrite
+
+    label_w, gap = 120, 8
+    lines = []
+    for label, groups in rows:
+        parts = [np.full((tile[0], label_w), 40, np.uint8)]
+        cv2.putText(parts[0], label, (4, tile[0] // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.4, 255, 1)
+        for group in groups:
+            pick = np.linspace(0, len(group) - 1, n_cols).round().astype(int) if len(group) else []
+            parts += [_tile(group[i], tile) for i in pick] + [np.full((tile[0], gap), 128, np.uint8)]
+        lines.append(np.hstack(parts))
+    if titles:  # a header over each group
+        head = np.full((18, lines[0].shape[1]), 40, np.uint8)
+        for g, title in enumerate(titles):
+            x = label_w + g * (n_cols * tile[1] + gap) + 4
+            cv2.putText(head, title, (x, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.45, 255, 1)
+        lines.insert(0, head)
+    width = max(line.shape[1] for line in lines)
+    sheet = np.vstack([np.pad(line, ((0, 2), (0, width - line.shape[1])), constant_values=128)
+                       for line in lines])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_imwrite(path, sheet)
+    return path
+
+
+def model_silhouettes(app: AppearanceModel, result, view_deg: np.ndarray | None = None) -> list[np.ndarray]:
+    """The model's silhouette at each usable frame's estimate (or at ``view_deg`` instead of its view)."""
+    shape = app.model.appearance_shape
+    out = []
+    for i in np.flatnonzero(result.valid):
+        view = result.view_deg[i] if view_deg is None else view_deg[i]
+        d = app.synthesize(result.phase[i], view, result.shape_weights[i], result.gait_angle[i])
+        out.append(d.reshape(shape) > 0)
+    return out
+
+
+# -- CASIA-B ----------------------------------------------------------------------------------------
+def track_observation(model: DualGaitModel, obs: Observation, settings: BenchSettings):
+    tracker = GaitTracker(settings.algorithm, n_particles=settings.particles)
+    return tracker.track(model, obs, np.random.default_rng(settings.seed), progress=False)
+
+
+def _truncated(obs: Observation, n: int | None) -> Observation:
+    if n is None or len(obs.masks) <= n:
+        return obs
+    return replace(obs, masks=obs.masks[:n], flags={k: v for k, v in obs.flags.items() if k < n})
+
+
+def run_casiab(seqs: list[OpenGaitSequence], model: DualGaitModel, model_path: Path, left: bool,
+               settings: BenchSettings, sheets: Path) -> list[dict]:
+    """Track each sequence; one row per sequence, and a contact sheet per subject and type."""
+    from tqdm import tqdm
+
+    app = AppearanceModel(model, GaitTracker().sigma)
+    rows, sheet_rows = [], {}
+    for s in tqdm(seqs, desc="CASIA-B", unit="seq"):
+        obs = _truncated(load_observation(s.path), settings.max_frames)
+        t0 = time.perf_counter()
+        result = track_observation(model, obs, settings)
+        secs = time.perf_counter() - t0
+        truth = casia_to_dualgait(s.view_deg, left)
+        est = circular_mean(result.view_deg[result.valid], period=360.0)
+        raw, mirror = view_errors(est, truth)
+        rows.append({"subject": s.subject, "type": s.kind, "view": s.view, "truth_deg": truth,
+                     "est_deg": est % 360.0, "raw_deg": raw, "mirror_deg": mirror,
+                     "frames": len(obs.masks), "used": int(result.valid.sum()),
+                     "cadence_phase": cadence_from_phase(result.phase, result.valid, obs.fps),
+                     "cadence_legs": cadence_from_legs(obs.masks, obs.fps), "seconds": secs,
+                     "command": f"dualgait track {model_path.name} {s.subject}/{s.kind}/{s.view} "
+                     f"--algorithm {settings.algorithm} --particles {settings.particles} "
+                     f"--seed {settings.seed}" + (f" (first {settings.max_frames} frames)"
+                                                  if settings.max_frames else "")})
+        ok = obs.valid
+        at_truth = model_silhouettes(app, result, np.full(result.n_frames, truth))
+        sheet_rows.setdefault((s.subject, s.kind), []).append(
+            (f"{s.view} est {est % 360:.0f}", [list(obs.masks[ok]), model_silhouettes(app, result),
+                                                at_truth]))
+    for (subject, kind), lines in sheet_rows.items():
+        contact_sheet(lines, sheets / f"casiab_{subject}_{kind}.png",
+                      titles=("input silhouettes", "model at the estimate", "model at the true view"))
+    return rows
+
+
+def summarize_views(rows: list[dict]) -> list[dict]:
+    """Per CASIA-B view: sequences, mean raw and mirror error, share within 15 deg of each."""
+    out = []
+    for view in sorted({r["view"] for r in rows}) + ["all"]:
+        sel = [r for r in rows if view in ("all", r["view"])]
+        raw, mir = np.array([r["raw_deg"] for r in sel]), np.array([r["mirror_deg"] for r in sel])
+        out.append({"view": view, "n": len(sel), "raw_mean": raw.mean(), "mirror_mean": mir.mean(),
+                    "raw_within": (raw <= WITHIN_DEG).mean(), "mirror_within": (mir <= WITHIN_DEG).mean()})
+    return out
+
+
+def casiab_subjects(root: Path, subjects: list[str]) -> list[OpenGaitSequence]:
+    seqs = [s for s in opengait_sequences(root) if s.subject in subjects]
+    if not seqs:
+        raise SystemExit(f"no CASIA-B sequences of {subjects} under {root}")
+    return seqs
+
+
+# -- composites (against render sequence --background, issue 12's other half) ----------------------
+COMPOSITE_WALKS = ("07_03", "08_02")  # one walk per left-out subject (07, 08)
+ELEVATIONS = (0.0, 20.0, 40.0)
+DISTRACTORS = (0, 3)
+SUBJECT_PX = (80, 250)
+
+
+def composites_supported() -> bool:
+    """Whether ``dualgait render sequence`` takes ``--background`` (and the static cameras with it)."""
+    from dualgait.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):
+        main(["render", "sequence", "--help"])
+    text = buf.getvalue()
+    return all(flag in text for flag in ("--background", "--distractors", "--static-view", "--elevation"))
+
+
+def empty_background(video: Path, out: Path, n: int = 60) -> Path:
+    """The temporal median of ``n`` evenly spread frames: the scene without its walkers."""
+    import cv2
+
+    from dualgait.render.io import atomic_imwrite
+
+    if out.is_file():
+        return out
+    cap = cv2.VideoCapture(str(video))
+    count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+    frames = []
+    for i in np.linspace(0, max(count - 1, 0), n).round().astype(int):
+        cap.set(cv2.CAP_PROP_POS_FRAMES, int(i))
+        ok, frame = cap.read()
+        if ok:
+            frames.append(frame)
+    cap.release()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_imwrite(out, np.median(np.stack(frames), axis=0).astype(np.uint8))
+    return out
+
+
+def composite_cases(data: Path, cache: Path, settings: BenchSettings, quick: bool) -> list[dict]:
+    """The case matrix: walk x background (the videos and their empty scenes) x elevation x distractors.
+
+    The camera is placed per case from its seed: a view 30-150 deg off the
+    walking direction, a distance that makes the subject 80-250 px tall at
+    the background's size, focal length the background's width.
+    """
+    import cv2
+
+    videos = [data / "real" / "video" / f for f in ("vtest.avi", "demo1.mp4", "demo4.mp4")]
+    backgrounds = []
+    for v in videos:
+        backgrounds += [v, empty_background(v, cache / "backgrounds" / f"{v.stem}_empty.png")]
+    walks = COMPOSITE_WALKS[:1] if quick else COMPOSITE_WALKS
+    elevations, distractors = (ELEVATIONS[1:2], DISTRACTORS[1:]) if quick else (ELEVATIONS, DISTRACTORS)
+    backgrounds = backgrounds[:2] if quick else backgrounds
+    cases = []
+    for walk in walks:
+        for bg in backgrounds:
+            cap = cv2.VideoCapture(str(bg))
+            ok, frame = cap.read()
+            cap.release()
+            h, w = frame.shape[:2]
+            for elev in elevations:
+                for n in distractors:
+                    seed = settings.seed + len(cases)
+                    rng = np.random.default_rng(seed)
+                    px = rng.uniform(*SUBJECT_PX) * min(1.0, h / 576)  # smaller on smaller frames
+                    focal = float(w)
+                    cases.append({"walk": walk, "background": bg, "elevation": elev, "distractors": n,
+                                  "seed": seed, "view": float(rng.uniform(30, 150)), "size": (w, h),
+                                  "focal": focal, "distance": round(focal * 1.7 / px, 2)})
+    return cases
+
+
+def composite_command(case: dict, character: Path, out: Path, data: Path) -> list[str]:
+    """The ``dualgait render sequence`` arguments of a case (the agreed interface)."""
+    w, h = case["size"]
+    return ["render", "sequence", "--motion", str(data / "cmu_walk" / f"{case['walk']}.bvh"),
+            "--character", str(character), "--out", str(out),
+            "--static-view", f"{case['view']:.1f}", "--distance", f"{case['distance']}",
+            "--elevation", f"{case['elevation']:g}", "--focal", f"{case['focal']:g}",
+            "--size", str(w), str(h), "--background", str(case["background"]),
+            "--distractors", str(case["distractors"]), "--seed", str(case["seed"])]
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 1.0
+
+
+def _video_frames(path: Path) -> list[np.ndarray]:
+    import cv2
+
+    cap, frames = cv2.VideoCapture(str(path)), []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY))
+    cap.release()
+    return frames
+
+
+def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path, data: Path,
+                  settings: BenchSettings, sheets: Path) -> dict:
+    """Render a case, track its video and its clean masks with the case's camera; score both.
+
+    ERR-I is the subject's (the truth's ``joints``); a frame's silhouette is
+    wrong where its IoU with the subject's visible true mask (``masks/``) is
+    below 0.7, counted over the frames the subject is visible in.
+    """
+    import cv2
+
+    from dualgait.cli import main
+    from dualgait.track.evaluate import evaluate, load_truth
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import from_folder
+
+    name = f"{case['walk']}_{Path(case['background']).stem}_e{case['elevation']:g}_d{case['distractors']}"
+    seq = cache / "composites" / f"{name}-s{case['seed']}"
+    argv = composite_command(case, character, seq, data)
+    if not (seq / "truth.npz").is_file():
+        with contextlib.redirect_stdout(io.StringIO()):
+            if main(argv) != 0:
+                raise RuntimeError(f"dualgait {' '.join(argv)} failed")
+    truth = load_truth(seq / "truth.npz")
+    with np.load(seq / "truth.npz") as t:
+        visible = np.asarray(t["visible"], bool)
+    video = load_observation(seq / "video.mp4")
+    clean = from_folder(seq / "frames", video.fps)
+    camera = load_camera(seq / "truth.npz", len(clean.masks))
+    scores = {}
+    for label, obs in (("video", video), ("clean", clean)):
+        tracker = GaitTracker(settings.algorithm, n_particles=settings.particles)
+        result = tracker.track(model, obs, np.random.default_rng(settings.seed), camera=camera,
+                               progress=False)
+        ev = evaluate(result, truth)
+        ok = result.valid
+        raw, mirror = view_errors(result.view_deg[ok], truth.view_deg[ok])
+        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror}
+    true_masks = np.stack([cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127
+                           for f in sorted((seq / "masks").glob("*.png"))])
+    ious = np.array([_iou(a, b) for a, b in zip(video.masks, true_masks)])
+    n = min(len(ious), len(visible))
+    contact_sheet([("frames", [_video_frames(seq / "video.mp4")]), ("extracted", [list(video.masks)]),
+                   ("true mask", [list(true_masks)])], sheets / f"composite_{name}.png", tile=(96, 128),
+                  titles=(f"{name}, seed {case['seed']}",))
+    return {"case": name, "seed": case["seed"], "command": "dualgait " + " ".join(argv),
+            "err1_video": scores["video"]["err1"], "err1_clean": scores["clean"]["err1"],
+            "used": scores["video"]["used"], "frames": len(video.masks),
+            "bad_iou": int(((ious[:n] < 0.7) & visible[:n]).sum()), "visible": int(visible.sum()),
+            "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"]}
+
+
+def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Path, quick: bool) -> list[dict]:
+    """Every composite case, with one cached model per left-out CMU subject (4 characters; the
+    other 2 walk in the composites)."""
+    from tqdm import tqdm
+
+    chars = default_characters()
+    train_chars, test_chars = chars[:4], chars[4:]
+    config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
+                          n_poses=settings.n_poses)
+    models, rows = {}, []
+    cases = composite_cases(data, cache, settings, quick)
+    for k, case in enumerate(tqdm(cases, desc="composites", unit="case")):
+        subject = case["walk"].split("_")[0]
+        if subject not in models:
+            walks = [data / "cmu_walk" / f"{w}.bvh" for w in settings.walks if not w.startswith(subject + "_")]
+            models[subject] = cached_model(walks, train_chars, config, cache, f"cmu-without-{subject}")[0]
+        rows.append(run_composite(case, models[subject], test_chars[k % len(test_chars)], cache, data,
+                                  settings, sheets))
+    return rows
+
+
+# -- report -----------------------------------------------------------------------------------------
+def _f(v, fmt="{:.1f}") -> str:
+    return "n/a" if v is None or not np.isfinite(v) else fmt.format(v)
+
+
+def view_table(rows: list[dict]) -> list[str]:
+    out = ["| view | sequences | raw error (deg) | mirror error (deg) | raw within 15 | mirror within 15 |",
+           "|---|---|---|---|---|---|"]
+    for r in summarize_views(rows):
+        out.append(f"| {r['view']} | {r['n']} | {r['raw_mean']:.1f} | {r['mirror_mean']:.1f} | "
+                   f"{r['raw_within']:.0%} | {r['mirror_within']:.0%} |")
+    return out
+
+
+def cadence_summary(rows: list[dict]) -> str:
+    ph = np.array([r["cadence_phase"] for r in rows])
+    legs = np.array([r["cadence_legs"] for r in rows])
+    both = np.isfinite(ph) & np.isfinite(legs)
+    agree = np.abs(ph[both] - legs[both]) <= 0.1 * legs[both]
+    human = (ph >= 70) & (ph <= 150)
+    return (f"cadence from the tracked phase: median {_f(np.nanmedian(ph))} steps/min, "
+            f"{human.mean():.0%} of sequences in 70-150 steps/min; from the leg-width period "
+            f"(where it has a clear peak, {both.sum()} sequences): median {_f(np.nanmedian(legs))}; "
+            f"the two agree within 10 % in {_f(100 * agree.mean() if both.any() else np.nan, '{:.0f}')} % "
+            "of those")
+
+
+def casiab_report(rows: list[dict], conv: dict, model_note: str, groups: dict[str, list[str]]) -> list[str]:
+    side = "left" if conv["left"] else "right"
+    lines = ["## CASIA-B (real silhouettes, uncalibrated, pre-cropped 64 x 64)", "",
+             f"View convention, from the data: CASIA-B's side-on (090) silhouettes match renders of a "
+             f"walker seen from its left (dualgait 90 deg) with best-frame IoU {conv['iou_left']:.3f} and "
+             f"their mirror image (its right, 270 deg) with {conv['iou_right']:.3f}: CASIA-B's cameras see "
+             f"the walker's **{side}** side, so CASIA-B view v is dualgait "
+             + ("v" if conv["left"] else "(360 - v) mod 360")
+             + f" (0 = walking towards the camera, 180 = away). A static camera at dualgait 90 sees the "
+             f"walker cross its image {conv['dualgait_90_moves']}; the pre-treated silhouettes keep no "
+             "image motion, so 0 and 180 (and every v, 180 - v pair) are told apart only modulo the mirror.",
+             "", model_note, ""]
+    for label, subjects in groups.items():
+        sel = [r for r in rows if r["subject"] in subjects]
+        if not sel:
+            continue
+        lines += [f"### {label}: {len(sel)} sequences", ""] + view_table(sel) + ["", cadence_summary(sel), ""]
+        kinds = sorted({r["type"][:2] for r in sel})
+        if len(kinds) > 1:
+            lines += ["| condition | sequences | mirror error (deg) | mirror within 15 |", "|---|---|---|---|"]
+            for k in kinds:
+                m = np.array([r["mirror_deg"] for r in sel if r["type"].startswith(k)])
+                lines.append(f"| {k} | {len(m)} | {m.mean():.1f} | {(m <= WITHIN_DEG).mean():.0%} |")
+            lines.append("")
+    lines += ["<details><summary>Per sequence (command and seed each)</summary>", "",
+              "| sequence | true (dualgait deg) | estimate | raw | mirror | frames used | cadence phase | "
+              "cadence legs | command |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['subject']}/{r['type']}/{r['view']} | {r['truth_deg']:.0f} | {r['est_deg']:.0f} | "
+                     f"{r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | {r['used']}/{r['frames']} | "
+                     f"{_f(r['cadence_phase'], '{:.0f}')} | {_f(r['cadence_legs'], '{:.0f}')} | "
+                     f"`{r['command']}` |")
+    return lines + ["", "</details>", ""]
+
+
+def composite_report(rows: list[dict] | None) -> list[str]:
+    lines = ["## Composites (CMU walks over real backgrounds, static cameras, distractors)", ""]
+    if rows is None:
+        return lines + ["composites: needs render sequence --background (issue 12's static cameras and RGB "
+                        "footage, not on this branch yet); the cases, their commands and the scoring are "
+                        "written against that interface.", ""]
+    lines += ["| case | seed | ERR-I video (mm) | ERR-I clean (mm) | frames used | IoU < 0.7 (of visible) | "
+              "view raw (deg) | view mirror (deg) | command |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['seed']} | {r['err1_video']:.0f} | {r['err1_clean']:.0f} | "
+                     f"{r['used']}/{r['frames']} | {r['bad_iou']}/{r['visible']} | {r['raw_deg']:.0f} | "
+                     f"{r['mirror_deg']:.0f} | `{r['command']}` |")
+    return lines + ["", "identity switches: not measured (needs issue 13's people tracking).", ""]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=os.environ.get("DUALGAIT_DATA", str(REPO.parent / "shared" / "data")))
+    ap.add_argument("--cache", default=os.environ.get("DUALGAIT_BENCH_CACHE", str(
+        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dualgait" / "real_footage")))
+    ap.add_argument("--subjects", default=None, help="CASIA-B subjects (default 001,011,...,015)")
+    ap.add_argument("--algorithm", default=None)
+    ap.add_argument("--particles", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "real_footage.md"))
+    ap.add_argument("--sheets", default=None, help="contact sheets folder (default CACHE/sheets)")
+    ap.add_argument("--quick", action="store_true", help="the test suite's short version")
+    args = ap.parse_args(argv)
+    data, cache = Path(args.data), Path(args.cache)
+    sheets = Path(args.sheets) if args.sheets else cache / "sheets"
+    settings = QUICK if args.quick else BenchSettings()
+    settings = replace(settings, seed=args.seed, algorithm=args.algorithm or settings.algorithm,
+                       particles=args.particles or settings.particles)
+    t0 = time.perf_counter()
+    root = data / "real" / "casiab"
+    if args.subjects:
+        subjects = args.subjects.split(",")
+    else:
+        subjects = ["001", "011"] if args.quick else ["001", "011", "012", "013", "014", "015"]
+    seqs = casiab_subjects(root, subjects)
+    if args.quick:  # front, side-on and behind of nm-01, and the side-on bag and coat walks of 001
+        seqs = [s for s in seqs if s.view in ("000", "090", "180") and s.kind == "nm-01"
+                or s.view == "090" and s.kind in ("bg-01", "cl-01")]
+    chars = default_characters()[:settings.n_characters]
+    config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
+                          n_poses=settings.n_poses)
+    walks = [data / "cmu_walk" / f"{w}.bvh" for w in settings.walks]
+    model, model_path = cached_model(walks, chars, config, cache, "casiab")
+    side_on = [load_observation(s.path).masks for s in casiab_subjects(root, subjects) if s.view == "090"]
+    conv = side_convention(side_on, walks[0], default_characters()[0], cache)
+    model_note = (f"Model `{model_path.name}` (cached in `{cache}`): {len(walks)} CMU level walks "
+                  f"({', '.join(settings.walks)}) x {len(chars)} shipped characters x {settings.views} views "
+                  f"x {settings.n_poses} poses, horizontal camera (elevation 0) as CASIA-B's; tracked with "
+                  f"{settings.algorithm}, {settings.particles} particles, seed {settings.seed}, uncalibrated.")
+    rows = run_casiab(seqs, model, model_path, conv["left"], settings, sheets)
+    comp = run_composites(data, cache, settings, sheets, args.quick) if composites_supported() else None
+    secs = time.perf_counter() - t0
+    groups = {"subject 001": ["001"], "subjects 011-015": ["011", "012", "013", "014", "015"]}
+    cmd = "python bench/real_footage.py" + (" --quick" if args.quick else "") + \
+        (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}"
+    head = ["# Real footage benchmark (issue 12)", "",
+            f"`{cmd}` — {secs / 60:.1f} min on {os.cpu_count()} cores (cached models and renders are "
+            f"reused; contact sheets in `{sheets}`).", ""]
+    text = "\n".join(head + casiab_report(rows, conv, model_note, groups) + composite_report(comp)) + "\n"
+    from dualgait.render.io import atomic_path
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as tmp:
+        Path(tmp).write_text(text)
+    print("\n".join(line for line in text.splitlines() if "`dualgait track" not in line))  # no per-seq rows
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
