@@ -91,6 +91,21 @@ def _key(*parts) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
+def usable_walks(paths: list[Path], n_poses: int) -> list[Path]:
+    """The walks with a complete gait cycle (some level-walk trials stop before one closes)."""
+    from dualgait.render.dataset import first_cycle
+    from dualgait.render.errors import DualgaitInputError
+
+    ok = []
+    for p in paths:
+        try:
+            first_cycle(p, n_poses)
+        except DualgaitInputError:
+            continue
+        ok.append(p)
+    return ok
+
+
 def cached_model(motions: list[Path], characters: list[Path], config: RenderConfig, cache: Path,
                  name: str) -> tuple[DualGaitModel, Path]:
     """Render and fit once, then reuse ``cache/models/<name>-<key>.npz`` (keyed by inputs and config)."""
@@ -478,7 +493,8 @@ def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Pat
     for k, case in enumerate(tqdm(cases, desc="composites", unit="case")):
         subject = case["walk"].split("_")[0]
         if subject not in models:
-            walks = [data / "cmu_walk" / f"{w}.bvh" for w in settings.walks if not w.startswith(subject + "_")]
+            walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks
+                                  if not w.startswith(subject + "_")], settings.n_poses)
             models[subject] = cached_model(walks, train_chars, config, cache, f"cmu-without-{subject}")[0]
         rows.append(run_composite(case, models[subject], test_chars[k % len(test_chars)], cache, data,
                                   settings, sheets))
@@ -505,9 +521,10 @@ def cadence_summary(rows: list[dict]) -> str:
     both = np.isfinite(ph) & np.isfinite(legs)
     agree = np.abs(ph[both] - legs[both]) <= 0.1 * legs[both]
     human = (ph >= 70) & (ph <= 150)
+    med_legs = float(np.median(legs[np.isfinite(legs)])) if np.isfinite(legs).any() else np.nan
     return (f"cadence from the tracked phase: median {_f(np.nanmedian(ph))} steps/min, "
             f"{human.mean():.0%} of sequences in 70-150 steps/min; from the leg-width period "
-            f"(where it has a clear peak, {both.sum()} sequences): median {_f(np.nanmedian(legs))}; "
+            f"(where it has a clear peak, {both.sum()} sequences): median {_f(med_legs)}; "
             f"the two agree within 10 % in {_f(100 * agree.mean() if both.any() else np.nan, '{:.0f}')} % "
             "of those")
 
@@ -593,12 +610,12 @@ def main(argv: list[str] | None = None) -> int:
     chars = default_characters()[:settings.n_characters]
     config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
                           n_poses=settings.n_poses)
-    walks = [data / "cmu_walk" / f"{w}.bvh" for w in settings.walks]
+    walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks], settings.n_poses)
     model, model_path = cached_model(walks, chars, config, cache, "casiab")
     side_on = [load_observation(s.path).masks for s in casiab_subjects(root, subjects) if s.view == "090"]
     conv = side_convention(side_on, walks[0], default_characters()[0], cache)
     model_note = (f"Model `{model_path.name}` (cached in `{cache}`): {len(walks)} CMU level walks "
-                  f"({', '.join(settings.walks)}) x {len(chars)} shipped characters x {settings.views} views "
+                  f"({', '.join(w.stem for w in walks)}) x {len(chars)} shipped characters x {settings.views} views "
                   f"x {settings.n_poses} poses, horizontal camera (elevation 0) as CASIA-B's; tracked with "
                   f"{settings.algorithm}, {settings.particles} particles, seed {settings.seed}, uncalibrated.")
     rows = run_casiab(seqs, model, model_path, conv["left"], settings, sheets)

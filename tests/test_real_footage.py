@@ -1,0 +1,74 @@
+"""The real-footage benchmark: its scoring pieces, and its quick version on the shared CASIA-B data."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "real_footage.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("real_footage", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["real_footage"] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    yield module
+    sys.modules.pop("real_footage", None)
+
+
+def test_view_convention_and_mirror_error(bench):
+    assert bench.casia_to_dualgait(36, left=True) == 36.0
+    assert bench.casia_to_dualgait(36, left=False) == 324.0
+    assert bench.casia_to_dualgait(0, left=False) == 0.0
+    assert bench.view_errors(150.0, 30.0) == pytest.approx((120.0, 0.0))  # the front/back mirror
+    assert bench.view_errors(350.0, 10.0) == pytest.approx((20.0, 20.0))
+    raw, mirror = bench.view_errors(np.array([95.0, 270.0]), np.array([90.0, 270.0]))
+    assert raw == pytest.approx(2.5) and mirror == pytest.approx(2.5)
+
+
+def test_cadence_from_phase_and_from_leg_width(bench):
+    fps, steps_per_min = 25.0, 110.0
+    t = np.arange(100)
+    phase = (t * 2 * np.pi * steps_per_min / 120.0 / fps) % (2 * np.pi)
+    assert bench.cadence_from_phase(phase, np.ones(100, bool), fps) == pytest.approx(110.0)
+    masks = np.zeros((100, 64, 64), bool)  # legs opening and closing once per step
+    width = 6 + 10 * np.abs(np.sin(np.pi * t * steps_per_min / 60.0 / fps))
+    for i, w in enumerate(width.round().astype(int)):
+        masks[i, :, 32 - w:32 + w] = True
+    assert bench.cadence_from_legs(masks, fps) == pytest.approx(110.0, rel=0.05)
+    assert np.isnan(bench.cadence_from_legs(np.ones((100, 64, 64), bool), fps))  # no period at all
+
+
+def test_quick_benchmark_on_casiab(bench, shared_data, tmp_path, capsys):
+    out = tmp_path / "real_footage.md"
+    assert bench.main(["--quick", "--data", str(shared_data), "--cache", str(tmp_path / "cache"),
+                       "--out", str(out), "--sheets", str(tmp_path / "sheets")]) == 0
+    printed = capsys.readouterr().out
+    text = out.read_text()
+    assert "| view | sequences | raw error (deg) | mirror error (deg)" in printed
+    assert "python bench/real_footage.py --quick --seed 0" in text
+    rows = [line.split(" | ") for line in text.splitlines() if "`dualgait track" in line]
+    assert len(rows) == 8  # 001 nm-01 at 000/090/180, bg-01 and cl-01 at 090; 011 nm-01 at 000/090/180
+    assert all("--seed 0" in r[-1] for r in rows)
+    front_back = [float(r[4]) for r in rows if r[0].endswith(("/000", "/180"))]
+    assert len(front_back) == 4 and np.mean(np.array(front_back) <= 15) >= 0.75
+    cadence = np.array([float(r[6]) for r in rows])
+    assert ((cadence >= 70) & (cadence <= 150)).all()  # a human walking range
+    assert "see the walker's **left** side" in text or "see the walker's **right** side" in text
+    if bench.composites_supported():
+        assert "| case | seed | ERR-I video (mm)" in text
+    else:
+        assert "composites: needs render sequence --background" in text
+    sheets = sorted((tmp_path / "sheets").glob("casiab_*.png"))
+    assert [p.name for p in sheets] == ["casiab_001_bg-01.png", "casiab_001_cl-01.png",
+                                        "casiab_001_nm-01.png", "casiab_011_nm-01.png"]
+    sheet = cv2.imread(str(sheets[2]), cv2.IMREAD_GRAYSCALE)
+    assert sheet is not None and sheet.shape[0] >= 3 * 80 and (sheet == 255).any()
+    assert len(list((tmp_path / "cache" / "models").glob("*.npz"))) == 1
