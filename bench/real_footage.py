@@ -222,7 +222,6 @@ def contact_sheet(rows: list[tuple[str, list[list[np.ndarray]]]], path: Path, n_
     """A PNG: per row a label and groups of images (e.g. input | the fit | the truth) side by side,
     ``n_cols`` evenly spread frames of each."""
     import cv2
-
     from dualgait.render.io import atomic_imwrite
 
     label_w, gap = 120, 8
@@ -345,7 +344,6 @@ def composites_supported() -> bool:
 def empty_background(video: Path, out: Path, n: int = 60) -> Path:
     """The temporal median of ``n`` evenly spread frames: the scene without its walkers."""
     import cv2
-
     from dualgait.render.io import atomic_imwrite
 
     if out.is_file():
@@ -437,7 +435,6 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     below 0.7, counted over the frames the subject is visible in.
     """
     import cv2
-
     from dualgait.cli import main
     from dualgait.track.evaluate import evaluate, load_truth
     from dualgait.track.globalmotion import load_camera
@@ -548,7 +545,8 @@ def casiab_report(rows: list[dict], conv: dict, model_note: str, groups: dict[st
         lines += [f"### {label}: {len(sel)} sequences", ""] + view_table(sel) + ["", cadence_summary(sel), ""]
         kinds = sorted({r["type"][:2] for r in sel})
         if len(kinds) > 1:
-            lines += ["| condition | sequences | mirror error (deg) | mirror within 15 |", "|---|---|---|---|"]
+            lines += ["| condition | sequences | mirror error (deg) | mirror within 15 |",
+                      "|---|---|---|---|"]
             for k in kinds:
                 m = np.array([r["mirror_deg"] for r in sel if r["type"].startswith(k)])
                 lines.append(f"| {k} | {len(m)} | {m.mean():.1f} | {(m <= WITHIN_DEG).mean():.0%} |")
@@ -557,8 +555,9 @@ def casiab_report(rows: list[dict], conv: dict, model_note: str, groups: dict[st
               "| sequence | true (dualgait deg) | estimate | raw | mirror | frames used | cadence phase | "
               "cadence legs | command |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['subject']}/{r['type']}/{r['view']} | {r['truth_deg']:.0f} | {r['est_deg']:.0f} | "
-                     f"{r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | {r['used']}/{r['frames']} | "
+        lines.append(f"| {r['subject']}/{r['type']}/{r['view']} | {r['truth_deg']:.0f} | "
+                     f"{r['est_deg']:.0f} | {r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | "
+                     f"{r['used']}/{r['frames']} | "
                      f"{_f(r['cadence_phase'], '{:.0f}')} | {_f(r['cadence_legs'], '{:.0f}')} | "
                      f"`{r['command']}` |")
     return lines + ["", "</details>", ""]
@@ -615,9 +614,10 @@ def main(argv: list[str] | None = None) -> int:
     side_on = [load_observation(s.path).masks for s in casiab_subjects(root, subjects) if s.view == "090"]
     conv = side_convention(side_on, walks[0], default_characters()[0], cache)
     model_note = (f"Model `{model_path.name}` (cached in `{cache}`): {len(walks)} CMU level walks "
-                  f"({', '.join(w.stem for w in walks)}) x {len(chars)} shipped characters x {settings.views} views "
-                  f"x {settings.n_poses} poses, horizontal camera (elevation 0) as CASIA-B's; tracked with "
-                  f"{settings.algorithm}, {settings.particles} particles, seed {settings.seed}, uncalibrated.")
+                  f"({', '.join(w.stem for w in walks)}) x {len(chars)} shipped characters x "
+                  f"{settings.views} views x {settings.n_poses} poses, horizontal camera (elevation 0) "
+                  f"as CASIA-B's; tracked with {settings.algorithm}, {settings.particles} particles, "
+                  f"seed {settings.seed}, uncalibrated.")
     rows = run_casiab(seqs, model, model_path, conv["left"], settings, sheets)
     comp = run_composites(data, cache, settings, sheets, args.quick) if composites_supported() else None
     secs = time.perf_counter() - t0
