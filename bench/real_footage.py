@@ -247,11 +247,12 @@ def contact_sheet(rows: list[tuple[str, list[list[np.ndarray]]]], path: Path, n_
     return path
 
 
-def model_silhouettes(app: AppearanceModel, result, view_deg: np.ndarray | None = None) -> list[np.ndarray]:
-    """The model's silhouette at each usable frame's estimate (or at ``view_deg`` instead of its view)."""
+def model_silhouettes(app: AppearanceModel, result, frames: np.ndarray,
+                      view_deg: np.ndarray | None = None) -> list[np.ndarray]:
+    """The model's silhouette at ``frames``' estimates (or at ``view_deg`` instead of their view)."""
     shape = app.model.appearance_shape
     out = []
-    for i in np.flatnonzero(result.valid):
+    for i in frames:
         view = result.view_deg[i] if view_deg is None else view_deg[i]
         d = app.synthesize(result.phase[i], view, result.shape_weights[i], result.gait_angle[i])
         out.append(d.reshape(shape) > 0)
@@ -270,39 +271,61 @@ def _truncated(obs: Observation, n: int | None) -> Observation:
     return replace(obs, masks=obs.masks[:n], flags={k: v for k, v in obs.flags.items() if k < n})
 
 
-def run_casiab(seqs: list[OpenGaitSequence], model: DualGaitModel, model_path: Path, left: bool,
-               settings: BenchSettings, sheets: Path) -> list[dict]:
-    """Track each sequence; one row per sequence, and a contact sheet per subject and type."""
+_MODELS: dict[str, tuple[DualGaitModel, AppearanceModel]] = {}  # per worker process
+
+
+def _casiab_one(task: tuple[OpenGaitSequence, str, bool, BenchSettings]) -> tuple[dict, tuple]:
+    """Track one CASIA-B sequence: its row, and its contact-sheet line (six frames of each group)."""
+    s, model_path, left, settings = task
+    if model_path not in _MODELS:
+        model = load_model(model_path)
+        _MODELS[model_path] = model, AppearanceModel(model, GaitTracker().sigma)
+    model, app = _MODELS[model_path]
+    obs = _truncated(load_observation(s.path), settings.max_frames)
+    t0 = time.perf_counter()
+    result = track_observation(model, obs, settings)
+    secs = time.perf_counter() - t0
+    truth = casia_to_dualgait(s.view_deg, left)
+    est = circular_mean(result.view_deg[result.valid], period=360.0)
+    raw, mirror = view_errors(est, truth)
+    row = {"subject": s.subject, "type": s.kind, "view": s.view, "truth_deg": truth,
+           "est_deg": est % 360.0, "raw_deg": raw, "mirror_deg": mirror,
+           "frames": len(obs.masks), "used": int(result.valid.sum()),
+           "cadence_phase": cadence_from_phase(result.phase, result.valid, obs.fps),
+           "cadence_legs": cadence_from_legs(obs.masks, obs.fps), "seconds": secs,
+           "command": f"dualgait track {Path(model_path).name} {s.subject}/{s.kind}/{s.view} "
+           f"--algorithm {settings.algorithm} --particles {settings.particles} "
+           f"--seed {settings.seed}" + (f" (first {settings.max_frames} frames)"
+                                        if settings.max_frames else "")}
+    used = np.flatnonzero(result.valid)
+    pick = used[np.linspace(0, len(used) - 1, 6).round().astype(int)] if len(used) else used
+    line = (f"{s.view} est {est % 360:.0f}",
+            [list(obs.masks[pick]), model_silhouettes(app, result, pick),
+             model_silhouettes(app, result, pick, np.full(result.n_frames, truth))])
+    return row, line
+
+
+def run_casiab(seqs: list[OpenGaitSequence], model_path: Path, left: bool, settings: BenchSettings,
+               sheets: Path, workers: int = 1) -> list[dict]:
+    """Track each sequence (in ``workers`` processes); one row per sequence, in order, and a
+    contact sheet per subject and type."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
 
-    app = AppearanceModel(model, GaitTracker().sigma)
-    rows, sheet_rows = [], {}
-    for s in tqdm(seqs, desc="CASIA-B", unit="seq"):
-        obs = _truncated(load_observation(s.path), settings.max_frames)
-        t0 = time.perf_counter()
-        result = track_observation(model, obs, settings)
-        secs = time.perf_counter() - t0
-        truth = casia_to_dualgait(s.view_deg, left)
-        est = circular_mean(result.view_deg[result.valid], period=360.0)
-        raw, mirror = view_errors(est, truth)
-        rows.append({"subject": s.subject, "type": s.kind, "view": s.view, "truth_deg": truth,
-                     "est_deg": est % 360.0, "raw_deg": raw, "mirror_deg": mirror,
-                     "frames": len(obs.masks), "used": int(result.valid.sum()),
-                     "cadence_phase": cadence_from_phase(result.phase, result.valid, obs.fps),
-                     "cadence_legs": cadence_from_legs(obs.masks, obs.fps), "seconds": secs,
-                     "command": f"dualgait track {model_path.name} {s.subject}/{s.kind}/{s.view} "
-                     f"--algorithm {settings.algorithm} --particles {settings.particles} "
-                     f"--seed {settings.seed}" + (f" (first {settings.max_frames} frames)"
-                                                  if settings.max_frames else "")})
-        ok = obs.valid
-        at_truth = model_silhouettes(app, result, np.full(result.n_frames, truth))
-        sheet_rows.setdefault((s.subject, s.kind), []).append(
-            (f"{s.view} est {est % 360:.0f}", [list(obs.masks[ok]), model_silhouettes(app, result),
-                                                at_truth]))
+    tasks = [(s, str(model_path), left, settings) for s in seqs]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            done = list(tqdm(pool.map(_casiab_one, tasks), total=len(tasks), desc="CASIA-B", unit="seq"))
+    else:
+        done = [_casiab_one(t) for t in tqdm(tasks, desc="CASIA-B", unit="seq")]
+    sheet_rows: dict[tuple[str, str], list] = {}
+    for s, (_, line) in zip(seqs, done):
+        sheet_rows.setdefault((s.subject, s.kind), []).append(line)
     for (subject, kind), lines in sheet_rows.items():
         contact_sheet(lines, sheets / f"casiab_{subject}_{kind}.png",
                       titles=("input silhouettes", "model at the estimate", "model at the true view"))
-    return rows
+    return [row for row, _ in done]
 
 
 def summarize_views(rows: list[dict]) -> list[dict]:
@@ -471,7 +494,8 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
                   titles=(f"{name}, seed {case['seed']}",))
     return {"case": name, "seed": case["seed"], "command": "dualgait " + " ".join(argv),
             "err1_video": scores["video"]["err1"], "err1_clean": scores["clean"]["err1"],
-            "used": scores["video"]["used"], "frames": len(video.masks),
+            "used": scores["video"]["used"], "used_clean": scores["clean"]["used"],
+            "frames": len(video.masks),
             "bad_iou": int(((ious[:n] < 0.7) & visible[:n]).sum()), "visible": int(visible.sum()),
             "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"]}
 
@@ -569,12 +593,13 @@ def composite_report(rows: list[dict] | None) -> list[str]:
         return lines + ["composites: needs render sequence --background (issue 12's static cameras and RGB "
                         "footage, not on this branch yet); the cases, their commands and the scoring are "
                         "written against that interface.", ""]
-    lines += ["| case | seed | ERR-I video (mm) | ERR-I clean (mm) | frames used | IoU < 0.7 (of visible) | "
-              "view raw (deg) | view mirror (deg) | command |", "|---|---|---|---|---|---|---|---|---|"]
+    lines += ["| case | seed | ERR-I video (mm) | ERR-I clean (mm) | frames used (clean) | "
+              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | command |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['case']} | {r['seed']} | {r['err1_video']:.0f} | {r['err1_clean']:.0f} | "
-                     f"{r['used']}/{r['frames']} | {r['bad_iou']}/{r['visible']} | {r['raw_deg']:.0f} | "
-                     f"{r['mirror_deg']:.0f} | `{r['command']}` |")
+                     f"{r['used']}/{r['frames']} ({r['used_clean']}) | {r['bad_iou']}/{r['visible']} | "
+                     f"{r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | `{r['command']}` |")
     return lines + ["", "identity switches: not measured (needs issue 13's people tracking).", ""]
 
 
@@ -590,13 +615,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "real_footage.md"))
     ap.add_argument("--sheets", default=None, help="contact sheets folder (default CACHE/sheets)")
     ap.add_argument("--quick", action="store_true", help="the test suite's short version")
+    ap.add_argument("--workers", type=int, default=2, help="tracking processes (default 2)")
     args = ap.parse_args(argv)
     data, cache = Path(args.data), Path(args.cache)
     sheets = Path(args.sheets) if args.sheets else cache / "sheets"
     settings = QUICK if args.quick else BenchSettings()
     settings = replace(settings, seed=args.seed, algorithm=args.algorithm or settings.algorithm,
                        particles=args.particles or settings.particles)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     root = data / "real" / "casiab"
     if args.subjects:
         subjects = args.subjects.split(",")
@@ -610,7 +636,7 @@ def main(argv: list[str] | None = None) -> int:
     config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
                           n_poses=settings.n_poses)
     walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks], settings.n_poses)
-    model, model_path = cached_model(walks, chars, config, cache, "casiab")
+    _, model_path = cached_model(walks, chars, config, cache, "casiab")
     side_on = [load_observation(s.path).masks for s in casiab_subjects(root, subjects) if s.view == "090"]
     conv = side_convention(side_on, walks[0], default_characters()[0], cache)
     model_note = (f"Model `{model_path.name}` (cached in `{cache}`): {len(walks)} CMU level walks "
@@ -618,15 +644,17 @@ def main(argv: list[str] | None = None) -> int:
                   f"{settings.views} views x {settings.n_poses} poses, horizontal camera (elevation 0) "
                   f"as CASIA-B's; tracked with {settings.algorithm}, {settings.particles} particles, "
                   f"seed {settings.seed}, uncalibrated.")
-    rows = run_casiab(seqs, model, model_path, conv["left"], settings, sheets)
+    rows = run_casiab(seqs, model_path, conv["left"], settings, sheets, args.workers)
     comp = run_composites(data, cache, settings, sheets, args.quick) if composites_supported() else None
-    secs = time.perf_counter() - t0
+    secs, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    load = os.getloadavg()[1] if hasattr(os, "getloadavg") else float("nan")
     groups = {"subject 001": ["001"], "subjects 011-015": ["011", "012", "013", "014", "015"]}
     cmd = "python bench/real_footage.py" + (" --quick" if args.quick else "") + \
         (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}"
     head = ["# Real footage benchmark (issue 12)", "",
-            f"`{cmd}` — {secs / 60:.1f} min on {os.cpu_count()} cores (cached models and renders are "
-            f"reused; contact sheets in `{sheets}`).", ""]
+            f"`{cmd}` — {secs / 60:.1f} min wall, {cpu / 60:.1f} min CPU of this process, on "
+            f"{os.cpu_count()} cores at load average {load:.1f} (models and renders cached in a first run "
+            f"are reused, their time excluded then; contact sheets in `{sheets}`).", ""]
     text = "\n".join(head + casiab_report(rows, conv, model_note, groups) + composite_report(comp)) + "\n"
     from dualgait.render.io import atomic_path
 

@@ -72,3 +72,56 @@ def test_quick_benchmark_on_casiab(bench, shared_data, tmp_path, capsys):
     sheet = cv2.imread(str(sheets[2]), cv2.IMREAD_GRAYSCALE)
     assert sheet is not None and sheet.shape[0] >= 3 * 80 and (sheet == 255).any()
     assert len(list((tmp_path / "cache" / "models").glob("*.npz"))) == 1
+
+
+def _composite_layout(seq, tracking_sequence, n=60):
+    """A sequence folder of the agreed ``render sequence --background`` layout, made from the first
+    ``n`` frames of a plain rendered sequence: the walker in a flat colour over a textured scene
+    (video.mp4), masks/, and truth.npz with per-frame ``visible``. The walker is shifted across the
+    image (and the cameras' principal points with it), as a static camera sees it cross."""
+    files = sorted((tracking_sequence / "frames").glob("*.png"))[:n]
+    shift = np.linspace(-200, 200, n).round().astype(int)
+    masks = [np.roll(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127, dx, axis=1)
+             for p, dx in zip(files, shift)]
+    for sub in ("frames", "masks"):
+        (seq / sub).mkdir(parents=True)
+        for p, m in zip(files, masks):
+            cv2.imwrite(str(seq / sub / p.name), m.astype(np.uint8) * 255)
+    h, w = masks[0].shape
+    rng = np.random.default_rng(1)
+    scene = cv2.GaussianBlur(rng.integers(40, 200, (h, w, 3), dtype=np.uint8), (21, 21), 0)
+    writer = cv2.VideoWriter(str(seq / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 30, (w, h))
+    for m in masks:
+        frame = scene.copy()
+        frame[m] = (30, 140, 230)
+        writer.write(frame)
+    writer.release()
+    with np.load(tracking_sequence / "truth.npz") as t:
+        total = len(t["joints"])
+        truth = {k: t[k][:n] if t[k].ndim and len(t[k]) == total else t[k] for k in t.files}
+    truth["cycles"] = truth["cycles"][truth["cycles"][:, 1] <= n]
+    truth["K"] = truth["K"].copy()
+    truth["K"][:, 0, 2] += shift
+    assert len(truth["cycles"])
+    truth["visible"] = np.array([m.any() for m in masks])
+    np.savez(seq / "truth.npz", **truth)
+
+
+def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_sequence, tmp_path):
+    case = {"walk": "07_03", "background": tmp_path / "scene.png", "elevation": 20.0, "distractors": 0,
+            "seed": 5, "view": 60.0, "size": (640, 480), "focal": 640.0, "distance": 6.8}
+    seq = tmp_path / "cache" / "composites" / "07_03_scene_e20_d0-s5"
+    _composite_layout(seq, tracking_sequence)
+    row = bench.run_composite(case, tracking_model[0], Path("char.glb"), tmp_path / "cache", tmp_path,
+                              bench.QUICK, tmp_path / "sheets")
+    for flag in ("render sequence", "--static-view 60.0", "--elevation 20", "--background", "--seed 5",
+                 "--distractors 0", "--size 640 480"):
+        assert flag in row["command"], flag
+    assert row["frames"] == len(list((seq / "frames").glob("*.png")))
+    assert row["frames"] == 60 and row["visible"] == 60
+    assert row["used"] >= row["used_clean"] - 3 and row["used_clean"] >= 0.5 * row["frames"]
+    assert row["bad_iou"] <= 0.05 * row["visible"]  # a flat walker on a textured scene is found
+    assert 0 < row["err1_clean"] < 150 and 0 < row["err1_video"] < 150
+    assert abs(row["err1_video"] - row["err1_clean"]) < 30  # nearly the same silhouettes
+    assert 0 <= row["mirror_deg"] <= row["raw_deg"]
+    assert (tmp_path / "sheets" / "composite_07_03_scene_e20_d0.png").is_file()
