@@ -386,7 +386,8 @@ def empty_background(video: Path, out: Path, n: int = 60) -> Path:
 
 
 def composite_cases(data: Path, cache: Path, settings: BenchSettings, quick: bool) -> list[dict]:
-    """The case matrix: walk x background (the videos and their empty scenes) x elevation x distractors.
+    """The case matrix: background (the videos and their empty scenes) x elevation x distractors,
+    the walks taking turns.
 
     The camera is placed per case from its seed: a view 30-150 deg off the
     walking direction, a distance that makes the subject 80-250 px tall at
@@ -402,21 +403,20 @@ def composite_cases(data: Path, cache: Path, settings: BenchSettings, quick: boo
     elevations, distractors = (ELEVATIONS[1:2], DISTRACTORS[1:]) if quick else (ELEVATIONS, DISTRACTORS)
     backgrounds = backgrounds[:2] if quick else backgrounds
     cases = []
-    for walk in walks:
-        for bg in backgrounds:
-            cap = cv2.VideoCapture(str(bg))
-            ok, frame = cap.read()
-            cap.release()
-            h, w = frame.shape[:2]
-            for elev in elevations:
-                for n in distractors:
-                    seed = settings.seed + len(cases)
-                    rng = np.random.default_rng(seed)
-                    px = rng.uniform(*SUBJECT_PX) * min(1.0, h / 576)  # smaller on smaller frames
-                    focal = float(w)
-                    cases.append({"walk": walk, "background": bg, "elevation": elev, "distractors": n,
-                                  "seed": seed, "view": float(rng.uniform(30, 150)), "size": (w, h),
-                                  "focal": focal, "distance": round(focal * 1.7 / px, 2)})
+    for bg in backgrounds:
+        cap = cv2.VideoCapture(str(bg))
+        ok, frame = cap.read()
+        cap.release()
+        h, w = frame.shape[:2]
+        for elev in elevations:
+            for n in distractors:
+                seed = settings.seed + len(cases)
+                rng = np.random.default_rng(seed)
+                px = rng.uniform(*SUBJECT_PX)
+                focal = float(w)
+                cases.append({"walk": walks[len(cases) % len(walks)], "background": bg, "elevation": elev,
+                              "distractors": n, "seed": seed, "view": float(rng.uniform(30, 150)),
+                              "size": (w, h), "focal": focal, "distance": round(focal * 1.7 / px, 2)})
     return cases
 
 
@@ -500,26 +500,40 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
             "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"]}
 
 
-def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Path, quick: bool) -> list[dict]:
-    """Every composite case, with one cached model per left-out CMU subject (4 characters; the
-    other 2 walk in the composites)."""
+def _composite_one(task: tuple) -> dict:
+    case, model_path, character, cache, data, settings, sheets = task
+    if model_path not in _MODELS:
+        model = load_model(model_path)
+        _MODELS[model_path] = model, AppearanceModel(model, GaitTracker().sigma)
+    return run_composite(case, _MODELS[model_path][0], character, cache, data, settings, sheets)
+
+
+def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Path, quick: bool,
+                   workers: int = 1) -> list[dict]:
+    """Every composite case (in ``workers`` processes), with one cached model per left-out CMU
+    subject: 4 shipped characters in training, the other 2 walk in the composites."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
 
     chars = default_characters()
     train_chars, test_chars = chars[:4], chars[4:]
     config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
                           n_poses=settings.n_poses)
-    models, rows = {}, []
     cases = composite_cases(data, cache, settings, quick)
-    for k, case in enumerate(tqdm(cases, desc="composites", unit="case")):
-        subject = case["walk"].split("_")[0]
-        if subject not in models:
-            walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks
-                                  if not w.startswith(subject + "_")], settings.n_poses)
-            models[subject] = cached_model(walks, train_chars, config, cache, f"cmu-without-{subject}")[0]
-        rows.append(run_composite(case, models[subject], test_chars[k % len(test_chars)], cache, data,
-                                  settings, sheets))
-    return rows
+    model_paths = {}
+    for subject in sorted({c["walk"].split("_")[0] for c in cases}):
+        walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks
+                              if not w.startswith(subject + "_")], settings.n_poses)
+        _, path = cached_model(walks, train_chars, config, cache, f"cmu-without-{subject}")
+        model_paths[subject] = str(path)
+    tasks = [(c, model_paths[c["walk"].split("_")[0]], test_chars[k % len(test_chars)], cache, data,
+              settings, sheets) for k, c in enumerate(cases)]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            return list(tqdm(pool.map(_composite_one, tasks), total=len(tasks), desc="composites",
+                             unit="case"))
+    return [_composite_one(t) for t in tqdm(tasks, desc="composites", unit="case")]
 
 
 # -- report -----------------------------------------------------------------------------------------
@@ -645,7 +659,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"as CASIA-B's; tracked with {settings.algorithm}, {settings.particles} particles, "
                   f"seed {settings.seed}, uncalibrated.")
     rows = run_casiab(seqs, model_path, conv["left"], settings, sheets, args.workers)
-    comp = run_composites(data, cache, settings, sheets, args.quick) if composites_supported() else None
+    comp = run_composites(data, cache, settings, sheets, args.quick, args.workers) \
+        if composites_supported() else None
     secs, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     load = os.getloadavg()[1] if hasattr(os, "getloadavg") else float("nan")
     groups = {"subject 001": ["001"], "subjects 011-015": ["011", "012", "013", "014", "015"]}

@@ -14,6 +14,7 @@ from dualgait.render.opengait import export_sequence
 from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.observe import check_silhouette, from_folder, load_observation, sequence_input
 from dualgait.track.opengait import opengait_sequences, read_pkl
+from dualgait.track.result import load_result
 from dualgait.track.tracker import GaitTracker
 
 
@@ -151,14 +152,16 @@ def test_sequence_folder_is_input_and_its_truth_only_when_asked(tracking_sequenc
     # the OpenGait export of the sequence tracks too (pre-cropped, so uncalibrated)
     export_sequence(tracking_sequence, tmp_path / "og")
     (pkl,) = [s.path for s in opengait_sequences(tmp_path / "og")]
-    assert load_observation(pkl).precropped
+    exported = load_observation(pkl)
+    assert exported.precropped and len(exported.flags) <= 0.1 * len(exported.masks)
     model = str(tracking_model[1])
     args = ["--particles", "20", "--algorithm", "alg1", "--quiet"]
+    assert main(["track", model, str(pkl), "--out", str(tmp_path / "p")] + args) == 0
+    from_pkl = load_result(tmp_path / "p")
+    assert from_pkl.valid.mean() >= 0.9 and from_pkl.fps == 25.0 and not from_pkl.calibrated
     assert main(["track", model, str(tracking_sequence), "--out", str(tmp_path / "a")] + args) == 0
     assert main(["track", model, str(tracking_sequence), "--out", str(tmp_path / "b"),
                  "--camera", "truth"] + args) == 0
-    from dualgait.track.result import load_result
-
     assert not load_result(tmp_path / "a").calibrated
     assert load_result(tmp_path / "b").calibrated
     capsys.readouterr()
