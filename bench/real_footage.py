@@ -617,6 +617,14 @@ def composite_report(rows: list[dict] | None) -> list[str]:
     return lines + ["", "identity switches: not measured (needs issue 13's people tracking).", ""]
 
 
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its finished worker processes."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.environ.get("DUALGAIT_DATA", str(REPO.parent / "shared" / "data")))
@@ -636,7 +644,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = QUICK if args.quick else BenchSettings()
     settings = replace(settings, seed=args.seed, algorithm=args.algorithm or settings.algorithm,
                        particles=args.particles or settings.particles)
-    t0, cpu0 = time.perf_counter(), time.process_time()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     root = data / "real" / "casiab"
     if args.subjects:
         subjects = args.subjects.split(",")
@@ -661,13 +669,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_casiab(seqs, model_path, conv["left"], settings, sheets, args.workers)
     comp = run_composites(data, cache, settings, sheets, args.quick, args.workers) \
         if composites_supported() else None
-    secs, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    secs, cpu = time.perf_counter() - t0, _cpu_seconds() - cpu0
     load = os.getloadavg()[1] if hasattr(os, "getloadavg") else float("nan")
     groups = {"subject 001": ["001"], "subjects 011-015": ["011", "012", "013", "014", "015"]}
     cmd = "python bench/real_footage.py" + (" --quick" if args.quick else "") + \
         (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}"
     head = ["# Real footage benchmark (issue 12)", "",
-            f"`{cmd}` — {secs / 60:.1f} min wall, {cpu / 60:.1f} min CPU of this process, on "
+            f"`{cmd}` — {secs / 60:.1f} min wall, {cpu / 60:.1f} min CPU (with its workers), on "
             f"{os.cpu_count()} cores at load average {load:.1f} (models and renders cached in a first run "
             f"are reused, their time excluded then; contact sheets in `{sheets}`).", ""]
     text = "\n".join(head + casiab_report(rows, conv, model_note, groups) + composite_report(comp)) + "\n"
