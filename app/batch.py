@@ -65,9 +65,13 @@ def track_input(job: TrackJob) -> dict:
     out = Path(job.out)
     if out.exists() and not out.is_dir():
         raise DualgaitInputError(out, "--out exists and is not a folder")
+    obs = load_observation(job.input, s.fps, s.subtractor)  # bad input fails before the model loads
+    camera_path = camera_file(s.camera, job.input)
+    if camera_path is not None and obs.precropped:
+        raise DualgaitInputError(job.input, "pre-cropped silhouettes keep no image position: "
+                                 "--camera cannot apply to them")
+    camera = load_camera(camera_path, len(obs.masks)) if camera_path else None
     model = load_model(job.model)
-    obs = load_observation(job.input, s.fps, s.subtractor)
-    camera = load_camera(s.camera, len(obs.masks)) if s.camera else None
     init = dict(init_phase=np.radians(s.init[0]), init_view_deg=s.init[1]) if s.init else {}
     tracker = GaitTracker(model, algorithm=s.algorithm, n_particles=s.particles, random_state=s.seed,
                           progress=job.progress, **init)
@@ -75,7 +79,7 @@ def track_input(job: TrackJob) -> dict:
     result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
     result.meta.update({"model": str(Path(job.model).resolve()), "seed": s.seed,
-                        "camera": str(Path(s.camera).resolve()) if s.camera else None,
+                        "camera": str(Path(camera_path).resolve()) if camera_path else None,
                         "seconds": round(secs, 3)})
     result.save(out)
     return {"input": job.input, "name": out.name, "status": "ok", "folder": str(out),
@@ -121,7 +125,8 @@ def batch_jobs(model: str, inputs: Sequence[str], out: str | os.PathLike,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise DualgaitInputError(out, "--out exists and is not a folder")
-    absolute = replace(settings, camera=os.path.abspath(settings.camera) if settings.camera else None)
+    camera = settings.camera if settings.camera in (None, "truth") else os.path.abspath(settings.camera)
+    absolute = replace(settings, camera=camera)  # "truth": each input's own truth.npz
     paths = [frames_of(os.path.abspath(p)) for p in inputs]
     return [TrackJob(os.path.abspath(model), p, str(out.resolve() / n), absolute)
             for p, n in zip(paths, result_names(paths))]
@@ -260,3 +265,16 @@ def find_truth(result_input: str | None) -> Path | None:
 def result_folders(folder: str | os.PathLike) -> list[Path]:
     """The result folders of a batch folder (those holding a result.npz), sorted by name."""
     return sorted(p.parent for p in Path(folder).glob("*/result.npz"))
+
+
+def camera_file(camera: str | None, input_path: str) -> Path | None:
+    """``--camera``'s file: a path as given, or ``truth``: the input sequence folder's truth.npz."""
+    from dualgait.render.errors import DualgaitInputError
+
+    if camera is None or camera != "truth" or Path(camera).is_file():
+        return Path(camera) if camera else None
+    src = Path(input_path)
+    folder = src.parent if src.name == "frames" else src  # the sequence folder, or its frames/
+    if src.is_dir() and (folder / "truth.npz").is_file():
+        return folder / "truth.npz"
+    raise DualgaitInputError(src, "--camera truth needs a `render sequence` folder with truth.npz")

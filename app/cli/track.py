@@ -16,13 +16,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
                        description="Track pose, view, shape and gait through a silhouette sequence "
-                       "(a folder of images or a static-camera video) with a fitted model, and write "
+                       "(a folder of images, a rendered sequence folder, an OpenGait .pkl sequence or a "
+                       "static-camera video) with a fitted model, and write "
                        "a result folder: result.npz, estimated.bvh, latents.csv, silhouettes/, plots/. "
                        "Several inputs: one result folder each under --out (a rendered sequence "
                        "folder stands for its frames/), summary.csv and a printed table.")
     p.add_argument("model", metavar="MODEL")
     p.add_argument("input", metavar="INPUT", nargs="+",
-                   help="folder of silhouette images, or a video file (several: a batch)")
+                   help="folder of silhouette images; a `render sequence` folder (its frames/); an "
+                   "OpenGait sequence: its view.pkl or view folder (pre-cropped silhouettes, 25 fps "
+                   "unless --fps); or a video file (several: a batch)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="the result folder (several inputs: the folder of their result folders)")
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
@@ -32,8 +35,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"pose-and-view particles (default {DEFAULT_PARTICLES})")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0; every input of a batch)")
     p.add_argument("--camera", metavar="NPZ", default=None,
-                   help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
-                   "enables the hip filter, the global motion and ERR-II (a batch: every input)")
+                   help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz, or "
+                   "'truth' for the input sequence folder's own truth.npz; enables the hip filter, "
+                   "the global motion and ERR-II (default: uncalibrated, even for a sequence folder; "
+                   "a batch: every input)")
     p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
