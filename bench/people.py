@@ -102,9 +102,9 @@ def main() -> None:
         obs = people.observation(person.id)
         if obs.valid.sum() < 10:
             continue
-        tracker = GaitTracker("alg3", n_particles=args.particles)
+        tracker = GaitTracker(model, algorithm="alg3", n_particles=args.particles, random_state=args.seed)
         t0 = time.perf_counter()
-        result = tracker.track(model, obs, np.random.default_rng(args.seed), progress=False)
+        result = tracker.track(obs)
         rates.append(result.n_frames / (time.perf_counter() - t0))
         motion = person.image_motion(people.fps)
         view = float(np.degrees(np.angle(np.exp(1j * np.radians(result.view_deg[result.valid]))

@@ -57,6 +57,7 @@ from dualgait.track.appearance import AppearanceModel  # noqa: E402
 from dualgait.track.circular import angle_diff, circular_mean  # noqa: E402
 from dualgait.track.observe import Observation, load_observation  # noqa: E402
 from dualgait.track.opengait import OpenGaitSequence, opengait_sequences  # noqa: E402
+from dualgait.track.settings import TrackerSettings  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -261,8 +262,9 @@ def model_silhouettes(app: AppearanceModel, result, frames: np.ndarray,
 
 # -- CASIA-B ----------------------------------------------------------------------------------------
 def track_observation(model: DualGaitModel, obs: Observation, settings: BenchSettings):
-    tracker = GaitTracker(settings.algorithm, n_particles=settings.particles)
-    return tracker.track(model, obs, np.random.default_rng(settings.seed), progress=False)
+    tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
+                          random_state=settings.seed)
+    return tracker.track(obs)
 
 
 def _truncated(obs: Observation, n: int | None) -> Observation:
@@ -279,7 +281,7 @@ def _casiab_one(task: tuple[OpenGaitSequence, str, bool, BenchSettings]) -> tupl
     s, model_path, left, settings = task
     if model_path not in _MODELS:
         model = load_model(model_path)
-        _MODELS[model_path] = model, AppearanceModel(model, GaitTracker().sigma)
+        _MODELS[model_path] = model, AppearanceModel(model, TrackerSettings().sigma)
     model, app = _MODELS[model_path]
     obs = _truncated(load_observation(s.path), settings.max_frames)
     t0 = time.perf_counter()
@@ -478,9 +480,9 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     camera = load_camera(seq / "truth.npz", len(clean.masks))
     scores = {}
     for label, obs in (("video", video), ("clean", clean)):
-        tracker = GaitTracker(settings.algorithm, n_particles=settings.particles)
-        result = tracker.track(model, obs, np.random.default_rng(settings.seed), camera=camera,
-                               progress=False)
+        tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
+                              random_state=settings.seed)
+        result = tracker.track(obs, camera=camera)
         ev = evaluate(result, truth)
         ok = result.valid
         raw, mirror = view_errors(result.view_deg[ok], truth.view_deg[ok])
@@ -504,7 +506,7 @@ def _composite_one(task: tuple) -> dict:
     case, model_path, character, cache, data, settings, sheets = task
     if model_path not in _MODELS:
         model = load_model(model_path)
-        _MODELS[model_path] = model, AppearanceModel(model, GaitTracker().sigma)
+        _MODELS[model_path] = model, AppearanceModel(model, TrackerSettings().sigma)
     return run_composite(case, _MODELS[model_path][0], character, cache, data, settings, sheets)
 
 

@@ -137,8 +137,7 @@ def test_casiab_pkl_tracks_uncalibrated(shared_data, tracking_model):
     obs = load_observation(path)
     assert obs.precropped and obs.masks.shape[1:] == (64, 64)
     assert len(obs.flags) <= 0.1 * len(obs.masks)
-    result = GaitTracker("alg1", n_particles=60).track(tracking_model[0], obs, np.random.default_rng(0),
-                                                       progress=False)
+    result = GaitTracker(tracking_model[0], algorithm="alg1", n_particles=60, random_state=0).track(obs)
     assert result.n_frames == len(obs.masks) and result.valid.mean() >= 0.9
     assert np.isfinite(result.view_deg).all() and np.isfinite(result.joints).all()
 
