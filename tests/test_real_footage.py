@@ -71,7 +71,8 @@ def test_quick_benchmark_on_casiab(bench, shared_data, tmp_path, capsys):
                                         "casiab_001_nm-01.png", "casiab_011_nm-01.png"]
     sheet = cv2.imread(str(sheets[2]), cv2.IMREAD_GRAYSCALE)
     assert sheet is not None and sheet.shape[0] >= 3 * 80 and (sheet == 255).any()
-    assert len(list((tmp_path / "cache" / "models").glob("*.npz"))) == 1
+    models = sorted(p.name for p in (tmp_path / "cache" / "models").glob("*.npz"))
+    assert len(models) == (2 if bench.composites_supported() else 1), models  # CASIA-B's, a left-out one
 
 
 def _composite_layout(seq, tracking_sequence, n=60):
