@@ -91,16 +91,136 @@ def package_version() -> str:
 
 
 def atomic_imwrite(path: str | os.PathLike, image: np.ndarray) -> None:
-    """``cv2.imwrite`` atomically; the format follows ``path``'s suffix."""
+    """Encode ``image`` (format from ``path``'s suffix) in memory, check it, then write atomically.
+
+    ``cv2.imwrite`` reports a failed write only by its return value; encoding
+    first and writing the bytes ourselves turns every failure into an error
+    naming ``path`` and never leaves a short file in place.
+    """
     import cv2
 
     target = Path(path)
-    tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
+    ok, buf = cv2.imencode(target.suffix or ".png", image)
+    if not ok:
+        raise DualgaitInputError(target, "cannot encode image")
+    atomic_write_bytes(target, buf.tobytes())
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def atomic_savefig(fig, path: str | os.PathLike, **kwargs) -> Path:
+    """``fig.savefig`` to a temporary name beside ``path``, then moved in (format from the suffix)."""
+    target = Path(path)
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format=target.suffix.lstrip(".") or "png", **kwargs)
+    return target
+
+
+#: Largest total of array bytes :func:`load_npz` allocates unless told otherwise (4 GiB).
+NPZ_MAX_BYTES = 4 << 30
+
+
+def load_npz(path: str | os.PathLike, keys: tuple[str, ...] | list[str] | None = None,
+             optional: tuple[str, ...] | list[str] = (), max_bytes: int = NPZ_MAX_BYTES,
+             ) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file, checked before anything large is allocated.
+
+    Every member's ``.npy`` header is read first: object (pickled) arrays are
+    refused, and each declared shape and dtype is compared with the member's
+    size in the zip, the file's size and ``max_bytes`` (the total). ``keys``
+    are required (all members are read when None), ``optional`` ones read when
+    present. Any damage — not a zip, truncation, a bad CRC, a bad header — is
+    one :class:`DualgaitInputError` naming the file.
+    """
+    import zipfile
+    import zlib
+
+    path = Path(path)
     try:
-        ok = cv2.imwrite(str(tmp), image)
-        if not ok:
-            raise DualgaitInputError(target, "cannot write image")
-        os.replace(tmp, target)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+        file_size = path.stat().st_size
+        if not path.is_file():
+            raise DualgaitInputError(path, "not a regular file")
+        zf = zipfile.ZipFile(path)
+    except DualgaitInputError:
+        raise
+    except FileNotFoundError:
+        raise DualgaitInputError(path, "no such file") from None
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError) as err:
+        raise DualgaitInputError(path, f"not a readable .npz file ({_why(err)})") from None
+    with zf:
+        members = {info.filename[:-4]: info for info in zf.infolist() if info.filename.endswith(".npy")}
+        wanted = list(members) if keys is None else list(keys) + [k for k in optional if k in members]
+        missing = [k for k in wanted if k not in members]
+        if missing:
+            raise DualgaitInputError(path, f"missing array {missing[0]!r} (holds "
+                                     f"{', '.join(sorted(members)) or 'no arrays'})")
+        total, out = 0, {}
+        try:
+            for key in wanted:
+                info = members[key]
+                if info.header_offset + info.compress_size > file_size:
+                    raise DualgaitInputError(path, f"truncated: array {key!r} runs past the end of "
+                                             "the file")
+                with zf.open(info) as fh:
+                    shape, fortran, dtype, header = _npy_header(fh)
+                    if dtype.hasobject:
+                        raise DualgaitInputError(path, f"array {key!r} holds Python objects "
+                                                 "(refused: loading them could run code)")
+                    nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                    if header + nbytes != info.file_size:
+                        raise DualgaitInputError(path, f"array {key!r} declares {shape} {dtype} "
+                                                 f"({nbytes} bytes) but its member holds "
+                                                 f"{info.file_size - header} bytes")
+                    total += nbytes
+                    if total > max_bytes:
+                        raise DualgaitInputError(path, f"arrays declare {total} bytes, more than the "
+                                                 f"limit of {max_bytes} bytes")
+                    if info.compress_size * _MAX_RATIO.get(info.compress_type, 1) + 1024 < nbytes:
+                        raise DualgaitInputError(path, f"array {key!r} declares {nbytes} bytes, more "
+                                                 f"than its {info.compress_size} stored bytes can hold")
+                    data = fh.read(nbytes)
+                    if len(data) != nbytes:
+                        raise DualgaitInputError(path, f"truncated: array {key!r}")
+                order = "F" if fortran else "C"
+                out[key] = np.frombuffer(data, dtype=dtype).reshape(shape, order=order).copy(order="K")
+        except DualgaitInputError:
+            raise
+        except (OSError, zipfile.BadZipFile, ValueError, EOFError, zlib.error, NotImplementedError,
+                RuntimeError) as err:
+            raise DualgaitInputError(path, f"damaged .npz file ({_why(err)})") from None
+    return out
+
+
+# Most bytes one stored byte can expand to: deflate's limit is 1032:1; bzip2 and lzma go further.
+_MAX_RATIO = {0: 1, 8: 1100, 12: 1 << 40, 14: 1 << 40}
+
+
+def _npy_header(fh) -> tuple[tuple[int, ...], bool, np.dtype, int]:
+    """Shape, Fortran order, dtype and header length of an ``.npy`` stream (left after the header)."""
+    fmt = np.lib.format
+    version = fmt.read_magic(fh)
+    if version == (1, 0):
+        shape, fortran, dtype = fmt.read_array_header_1_0(fh)
+    elif version in ((2, 0), (3, 0)):
+        shape, fortran, dtype = fmt.read_array_header_2_0(fh)
+    else:
+        raise ValueError(f"unknown .npy version {version}")
+    return tuple(int(n) for n in shape), bool(fortran), np.dtype(dtype), fh.tell()
+
+
+def _why(err: BaseException) -> str:
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+def require_finite(path: str | os.PathLike, arrays: dict[str, np.ndarray], *names: str) -> None:
+    """Refuse NaN or infinite values in the named arrays, naming the file and the array."""
+    for name in names:
+        a = arrays.get(name)
+        if a is not None and a.dtype.kind in "fc" and not np.isfinite(a).all():
+            raise DualgaitInputError(path, f"array {name!r} holds NaN or infinite values")

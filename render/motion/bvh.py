@@ -120,6 +120,22 @@ class Motion:
         return Motion(self.skeleton, self.values[frames], self.frame_time, self.source, self.dropped)
 
 
+#: Most frames a BVH file may hold unless lifted (``--max-frames`` or ``$DUALGAIT_MAX_FRAMES``):
+#: about 14 minutes at 120 fps.
+MAX_FRAMES = 100_000
+#: Most joints a hierarchy may hold (CMU has 31, game rigs a few hundred).
+MAX_JOINTS = 10_000
+_ROWS_PER_CHUNK = 4096
+
+
+def max_frames_limit() -> int:
+    """The frame limit in force: ``$DUALGAIT_MAX_FRAMES`` if set, else :data:`MAX_FRAMES`."""
+    try:
+        return max(1, int(os.environ.get("DUALGAIT_MAX_FRAMES", MAX_FRAMES)))
+    except ValueError:
+        return MAX_FRAMES
+
+
 class _Tokens:
     """Whitespace tokens of the hierarchy with the (1-based) line they sit on."""
 
@@ -152,8 +168,9 @@ class _Tokens:
             value = float(tok)
         except ValueError:
             raise DualgaitInputError(self.path, f"bad number {tok!r} in {what}", line) from None
-        if not np.isfinite(value):
-            raise DualgaitInputError(self.path, f"non-finite number {tok!r} in {what}", line)
+        if not np.isfinite(value) or abs(value) > 1e9:
+            raise DualgaitInputError(self.path, f"number {tok!r} in {what} is not finite or "
+                                     "beyond 1e9", line)
         return value
 
     def name(self, keyword_line: int) -> str:
@@ -167,19 +184,30 @@ class _Tokens:
         return " ".join(parts)
 
 
-def _parse_joint(tokens: _Tokens, parent: int, names: list, parents: list, offsets: list,
-                 channels: list, end_sites: list) -> None:
-    """Parse one ``{ OFFSET CHANNELS (JOINT | End Site)* }`` block after ROOT/JOINT name."""
+@dataclass
+class _Hierarchy:
+    names: list = field(default_factory=list)
+    parents: list = field(default_factory=list)
+    offsets: list = field(default_factory=list)
+    channels: list = field(default_factory=list)
+    end_sites: list = field(default_factory=list)
+
+
+def _joint_head(tokens: _Tokens, parent: int, h: _Hierarchy, seen: set) -> tuple[int, str, int]:
+    """Parse ``NAME { OFFSET CHANNELS`` after ROOT/JOINT; return (index, name, keyword line)."""
     _, keyword_line = tokens.items[tokens.pos - 1]
     name = tokens.name(keyword_line)
-    if name in names:
+    if name in seen:
         raise DualgaitInputError(tokens.path, f"duplicate joint name {name!r}", keyword_line)
-    index = len(names)
-    names.append(name)
-    parents.append(parent)
+    if len(h.names) >= MAX_JOINTS:
+        raise DualgaitInputError(tokens.path, f"more than {MAX_JOINTS} joints", keyword_line)
+    seen.add(name)
+    index = len(h.names)
+    h.names.append(name)
+    h.parents.append(parent)
     tokens.expect("{")
     tokens.expect("OFFSET")
-    offsets.append([tokens.number(f"OFFSET of {name}") for _ in range(3)])
+    h.offsets.append([tokens.number(f"OFFSET of {name}") for _ in range(3)])
     line = tokens.expect("CHANNELS")
     count = tokens.number(f"CHANNELS of {name}")
     if count not in (0, 1, 2, 3, 4, 5, 6):
@@ -192,114 +220,197 @@ def _parse_joint(tokens: _Tokens, parent: int, names: list, parents: list, offse
             why = "repeated" if canon else "unknown"
             raise DualgaitInputError(tokens.path, f"{why} channel {tok!r} for joint {name!r}", tline)
         chans.append(canon)
-    channels.append(tuple(chans))
-    while True:
-        if tokens.peek() is None:
-            raise DualgaitInputError(tokens.path, f"unbalanced braces: joint {name!r} (line "
-                                     f"{keyword_line}) is not closed", tokens.last_line + 1)
-        tok, line = tokens.next(f"'}}' closing joint {name!r}")
-        key = tok.upper()
-        if key == "}":
-            return
-        if key == "JOINT":
-            _parse_joint(tokens, index, names, parents, offsets, channels, end_sites)
-        elif key == "END":
-            tokens.expect("Site")
-            tokens.expect("{")
-            tokens.expect("OFFSET")
-            site = np.array([tokens.number(f"End Site OFFSET of {name}") for _ in range(3)])
-            tokens.expect("}")
-            end_sites.append((index, site))
-        else:
-            raise DualgaitInputError(tokens.path, f"unexpected {tok!r} in joint {name!r}", line)
+    h.channels.append(tuple(chans))
+    return index, name, keyword_line
 
 
-def _motion_header(lines: list[str], start: int, path: str) -> tuple[int, float, int]:
-    """Parse ``Frames:`` and ``Frame Time:``; return (frames, frame_time, first data line)."""
-    n = start
-    while n < len(lines) and not lines[n].strip():
-        n += 1
-    parts = lines[n].split() if n < len(lines) else []
+def _parse_hierarchy(tokens: _Tokens) -> _Hierarchy:
+    """Every ROOT block, with an explicit stack (any depth, no recursion limit)."""
+    h, seen = _Hierarchy(), set()
+    tokens.expect("HIERARCHY")
+    while tokens.peek() is not None:
+        tokens.expect("ROOT")
+        stack = [_joint_head(tokens, -1, h, seen)]
+        while stack:
+            index, name, keyword_line = stack[-1]
+            if tokens.peek() is None:
+                raise DualgaitInputError(tokens.path, f"unbalanced braces: joint {name!r} (line "
+                                         f"{keyword_line}) is not closed", tokens.last_line + 1)
+            tok, line = tokens.next(f"'}}' closing joint {name!r}")
+            key = tok.upper()
+            if key == "}":
+                stack.pop()
+            elif key == "JOINT":
+                stack.append(_joint_head(tokens, index, h, seen))
+            elif key == "END":
+                tokens.expect("Site")
+                tokens.expect("{")
+                tokens.expect("OFFSET")
+                site = np.array([tokens.number(f"End Site OFFSET of {name}") for _ in range(3)])
+                tokens.expect("}")
+                h.end_sites.append((index, site))
+            else:
+                raise DualgaitInputError(tokens.path, f"unexpected {tok!r} in joint {name!r}", line)
+    return h
+
+
+class _Lines:
+    """Numbered lines of a text stream, read one at a time."""
+
+    def __init__(self, stream, path: str):
+        self.stream, self.path, self.n = stream, path, 0
+
+    def next(self) -> str | None:
+        try:
+            line = self.stream.readline()
+        except UnicodeDecodeError as err:
+            raise DualgaitInputError(self.path, f"not text in the declared encoding ({err.reason})",
+                                     self.n + 1) from None
+        if not line:
+            return None
+        self.n += 1
+        if "\x00" in line:
+            raise DualgaitInputError(self.path, "holds NUL bytes: not a BVH text file (UTF-16 "
+                                     "without a byte-order mark, or binary)", self.n)
+        return line
+
+    def next_nonblank(self) -> str | None:
+        while (line := self.next()) is not None and not line.strip():
+            pass
+        return line
+
+
+def _motion_header(lines: _Lines, max_frames: int) -> tuple[int, float]:
+    """Parse ``Frames:`` and ``Frame Time:``; return (frames, frame_time)."""
+    path = lines.path
+    line = lines.next_nonblank()
+    parts = line.split() if line is not None else []
     if len(parts) != 2 or parts[0].lower() != "frames:":
-        raise DualgaitInputError(path, "expected 'Frames: N' after MOTION", n + 1)
+        raise DualgaitInputError(path, "expected 'Frames: N' after MOTION", lines.n + 1)
     try:
         frames = int(parts[1])
     except ValueError:
-        raise DualgaitInputError(path, f"bad frame count {parts[1]!r}", n + 1) from None
-    n += 1
-    parts = lines[n].split() if n < len(lines) else []
+        raise DualgaitInputError(path, f"bad frame count {parts[1]!r}", lines.n) from None
+    if frames < 1:
+        raise DualgaitInputError(path, f"holds no frames (Frames: {parts[1]})", lines.n)
+    if frames > max_frames:
+        raise DualgaitInputError(path, f"{frames} frames is more than the limit of {max_frames} "
+                                 "(lift it with --max-frames N or DUALGAIT_MAX_FRAMES=N)", lines.n)
+    line = lines.next()
+    parts = line.split() if line is not None else []
     if len(parts) != 3 or [p.lower() for p in parts[:2]] != ["frame", "time:"]:
-        raise DualgaitInputError(path, "expected 'Frame Time: SECONDS' after Frames", n + 1)
+        raise DualgaitInputError(path, "expected 'Frame Time: SECONDS' after Frames", lines.n + 1)
     try:
         frame_time = float(parts[2])
     except ValueError:
-        raise DualgaitInputError(path, f"bad frame time {parts[2]!r}", n + 1) from None
-    if frames < 0 or not np.isfinite(frame_time) or frame_time <= 0:
-        raise DualgaitInputError(path, "frame count must be >= 0 and frame time > 0", n + 1)
-    return frames, frame_time, n + 1
+        raise DualgaitInputError(path, f"bad frame time {parts[2]!r}", lines.n) from None
+    if not (np.isfinite(frame_time) and 1e-6 <= frame_time <= 60):
+        raise DualgaitInputError(path, f"frame time {parts[2]} is not within 1e-6..60 s", lines.n)
+    return frames, frame_time
 
 
-def _motion_values(lines: list[str], first: int, frames: int, width: int, path: str) -> np.ndarray:
-    """The frame rows as an (F, width) array, checking every row's count and numbers."""
-    rows = [(n + 1, line.split()) for n, line in enumerate(lines[first:], start=first)]
-    rows = [(n, r) for n, r in rows if r]
-    if len(rows) < frames:
-        raise DualgaitInputError(path, f"truncated: header says {frames} frames, "
-                                 f"file has {len(rows)}", len(lines) + 1 if lines else 1)
-    if len(rows) > frames:
-        raise DualgaitInputError(path, f"header says {frames} frames, file has {len(rows)} rows",
-                                 rows[frames][0])
-    for n, r in rows:
-        if len(r) != width:
-            raise DualgaitInputError(path, f"frame row has {len(r)} values, the hierarchy "
-                                     f"declares {width} channels", n)
-    try:
-        values = np.array([tok for _, r in rows for tok in r], dtype=float).reshape(frames, width)
-    except ValueError:
-        values = None
-    if values is None or not np.isfinite(values).all():
-        for n, r in rows:
-            for tok in r:
-                try:
-                    ok = np.isfinite(float(tok))
-                except ValueError:
-                    ok = False
-                if not ok:
-                    raise DualgaitInputError(path, f"bad number {tok!r} in frame data", n)
+def _motion_values(lines: _Lines, frames: int, width: int) -> np.ndarray:
+    """The frame rows as an (F, width) array, read in chunks; every row's count and numbers checked."""
+    path = lines.path
+    values = np.empty((frames, width))
+    filled = 0
+    while filled < frames:
+        chunk, where = [], []
+        while len(chunk) < min(_ROWS_PER_CHUNK, frames - filled):
+            line = lines.next()
+            if line is None:
+                raise DualgaitInputError(path, f"truncated: header says {frames} frames, file has "
+                                         f"{filled + len(chunk)}", lines.n + 1)
+            row = line.split()
+            if not row:
+                continue
+            if len(row) != width:
+                raise DualgaitInputError(path, f"frame row has {len(row)} values, the hierarchy "
+                                         f"declares {width} channels", lines.n)
+            chunk.append(row)
+            where.append(lines.n)
+        try:
+            block = np.array(chunk, dtype=float).reshape(len(chunk), width)
+        except ValueError:
+            block = None
+        if block is None or not (np.isfinite(block).all() and (np.abs(block) <= 1e9).all()):
+            for n, row in zip(where, chunk):
+                for tok in row:
+                    try:
+                        ok = bool(np.isfinite(float(tok)) and abs(float(tok)) <= 1e9)
+                    except ValueError:
+                        ok = False
+                    if not ok:
+                        raise DualgaitInputError(path, f"bad number {tok!r} in frame data (not "
+                                                 "finite, or beyond 1e9)", n)
+        values[filled:filled + len(chunk)] = block
+        filled += len(chunk)
+    while (line := lines.next()) is not None:
+        if line.strip():
+            rest = 1 + sum(1 for extra in iter(lines.next, None) if extra.strip())
+            raise DualgaitInputError(path, f"header says {frames} frames, file has "
+                                     f"{frames + rest} rows", lines.n)
     return values
 
 
-def parse_bvh(text: str, path: str = "<string>") -> Motion:
-    """Parse BVH text; raise :class:`DualgaitInputError` naming ``path`` and the line."""
-    lines = text.splitlines()
-    motion_at = next((n for n, line in enumerate(lines) if line.strip().upper() == "MOTION"), None)
-    if not text.strip():
-        raise DualgaitInputError(path, "empty file", 1)
-    if motion_at is None:
-        raise DualgaitInputError(path, "no MOTION section", len(lines))
-    tokens = _Tokens(lines[:motion_at], path)
-    tokens.expect("HIERARCHY")
-    names, parents, offsets, channels, end_sites = [], [], [], [], []
-    while tokens.peek() is not None:
-        tokens.expect("ROOT")
-        _parse_joint(tokens, -1, names, parents, offsets, channels, end_sites)
-    if not names:
-        raise DualgaitInputError(path, "hierarchy has no ROOT joint", motion_at + 1)
-    skeleton = Skeleton(tuple(names), np.array(parents, dtype=int), np.array(offsets, dtype=float),
-                        tuple(channels), tuple(end_sites))
-    frames, frame_time, first = _motion_header(lines, motion_at + 1, path)
-    values = _motion_values(lines, first, frames, skeleton.n_channels, path)
+def _parse_stream(stream, path: str, max_frames: int | None) -> Motion:
+    lines = _Lines(stream, path)
+    hierarchy = []
+    while (line := lines.next()) is not None and line.strip().upper() != "MOTION":
+        hierarchy.append(line)
+        if len(hierarchy) > 50 * MAX_JOINTS:
+            raise DualgaitInputError(path, "no MOTION section within the hierarchy size limit",
+                                     lines.n)
+    if line is None:
+        if not any(h.strip() for h in hierarchy):
+            raise DualgaitInputError(path, "empty file", 1)
+        raise DualgaitInputError(path, "no MOTION section", len(hierarchy))
+    h = _parse_hierarchy(_Tokens(hierarchy, path))
+    if not h.names:
+        raise DualgaitInputError(path, "hierarchy has no ROOT joint", lines.n)
+    skeleton = Skeleton(tuple(h.names), np.array(h.parents, dtype=int),
+                        np.array(h.offsets, dtype=float).reshape(-1, 3), tuple(h.channels),
+                        tuple(h.end_sites))
+    frames, frame_time = _motion_header(lines, max_frames_limit() if max_frames is None else max_frames)
+    values = _motion_values(lines, frames, skeleton.n_channels)
     return Motion(skeleton, values, frame_time, path)
 
 
-def read_bvh(path: str | os.PathLike) -> Motion:
-    """Read a BVH file (see :func:`parse_bvh`)."""
+def parse_bvh(text: str, path: str = "<string>", max_frames: int | None = None) -> Motion:
+    """Parse BVH text; raise :class:`DualgaitInputError` naming ``path`` and the line.
+
+    At most ``max_frames`` frames (default :func:`max_frames_limit`); numbers
+    must be finite and within 1e9.
+    """
+    return _parse_stream(io.StringIO(text.removeprefix("\ufeff")), path, max_frames)
+
+
+def read_bvh(path: str | os.PathLike, max_frames: int | None = None) -> Motion:
+    """Read a BVH file (see :func:`parse_bvh`), streaming its frames in bounded memory.
+
+    UTF-8 with or without a byte-order mark and UTF-16 with one are read;
+    anything else that is not text is refused.
+    """
     path = os.fspath(path)
     try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        with open(path, "rb") as fh:
+            if not os.path.isfile(path):
+                raise DualgaitInputError(path, "not a regular file")
+            start = fh.read(4)
     except OSError as err:
         raise DualgaitInputError(path, err.strerror or str(err)) from None
-    return parse_bvh(text, path)
+    if start[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        encoding = "utf-16"
+    elif start[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00"):
+        encoding = "utf-32"
+    else:
+        encoding = "utf-8-sig"
+    try:
+        with open(path, encoding=encoding, errors="strict" if encoding != "utf-8-sig" else "replace",
+                  newline=None) as stream:
+            return _parse_stream(stream, path, max_frames)
+    except OSError as err:
+        raise DualgaitInputError(path, err.strerror or str(err)) from None
 
 
 def format_bvh(motion: Motion) -> str:
@@ -342,12 +453,9 @@ def write_bvh(motion: Motion, path: str | os.PathLike) -> None:
 
 def _ordered_names(sk: Skeleton) -> list[str]:
     order: list[str] = []
-
-    def visit(j: int) -> None:
+    stack = [int(r) for r in np.flatnonzero(sk.parents < 0)][::-1]
+    while stack:
+        j = stack.pop()
         order.append(sk.names[j])
-        for k in sk.children(j):
-            visit(k)
-
-    for root in np.flatnonzero(sk.parents < 0):
-        visit(int(root))
+        stack.extend(sk.children(j)[::-1])
     return order
