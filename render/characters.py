@@ -9,7 +9,6 @@ the rest pose, so any rig's bone roll is irrelevant here.
 from __future__ import annotations
 
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,20 +64,68 @@ class Character:
         return float(np.mean(out))
 
 
+_NPZ_KEYS = ("vertices_tpose", "faces", "joint_names", "joint_parents", "joint_heads_tpose",
+             "joint_tails_tpose", "skin_joint_indices", "skin_weights")
+#: Most vertices, triangles and joints a character may have.
+MAX_VERTICES, MAX_FACES, MAX_JOINTS = 5_000_000, 10_000_000, 10_000
+
+
 def _from_npz(path: Path) -> dict:
+    from dualgait.render.io import load_npz
+
+    d = load_npz(path, _NPZ_KEYS, max_bytes=1 << 30)
+    for key in ("faces", "joint_parents", "skin_joint_indices"):
+        if d[key].dtype.kind not in "iu":
+            raise DualgaitInputError(path, f"not a usable character: {key} are {d[key].dtype}, "
+                                     "not integers")
     try:
-        with np.load(path) as d:
-            return {"vertices": d["vertices_tpose"].astype(float),
-                    "faces": d["faces"].astype(np.int64),
-                    "joint_names": tuple(str(n) for n in d["joint_names"]),
-                    "joint_parents": d["joint_parents"].astype(int),
-                    "joint_heads": d["joint_heads_tpose"].astype(float),
-                    "joint_tails": d["joint_tails_tpose"].astype(float),
-                    "skin_indices": d["skin_joint_indices"].astype(np.int64),
-                    "skin_weights": d["skin_weights"].astype(float)}
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
-        raise DualgaitInputError(path, f"not a character rig (.npz with vertices_tpose, faces, "
-                                 f"joint_*, skin_*): {err}") from None
+        return {"vertices": d["vertices_tpose"].astype(float),
+                "faces": d["faces"].astype(np.int64),
+                "joint_names": tuple(str(n) for n in d["joint_names"].reshape(-1)),
+                "joint_parents": d["joint_parents"].astype(np.int64),
+                "joint_heads": d["joint_heads_tpose"].astype(float),
+                "joint_tails": d["joint_tails_tpose"].astype(float),
+                "skin_indices": d["skin_joint_indices"].astype(np.int64),
+                "skin_weights": d["skin_weights"].astype(float)}
+    except (TypeError, ValueError) as err:
+        raise DualgaitInputError(path, f"not a character rig: {err}") from None
+
+
+def _check(data: dict, path: Path) -> None:
+    """Shapes, sizes, finite numbers, index bounds and an acyclic skeleton, whatever the format."""
+    v, f, names = data["vertices"], data["faces"], data["joint_names"]
+    parents, si, sw = data["joint_parents"], data["skin_indices"], data["skin_weights"]
+    n_j = len(names)
+
+    def bad(why: str) -> DualgaitInputError:
+        return DualgaitInputError(path, f"not a usable character: {why}")
+
+    if v.ndim != 2 or v.shape[1] != 3 or not 3 <= len(v) <= MAX_VERTICES:
+        raise bad(f"vertices of shape {v.shape} (need (V, 3), 3 <= V <= {MAX_VERTICES})")
+    if f.ndim != 2 or f.shape[1] != 3 or not 1 <= len(f) <= MAX_FACES:
+        raise bad(f"faces of shape {f.shape} (need (T, 3), 1 <= T <= {MAX_FACES})")
+    if not 1 <= n_j <= MAX_JOINTS or len(set(names)) != n_j:
+        raise bad(f"{n_j} joints (need 1..{MAX_JOINTS}, with distinct names)")
+    for key in ("joint_heads", "joint_tails"):
+        if data[key].shape != (n_j, 3):
+            raise bad(f"{key} of shape {data[key].shape} for {n_j} joints")
+    if parents.shape != (n_j,) or si.ndim != 2 or si.shape != sw.shape or len(si) != len(v):
+        raise bad("joint_parents, skin indices and weights disagree with the joints and vertices")
+    for key in ("vertices", "joint_heads", "skin_weights"):
+        if not np.isfinite(data[key]).all() or (np.abs(data[key]) > 1e6).any():
+            raise bad(f"{key} hold NaN, infinite or absurd (> 1e6) values")
+    if np.isinf(data["joint_tails"]).any():
+        raise bad("joint_tails hold infinite values")
+    if f.min() < 0 or f.max() >= len(v):
+        raise bad(f"a face index ({int(f.max()) if f.max() >= len(v) else int(f.min())}) is out "
+                  f"of range for {len(v)} vertices")
+    if si.min() < 0 or si.max() >= n_j:
+        raise bad(f"a skin joint index is out of range for {n_j} joints")
+    if (sw < 0).any() or not (sw.sum(axis=1) > 0).all():
+        raise bad("skin weights are negative or a vertex has none")
+    if (parents < -1).any() or (parents >= n_j).any():
+        raise bad(f"a joint parent is out of range for {n_j} joints")
+    _depth(parents, path)
 
 
 def _via_blender(path: Path) -> dict:
@@ -150,6 +197,7 @@ def load_character(path: str | os.PathLike, bone_map: str | os.PathLike | Layout
     else:
         raise DualgaitInputError(path, f"unknown character format (use one of "
                                  f"{', '.join(CHARACTER_SUFFIXES)})")
+    _check(data, path)
     names = data["joint_names"]
     if bone_map is None:
         canonical = detect_layout(names, str(path))[1]
@@ -160,7 +208,7 @@ def load_character(path: str | os.PathLike, bone_map: str | os.PathLike | Layout
             missing = [c for c in CANONICAL_JOINTS if (layout.joints.get(c) not in names)]
             raise DualgaitInputError(path, f"bone map {layout.name!r} names joints the rig lacks "
                                      f"({', '.join(missing)})")
-    order = np.argsort(_depth(data["joint_parents"]), kind="stable")
+    order = np.argsort(_depth(data["joint_parents"], path), kind="stable")
     data = _reorder(data, order)
     try:
         data = _upright(data, canonical)
@@ -172,13 +220,22 @@ def load_character(path: str | os.PathLike, bone_map: str | os.PathLike | Layout
                      data["skin_indices"], data["skin_weights"], canonical, str(path))
 
 
-def _depth(parents: np.ndarray) -> np.ndarray:
-    depth = np.zeros(len(parents), dtype=int)
-    for j in range(len(parents)):
-        p, d = parents[j], 0
-        while p >= 0:
-            p, d = parents[p], d + 1
-        depth[j] = d
+def _depth(parents: np.ndarray, path: Path | None = None) -> np.ndarray:
+    """Each joint's depth below its root, found iteratively; a cycle or self-parent is refused."""
+    n = len(parents)
+    depth = np.full(n, -1, dtype=np.int64)
+    for j in range(n):
+        chain, p = [], j
+        while p >= 0 and depth[p] < 0:
+            chain.append(p)
+            if len(chain) > n:
+                raise DualgaitInputError(path, f"not a usable character: the skeleton has a parent "
+                                         f"cycle (above joint {j})")
+            p = parents[p]
+        d = -1 if p < 0 else depth[p]
+        for k in reversed(chain):
+            d += 1
+            depth[k] = d
     return depth
 
 
