@@ -128,7 +128,7 @@ NPZ_MAX_BYTES = 4 << 30
 
 def load_npz(path: str | os.PathLike, keys: tuple[str, ...] | list[str] | None = None,
              optional: tuple[str, ...] | list[str] = (), max_bytes: int = NPZ_MAX_BYTES,
-             ) -> dict[str, np.ndarray]:
+             what: str | None = None) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` file, checked before anything large is allocated.
 
     Every member's ``.npy`` header is read first: object (pickled) arrays are
@@ -136,12 +136,21 @@ def load_npz(path: str | os.PathLike, keys: tuple[str, ...] | list[str] | None =
     size in the zip, the file's size and ``max_bytes`` (the total). ``keys``
     are required (all members are read when None), ``optional`` ones read when
     present. Any damage — not a zip, truncation, a bad CRC, a bad header — is
-    one :class:`DualgaitInputError` naming the file.
+    one :class:`DualgaitInputError` naming the file (``"not WHAT (why)"`` given ``what``,
+    e.g. ``"a sequence truth file"``).
     """
+    try:
+        return _load_npz(Path(path), keys, optional, max_bytes)
+    except DualgaitInputError as err:
+        if what is None:
+            raise
+        raise DualgaitInputError(err.source, f"not {what} ({err.why})") from None
+
+
+def _load_npz(path: Path, keys, optional, max_bytes: int) -> dict[str, np.ndarray]:
     import zipfile
     import zlib
 
-    path = Path(path)
     try:
         file_size = path.stat().st_size
         if not path.is_file():

@@ -59,24 +59,33 @@ class Truth:
 
 
 def load_truth(path: str | os.PathLike) -> Truth:
-    """A sequence's ``truth.npz``; shapes checked, at least one true gait cycle."""
+    """A sequence's ``truth.npz``; shapes and finite numbers checked, at least one true gait cycle."""
+    from dualgait.render.io import load_npz, require_finite
+
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            names = tuple(str(n) for n in d["joint_names"])
-            truth = Truth(d["joints"], d["hip3d"], d["heading"], d["view_deg"], d["cycles"].reshape(-1, 2),
-                          float(d["fps"]), d["source_body"] if "source_body" in d.files else None)
-    except (OSError, ValueError, KeyError) as err:
-        raise DualgaitInputError(path, f"not a sequence truth file ({err})") from None
-    n = len(truth.joints)
-    if names != CANONICAL_JOINTS or truth.joints.shape != (n, 15, 3):
+    d = load_npz(path, ("joint_names", "joints", "hip3d", "heading", "view_deg", "cycles", "fps"),
+                 optional=("source_body",), max_bytes=1 << 30, what="a sequence truth file")
+    names = tuple(str(n) for n in d["joint_names"].reshape(-1))
+    n = len(d["joints"])
+    if names != CANONICAL_JOINTS or d["joints"].shape != (n, 15, 3) or n < 1:
         raise DualgaitInputError(path, "joints are not the 15 canonical joints")
-    if truth.hip3d.shape != (n, 3) or truth.heading.shape != (n,) or truth.view_deg.shape != (n,) or (
-            truth.source_body is not None and truth.source_body.shape != (n, 15, 3)):
+    if d["hip3d"].shape != (n, 3) or d["heading"].shape != (n,) or d["view_deg"].shape != (n,) or (
+            "source_body" in d and d["source_body"].shape != (n, 15, 3)):
         raise DualgaitInputError(path, "per-frame arrays disagree in length")
-    if len(truth.cycles) == 0:
+    if d["fps"].size != 1 or d["cycles"].size % 2 or d["cycles"].dtype.kind not in "iuf":
+        raise DualgaitInputError(path, "fps is not one number or cycles are not (start, end) pairs")
+    require_finite(path, d, "joints", "hip3d", "heading", "view_deg", "cycles", "fps", "source_body")
+    cycles = d["cycles"].reshape(-1, 2)
+    fps = float(d["fps"].reshape(-1)[0])
+    if not fps > 0:
+        raise DualgaitInputError(path, f"fps {fps} is not > 0")
+    if len(cycles) == 0:
         raise DualgaitInputError(path, "holds no true gait cycle")
-    return truth
+    if (cycles[:, 0] < 0).any() or (cycles[:, 1] > n).any() or (cycles[:, 0] >= cycles[:, 1]).any():
+        raise DualgaitInputError(path, f"a gait cycle is not a [start, end) range within {n} frames")
+    return Truth(d["joints"].astype(float), d["hip3d"].astype(float), d["heading"].astype(float),
+                 d["view_deg"].astype(float), cycles.astype(np.int64), fps,
+                 d["source_body"].astype(float) if "source_body" in d else None)
 
 
 def to_body_frame(joints: np.ndarray, hip: np.ndarray, heading: np.ndarray) -> np.ndarray:

@@ -52,17 +52,32 @@ class CameraTrack:
 
 
 def load_camera(path: str | os.PathLike, n_frames: int) -> CameraTrack:
-    """``K``, ``R``, ``t`` (one camera or one per frame) from an .npz, e.g. a sequence's truth.npz."""
+    """``K``, ``R``, ``t`` (one camera or one per frame) from an .npz, e.g. a sequence's truth.npz.
+
+    Checked: finite numbers, positive focal lengths, rotations that are
+    rotations, and one camera or one per frame.
+    """
+    from dualgait.render.io import load_npz, require_finite
+
     path = Path(path)
+    d = load_npz(path, ("K", "R", "t"), optional=("image_size",), max_bytes=1 << 30,
+                 what="a camera file with K, R and t")
+    require_finite(path, d, "K", "R", "t", "image_size")
     try:
-        with np.load(path, allow_pickle=False) as d:
-            K, R, t = (np.asarray(d[k], float) for k in ("K", "R", "t"))
-            size = np.asarray(d["image_size"]) if "image_size" in d.files else np.array([0, 0])
+        K, R, t = (np.asarray(d[k], float) for k in ("K", "R", "t"))
         K, R, t = K.reshape(-1, 3, 3), R.reshape(-1, 3, 3), t.reshape(-1, 3)
-    except (OSError, ValueError, KeyError) as err:
+        size = np.asarray(d["image_size"]).reshape(2) if "image_size" in d else np.array([0, 0])
+    except (TypeError, ValueError) as err:
         raise DualgaitInputError(path, f"not a camera file with K, R and t ({err})") from None
     if not len(K) == len(R) == len(t) or len(K) not in (1, n_frames):
         raise DualgaitInputError(path, f"holds {len(K)} cameras for {n_frames} frames")
+    if not ((K[:, 0, 0] > 0) & (K[:, 1, 1] > 0)).all() or (np.abs(t) > 1e6).any():
+        raise DualgaitInputError(path, "focal lengths are not > 0 or a camera is more than 1e6 m away")
+    ortho = np.einsum("fji,fjk->fik", R, R) - np.eye(3)
+    if (np.abs(ortho) > 1e-3).any() or (np.linalg.det(R) < 0).any():
+        raise DualgaitInputError(path, "R is not a rotation (orthonormal, det +1) in every frame")
+    if (size < 0).any() or (size > 1 << 16).any():
+        raise DualgaitInputError(path, f"image_size {size.tolist()} is out of range")
     return CameraTrack(K, R, t, size).for_frames(n_frames)
 
 

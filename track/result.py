@@ -138,26 +138,67 @@ def _latents_csv(result: TrackResult, shape_names: list[str] | None) -> str:
 
 
 def load_result(folder: str | os.PathLike) -> TrackResult:
-    """Read a result folder written by :func:`save_result`; refuse another format or version."""
+    """Read a result folder written by :func:`save_result`; refuse another format, version or damage."""
+    from dualgait.render.io import load_npz, require_finite
+
     folder = Path(folder)
     path = folder / "result.npz"
     if not path.is_file():
         raise DualgaitInputError(folder, "not a dualgait result folder (no result.npz)")
+    arrays = load_npz(path, ("meta", "fps", "joint_names", "offsets", "parents", "channels") + _ARRAYS,
+                      optional=("K", "R", "t", "image_size", "joints_world"), max_bytes=2 << 30,
+                      what="a dualgait result")
     try:
-        with np.load(path, allow_pickle=False) as d:
-            arrays = {k: d[k] for k in d.files}
         meta = json.loads(str(arrays["meta"]))
-    except (OSError, ValueError, KeyError, EOFError) as err:
-        raise DualgaitInputError(path, f"unreadable result ({err})") from None
+    except ValueError:
+        raise DualgaitInputError(path, "corrupted result: meta is not JSON") from None
+    if not isinstance(meta, dict):
+        raise DualgaitInputError(path, "corrupted result: meta is not a JSON object")
     if meta.get("format") != RESULT_FORMAT or meta.get("version") != RESULT_VERSION:
-        raise DualgaitInputError(path, f"result format {meta.get('format')} v{meta.get('version')} is "
-                                 f"not {RESULT_FORMAT} v{RESULT_VERSION}")
+        raise DualgaitInputError(path, f"result format {meta.get('format')!r} version "
+                                 f"{meta.get('version')!r} is not {RESULT_FORMAT!r} version "
+                                 f"{RESULT_VERSION!r}")
+    n = arrays["phase"].shape[0] if arrays["phase"].ndim == 1 else -1
+    _check_result_arrays(path, arrays, n)
+    require_finite(path, arrays, "fps", "offsets", "rotations", "joints")
     try:
-        sk = Skeleton(tuple(meta["skeleton_joints"]), arrays["parents"], arrays["offsets"],
-                      tuple(tuple(c.split()) for c in arrays["channels"]), ())
+        sk = Skeleton(tuple(str(x) for x in meta["skeleton_joints"]), arrays["parents"].astype(int),
+                      arrays["offsets"], tuple(tuple(str(c).split()) for c in arrays["channels"]), ())
+        _check_parents(path, sk.parents)
         camera = {k: arrays[k] for k in ("K", "R", "t", "image_size")} if "K" in arrays else None
-        return TrackResult(float(arrays["fps"]), **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
-                           unit_m=float(meta["unit_m"]), joint_names=tuple(meta["joint_names"]),
+        if camera is not None and ("R" not in arrays or "t" not in arrays):
+            raise DualgaitInputError(path, "corrupted result: K without R and t")
+        fps, unit = float(arrays["fps"]), float(meta["unit_m"])
+        if not (fps > 0 and np.isfinite(unit) and unit > 0):
+            raise DualgaitInputError(path, "corrupted result: fps or unit_m not > 0")
+        return TrackResult(fps, **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
+                           unit_m=unit, joint_names=tuple(str(x) for x in meta["joint_names"]),
                            meta=meta, camera=camera)
     except KeyError as err:
         raise DualgaitInputError(path, f"corrupted result: missing {err}") from None
+    except (TypeError, ValueError) as err:
+        raise DualgaitInputError(path, f"corrupted result: {err}") from None
+
+
+def _check_result_arrays(path: Path, a: dict[str, np.ndarray], n: int) -> None:
+    """Every per-frame array has the frame count ``n`` and its expected trailing shape."""
+    j = a["parents"].shape[0] if a["parents"].ndim == 1 else -1
+    s = a["shape_weights"].shape[1] if a["shape_weights"].ndim == 2 else -1
+    want = {"phase": (n,), "phase_std": (n,), "view_deg": (n,), "view_std": (n,),
+            "shape_weights": (n, s), "shape_std": (n, s), "gait_angle": (n,), "gait_std": (n,),
+            "valid": (n,), "rotations": (n, j, 3, 3), "joints": (n, 15, 3), "hip3d": (n, 3),
+            "heading": (n,), "offsets": (j, 3), "channels": (j,), "fps": ()}
+    for key, shape in want.items():
+        if n < 1 or j < 1 or s < 1 or a[key].shape != shape:
+            raise DualgaitInputError(path, f"corrupted result: {key} has shape {a[key].shape}, "
+                                     f"expected {shape} for {n} frames")
+    if "K" in a and (a["K"].shape not in ((n, 3, 3), (1, 3, 3), (3, 3))):
+        raise DualgaitInputError(path, f"corrupted result: K has shape {a['K'].shape}")
+
+
+def _check_parents(path: Path, parents: np.ndarray) -> None:
+    """Parents in range and before their children (so acyclic), as save_result writes them."""
+    idx = np.arange(len(parents))
+    if (parents < -1).any() or (parents >= idx).any() or parents[0] != -1:
+        raise DualgaitInputError(path, "corrupted result: the skeleton's parents are out of order, "
+                                 "out of range or cyclic")
