@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from dualgait.model.dual import DualGaitModel
+from dualgait.render.io import atomic_savefig
 
 
 def _plane(points: np.ndarray) -> np.ndarray:
@@ -43,7 +44,7 @@ def write_manifold_plots(model: DualGaitModel, out_dir: str | os.PathLike) -> li
                 [f"{a:g}" for a in model.view_angles], "view manifold (training views in deg)")
     fig.tight_layout()
     paths = [out / "view_manifold.png"]
-    fig.savefig(paths[0], dpi=120)
+    atomic_savefig(fig, paths[0], dpi=120)
     plt.close(fig)
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.5))
     nu = np.linspace(0, 2 * np.pi, 721)
@@ -53,6 +54,6 @@ def write_manifold_plots(model: DualGaitModel, out_dir: str | os.PathLike) -> li
                 [str(i) for i in range(model.n_gaits)], "visual gait manifold M_nu* (kinematic order)")
     fig.tight_layout()
     paths.append(out / "gait_manifolds.png")
-    fig.savefig(paths[1], dpi=120)
+    atomic_savefig(fig, paths[1], dpi=120)
     plt.close(fig)
     return paths

@@ -27,6 +27,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield Path(tmp)
         os.replace(tmp, target)
+    except OSError as err:
+        _raise_as_target(err, Path(tmp), target)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -56,10 +58,25 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         else:
             tmp.rename(target)
     except OSError as err:
-        raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
+        _raise_as_target(err, tmp, target, always=True)
     finally:
         if tmp.exists():
-            shutil.rmtree(tmp)
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _raise_as_target(err: OSError, tmp: Path, target: Path, always: bool = False) -> None:
+    """A write into ``tmp`` failed: name the file it was going to be (``target``...), not ``tmp``.
+
+    An error about another file (one being read inside the block) is raised as it is.
+    """
+    name = None if err.filename is None else Path(os.fspath(err.filename))
+    if name is not None and (name == tmp or tmp in name.parents):
+        where = target / name.relative_to(tmp) if name != tmp else target
+    elif name is None or always and name == target:
+        where = target
+    else:
+        raise err
+    raise DualgaitInputError(where, f"cannot write: {err.strerror or err}") from None
 
 
 def _umask() -> int:

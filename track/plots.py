@@ -20,9 +20,13 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
+    from dualgait.render.io import atomic_savefig
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    try:
+        atomic_savefig(fig, path, dpi=110)
+    finally:
+        _plt().close(fig)
     return path
 
 

@@ -34,6 +34,8 @@ def addon_dir() -> Path:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
+
     p = sub.add_parser("addon", help="the Blender add-on: build its zip, preview a result",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     asub = p.add_subparsers(dest="addon_command", required=True, metavar="COMMAND")
@@ -50,7 +52,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "(green) over the observed silhouette, and the truth (red) if given.")
     q.add_argument("result", metavar="RESULT", help="a result folder (from dualgait track)")
     q.add_argument("--out", required=True, metavar="FILE.png")
-    q.add_argument("--frame", type=int, default=None,
+    q.add_argument("--frame", type=v.int_in(0, 10_000_000), default=None,
                    help="result frame, 0-based as silhouettes/NNNNN.png (default: the middle one)")
     q.add_argument("--truth", default=None, metavar="TRUTH.npz",
                    help="ground truth to overlay: truth.npz (render sequence) or a BVH file")

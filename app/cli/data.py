@@ -8,6 +8,8 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
+
     p = sub.add_parser("data", help="download public motion data", description=__doc__)
     dsub = p.add_subparsers(dest="data_command", required=True, metavar="COMMAND")
 
@@ -22,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--base-url", default=None, metavar="URL",
                    help="a URL template with {subject} (an int, e.g. {subject:03d}) and {trial} "
                    "(e.g. 35_01), or a base URL that gets /{subject:03d}/{trial}.bvh appended")
-    q.add_argument("--timeout", type=float, default=30.0,
+    q.add_argument("--timeout", type=v.float_in(0, 3600, lo_open=True), default=30.0,
                    help="seconds to wait for a connection or data (default 30)")
     q.add_argument("--no-progress", action="store_true",
                    help="no progress bar (the default shows one on a terminal)")

@@ -11,6 +11,8 @@ import numpy as np
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
+
     p = sub.add_parser("motions", help="read, inspect and synthesize walking motions",
                        description=__doc__)
     msub = p.add_subparsers(dest="motions_command", required=True, metavar="COMMAND")
@@ -27,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "fps of every joint of FILE (converter artefact frames dropped).")
     q.add_argument("file", metavar="FILE", help="a BVH file")
     q.add_argument("--out", required=True, metavar="NPZ", help="output .npz path")
-    q.add_argument("--scale", type=float, default=None,
+    q.add_argument("--scale", type=v.positive_float, default=None,
                    help="metres per file unit (default: from the layout, or guessed)")
     q.add_argument("--keep-artefacts", action="store_true",
                    help="keep converter T-pose frames instead of dropping them")
@@ -37,10 +39,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         description="Synthesize walks with varied stride, cadence, arm swing, "
                         "knee flexion, trunk lean and pelvis rotation, in the CMU MB layout.")
     q.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    q.add_argument("--count", type=int, default=12, help="how many gaits (default 12)")
-    q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    q.add_argument("--cycles", type=int, default=4, help="gait cycles per file (default 4)")
-    q.add_argument("--fps", type=float, default=120.0, help="frame rate (default 120)")
+    q.add_argument("--count", type=v.int_in(1, 10_000), default=12, help="how many gaits (default 12)")
+    q.add_argument("--seed", type=v.seed, default=0, help="random seed (default 0)")
+    q.add_argument("--cycles", type=v.int_in(1, 1000), default=4, help="gait cycles per file (default 4)")
+    q.add_argument("--fps", type=v.float_in(1, 1000), default=120.0, help="frame rate (default 120)")
     q.set_defaults(run=run_synth)
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
     from dualgait.render.backends import BACKENDS
 
     p = sub.add_parser("render", help="render training silhouettes and test sequences",
@@ -22,14 +23,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--characters", nargs="+", required=True, metavar="PATH",
                    help="character files (.npz rig, .glb/.gltf, .fbx/.blend) or folders")
     views = q.add_mutually_exclusive_group()
-    views.add_argument("--views", type=int, default=12, help="views 360/N degrees apart (default 12)")
-    views.add_argument("--angles", type=float, nargs="+", default=None, metavar="DEG",
+    views.add_argument("--views", type=v.int_in(1, 3600), default=12, help="views 360/N degrees apart (default 12)")
+    views.add_argument("--angles", type=v.angle, nargs="+", default=None, metavar="DEG",
                        help="view angles in degrees, instead of --views")
-    q.add_argument("--elevation", type=float, default=0.0, help="camera elevation in degrees")
-    q.add_argument("--distance", type=float, default=5.0, help="camera distance in metres")
-    q.add_argument("--poses", type=int, default=30, help="poses per gait cycle (default 30)")
+    q.add_argument("--elevation", type=v.float_in(-85, 85), default=0.0, help="camera elevation in degrees")
+    q.add_argument("--distance", type=v.float_in(0.1, 1000), default=5.0, help="camera distance in metres")
+    q.add_argument("--poses", type=v.int_in(1, 10_000), default=30, help="poses per gait cycle (default 30)")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
-    q.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    q.add_argument("--workers", type=v.int_in(1, 1024), default=os.cpu_count() or 1,
                    help="parallel processes (default: one per core)")
     q.add_argument("--force", action="store_true", help="render everything again")
     q.add_argument("--bone-map", default=None, metavar="JSON",
@@ -44,12 +45,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--motion", required=True, metavar="BVH")
     q.add_argument("--character", required=True, metavar="MESH")
     where = q.add_mutually_exclusive_group()
-    where.add_argument("--view", type=float, default=None, metavar="DEG",
+    where.add_argument("--view", type=v.angle, default=None, metavar="DEG",
                        help="fixed camera at this view angle (default 90)")
-    where.add_argument("--orbit", default=None, metavar="START_DEG:DEG_PER_S",
+    where.add_argument("--orbit", type=v.orbit, default=None, metavar="START_DEG:DEG_PER_S",
                        help="camera orbiting the walker")
-    q.add_argument("--fps", type=float, default=30.0)
-    q.add_argument("--distance", type=float, default=6.0, help="camera distance in metres")
+    q.add_argument("--fps", type=v.float_in(1, 1000), default=30.0)
+    q.add_argument("--distance", type=v.float_in(0.1, 1000), default=6.0, help="camera distance in metres")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
     q.add_argument("--bone-map", default=None, metavar="JSON", help="as for render training")
     q.add_argument("--out", required=True, metavar="DIR")

@@ -11,6 +11,8 @@ from dualgait.track.tracker import ALGORITHMS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
+
     p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
                        description="Track pose, view, shape and gait through a silhouette sequence "
                        "(a folder of images or a static-camera video) with a fitted model, and write "
@@ -21,15 +23,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
                    help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
                    "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
-    p.add_argument("--particles", type=int, default=300, help="pose-and-view particles (default 300)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--particles", type=v.particles, default=300, help="pose-and-view particles (default 300)")
+    p.add_argument("--seed", type=v.seed, default=0, help="random seed (default 0)")
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
                    "enables the hip filter, the global motion and ERR-II")
-    p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
+    p.add_argument("--fps", type=v.float_in(0, 1000, lo_open=True), default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for video (default mog2)")
-    p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
+    p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=run_track)

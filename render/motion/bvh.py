@@ -120,8 +120,8 @@ class Motion:
         return Motion(self.skeleton, self.values[frames], self.frame_time, self.source, self.dropped)
 
 
-#: Most frames a BVH file may hold unless lifted (``--max-frames`` or ``$DUALGAIT_MAX_FRAMES``):
-#: about 14 minutes at 120 fps.
+#: Most frames a BVH file may hold unless lifted (``dualgait --max-frames`` or
+#: ``$DUALGAIT_MAX_FRAMES``): about 14 minutes at 120 fps.
 MAX_FRAMES = 100_000
 #: Most joints a hierarchy may hold (CMU has 31, game rigs a few hundred).
 MAX_JOINTS = 10_000
@@ -295,7 +295,8 @@ def _motion_header(lines: _Lines, max_frames: int) -> tuple[int, float]:
         raise DualgaitInputError(path, f"holds no frames (Frames: {parts[1]})", lines.n)
     if frames > max_frames:
         raise DualgaitInputError(path, f"{frames} frames is more than the limit of {max_frames} "
-                                 "(lift it with --max-frames N or DUALGAIT_MAX_FRAMES=N)", lines.n)
+                                 "(lift it: dualgait --max-frames N COMMAND ..., or "
+                                 "DUALGAIT_MAX_FRAMES=N)", lines.n)
     line = lines.next()
     parts = line.split() if line is not None else []
     if len(parts) != 3 or [p.lower() for p in parts[:2]] != ["frame", "time:"]:
