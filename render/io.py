@@ -117,7 +117,10 @@ def atomic_imwrite(path: str | os.PathLike, image: np.ndarray) -> None:
     import cv2
 
     target = Path(path)
-    ok, buf = cv2.imencode(target.suffix or ".png", image)
+    try:
+        ok, buf = cv2.imencode(target.suffix or ".png", image)
+    except cv2.error:
+        ok = False
     if not ok:
         raise DualgaitInputError(target, "cannot encode image")
     atomic_write_bytes(target, buf.tobytes())

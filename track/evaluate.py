@@ -72,13 +72,17 @@ def load_truth(path: str | os.PathLike) -> Truth:
     if d["hip3d"].shape != (n, 3) or d["heading"].shape != (n,) or d["view_deg"].shape != (n,) or (
             "source_body" in d and d["source_body"].shape != (n, 15, 3)):
         raise DualgaitInputError(path, "per-frame arrays disagree in length")
-    if d["fps"].size != 1 or d["cycles"].size % 2 or d["cycles"].dtype.kind not in "iuf":
+    if d["fps"].size != 1 or d["fps"].dtype.kind not in "iuf" or d["cycles"].size % 2 or \
+            d["cycles"].dtype.kind not in "iuf":
         raise DualgaitInputError(path, "fps is not one number or cycles are not (start, end) pairs")
     require_finite(path, d, "joints", "hip3d", "heading", "view_deg", "cycles", "fps", "source_body")
     cycles = d["cycles"].reshape(-1, 2)
     fps = float(d["fps"].reshape(-1)[0])
-    if not fps > 0:
-        raise DualgaitInputError(path, f"fps {fps} is not > 0")
+    if not 0 < fps <= 10_000:
+        raise DualgaitInputError(path, f"fps {fps} is not within (0, 10000]")
+    for key in ("joints", "hip3d", "source_body"):
+        if key in d and (np.abs(d[key]) > 1e6).any():
+            raise DualgaitInputError(path, f"{key} holds absurd values (beyond 1e6 m)")
     if len(cycles) == 0:
         raise DualgaitInputError(path, "holds no true gait cycle")
     if (cycles[:, 0] < 0).any() or (cycles[:, 1] > n).any() or (cycles[:, 0] >= cycles[:, 1]).any():

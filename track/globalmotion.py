@@ -71,8 +71,10 @@ def load_camera(path: str | os.PathLike, n_frames: int) -> CameraTrack:
         raise DualgaitInputError(path, f"not a camera file with K, R and t ({err})") from None
     if not len(K) == len(R) == len(t) or len(K) not in (1, n_frames):
         raise DualgaitInputError(path, f"holds {len(K)} cameras for {n_frames} frames")
-    if not ((K[:, 0, 0] > 0) & (K[:, 1, 1] > 0)).all() or (np.abs(t) > 1e6).any():
-        raise DualgaitInputError(path, "focal lengths are not > 0 or a camera is more than 1e6 m away")
+    if not ((K[:, 0, 0] > 0) & (K[:, 1, 1] > 0)).all() or (np.abs(K) > 1e7).any():
+        raise DualgaitInputError(path, "K's focal lengths are not > 0, or K holds values beyond 1e7 px")
+    if (np.abs(t) > 1e6).any():
+        raise DualgaitInputError(path, "t puts a camera more than 1e6 m away")
     ortho = np.einsum("fji,fjk->fik", R, R) - np.eye(3)
     if (np.abs(ortho) > 1e-3).any() or (np.linalg.det(R) < 0).any():
         raise DualgaitInputError(path, "R is not a rotation (orthonormal, det +1) in every frame")

@@ -158,9 +158,16 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
         raise DualgaitInputError(path, f"result format {meta.get('format')!r} version "
                                  f"{meta.get('version')!r} is not {RESULT_FORMAT!r} version "
                                  f"{RESULT_VERSION!r}")
+    if [str(x) for x in arrays["joint_names"].reshape(-1)] != list(meta.get("joint_names", [])):
+        raise DualgaitInputError(path, "corrupted result: joint_names disagree with meta")
     n = arrays["phase"].shape[0] if arrays["phase"].ndim == 1 else -1
     _check_result_arrays(path, arrays, n)
-    require_finite(path, arrays, "fps", "offsets", "rotations", "joints")
+    require_finite(path, arrays, "fps", "offsets", *(k for k in _ARRAYS if k not in ("hip3d", "heading")))
+    for key in ("offsets",) + _ARRAYS:  # hip3d and heading are NaN without a camera
+        a = arrays[key]
+        if a.dtype.kind == "f" and (np.isinf(a).any() or (np.abs(np.nan_to_num(a)) > 1e6).any()):
+            raise DualgaitInputError(path, f"corrupted result: {key} holds infinite or absurd (> 1e6) "
+                                     "values")
     try:
         sk = Skeleton(tuple(str(x) for x in meta["skeleton_joints"]), arrays["parents"].astype(int),
                       arrays["offsets"], tuple(tuple(str(c).split()) for c in arrays["channels"]), ())
@@ -169,11 +176,14 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
         if camera is not None and ("R" not in arrays or "t" not in arrays):
             raise DualgaitInputError(path, "corrupted result: K without R and t")
         fps, unit = float(arrays["fps"]), float(meta["unit_m"])
-        if not (fps > 0 and np.isfinite(unit) and unit > 0):
-            raise DualgaitInputError(path, "corrupted result: fps or unit_m not > 0")
+        if arrays["fps"].dtype.kind not in "iuf" or not (0 < fps <= 10_000 and 0 < unit <= 1e3):
+            raise DualgaitInputError(path, "corrupted result: fps not within (0, 10000] or unit_m "
+                                     "not within (0, 1000]")
         return TrackResult(fps, **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
                            unit_m=unit, joint_names=tuple(str(x) for x in meta["joint_names"]),
                            meta=meta, camera=camera)
+    except DualgaitInputError:
+        raise
     except KeyError as err:
         raise DualgaitInputError(path, f"corrupted result: missing {err}") from None
     except (TypeError, ValueError) as err:
