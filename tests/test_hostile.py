@@ -81,6 +81,10 @@ def test_deep_hierarchy_is_read_iteratively():
     deep = dict((n, d) for n, d, _ in BVH)["deep5000"]
     m = fuzz_read(deep)
     assert m.skeleton.n_joints == 5001 and m.skeleton.parents[-1] == 4999 and m.n_frames == 2
+    from dualgait.render.motion.bvh import format_bvh, parse_bvh
+
+    again = parse_bvh(format_bvh(m))  # written without recursion too
+    assert again.skeleton.names == m.skeleton.names and (again.skeleton.parents == m.skeleton.parents).all()
 
 
 def fuzz_read(data: bytes):

@@ -418,24 +418,25 @@ def format_bvh(motion: Motion) -> str:
     """BVH text of a motion; read back, every channel is within 1e-9 relative."""
     sk = motion.skeleton
     out = ["HIERARCHY"]
-
-    def block(j: int, depth: int) -> None:
+    # an explicit stack of (joint, depth, opening?) instead of recursion: any depth is written
+    stack = [(int(r), 0, True) for r in np.flatnonzero(sk.parents < 0)][::-1]
+    while stack:
+        j, depth, opening = stack.pop()
         pad = "\t" * depth
+        if not opening:
+            for parent, site in sk.end_sites:
+                if parent == j:
+                    out.extend([f"{pad}\tEnd Site", f"{pad}\t{{",
+                                f"{pad}\t\tOFFSET " + " ".join(f"{v:.10g}" for v in site),
+                                f"{pad}\t}}"])
+            out.append(f"{pad}}}")
+            continue
         out.append(f"{pad}{'ROOT' if sk.parents[j] < 0 else 'JOINT'} {sk.names[j]}")
         out.append(f"{pad}{{")
         out.append(f"{pad}\tOFFSET " + " ".join(f"{v:.10g}" for v in sk.offsets[j]))
         out.append(f"{pad}\tCHANNELS {len(sk.channels[j])} " + " ".join(sk.channels[j]))
-        for k in sk.children(j):
-            block(k, depth + 1)
-        for parent, site in sk.end_sites:
-            if parent == j:
-                out.extend([f"{pad}\tEnd Site", f"{pad}\t{{",
-                            f"{pad}\t\tOFFSET " + " ".join(f"{v:.10g}" for v in site),
-                            f"{pad}\t}}"])
-        out.append(f"{pad}}}")
-
-    for root in np.flatnonzero(sk.parents < 0):
-        block(int(root), 0)
+        stack.append((j, depth, False))
+        stack.extend((k, depth + 1, True) for k in sk.children(j)[::-1])
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time!r}"]
     buf = io.StringIO()
     if motion.n_frames:
