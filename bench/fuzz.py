@@ -140,7 +140,8 @@ def npz_variants(good: dict[str, np.ndarray], keys: tuple[str, ...] | None = Non
                     with zf.open(f"{k}.npy", "w") as fh:
                         np.lib.format.write_array(fh, np.asanyarray(v), allow_pickle=False)
         out.append((f"huge_{key}", buf.getvalue()))
-    floats = [k for k, v in good.items() if v.dtype.kind == "f" and v.ndim >= 2 and (keys is None or k in keys)]
+    floats = [k for k, v in good.items()
+              if v.dtype.kind == "f" and v.ndim >= 2 and (keys is None or k in keys)]
     if len(floats) >= 2:
         a, b = floats[:2]
         out.append((f"swap_{a}_{b}", npz_bytes({**good, a: good[b], b: good[a]})))
@@ -266,7 +267,8 @@ def gltf_doc_variants(doc: dict, binary: bytes) -> list[tuple[str, dict, bytes]]
     mod("count_zero", lambda d: d["accessors"][pos_acc].update(count=0))
     mod("view_oob", lambda d: d["accessors"][pos_acc].update(bufferView=999))
     mod("offset_huge", lambda d: d["accessors"][pos_acc].update(byteOffset=2**40))
-    mod("stride_small", lambda d: d["bufferViews"][d["accessors"][pos_acc]["bufferView"]].update(byteStride=1))
+    mod("stride_small",
+        lambda d: d["bufferViews"][d["accessors"][pos_acc]["bufferView"]].update(byteStride=1))
     mod("ctype_bad", lambda d: d["accessors"][pos_acc].update(componentType=1))
     mod("type_bad", lambda d: d["accessors"][pos_acc].update(type="MAT9"))
     mod("self_child", lambda d: d["nodes"][joints[1]].setdefault("children", []).append(joints[1]))
@@ -303,7 +305,8 @@ def hostile_uris(work: Path) -> list[tuple[str, str]]:
             ("uri_encoded", "%2e%2e/outside.bin"), ("uri_missing", "nothere.bin"),
             ("uri_data_bad", "data:application/octet-stream;base64,@@@@"),
             ("uri_symlink", "link.bin"), ("uri_fifo", "fifo.bin"), ("uri_dir", "."),
-            ("uri_data_short", "data:application/octet-stream;base64," + base64.b64encode(bytes(16)).decode())]
+            ("uri_data_short",
+             "data:application/octet-stream;base64," + base64.b64encode(bytes(16)).decode())]
 
 
 # ---------------------------------------------------------------- building the cases
@@ -439,11 +442,13 @@ def make_cases(work: Path) -> list[Case]:
         f.write_bytes(data)
         o = out_dir(f"rig_{name}")
         cases.append(Case("rig", name, ["render", "sequence", "--motion", str(fx["motion"]), "--character",
-                                        str(f), "--out", str(o / "seq"), *seq], f.name, str(o)))
+                                        str(f), "--out", str(o / "seq"), *seq], f.name, str(o),
+                          name in ("short_faces", "nan_joint_tails_tpose")))  # still a usable rig
     truth_path = fx["seq"] / "truth.npz"
     result = _load(fx["result"] / "result.npz")
     meta = json.loads(str(result["meta"]))
-    res_extra = [("version_str", npz_bytes({**result, "meta": np.array(json.dumps({**meta, "version": "1"}))})),
+    str_version = np.array(json.dumps({**meta, "version": "1"}))
+    res_extra = [("version_str", npz_bytes({**result, "meta": str_version})),
                  ("meta_notjson", npz_bytes({**result, "meta": np.array("{")})),
                  ("parents_cycle", npz_bytes({**result, "parents": np.roll(result["parents"], 1)}))]
     for name, data in npz_variants(result, tuple(k for k in result if k != "joints_world")) + res_extra:
@@ -506,13 +511,15 @@ def make_cases(work: Path) -> list[Case]:
                                           *track], folder.name, str(o)))
     o = out_dir("flags")
     m, c = str(fx["motion"]), str(fx["character"])
+    rseq = ["render", "sequence", "--motion", m, "--character", c, "--out", str(o / "s")]
+    trk = ["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r")]
     flag_cases = [
-        (["render", "sequence", "--motion", m, "--character", c, "--out", str(o / "s"), "--view", "nan"], "--view"),
-        (["render", "sequence", "--motion", m, "--character", c, "--out", str(o / "s"), "--orbit", "nan:nan"],
+        ([*rseq, "--view", "nan"], "--view"),
+        ([*rseq, "--orbit", "nan:nan"],
          "--orbit"),
-        (["render", "sequence", "--motion", m, "--character", c, "--out", str(o / "s"), "--distance", "0"],
+        ([*rseq, "--distance", "0"],
          "--distance"),
-        (["render", "sequence", "--motion", m, "--character", c, "--out", str(o / "s"), "--fps", "inf"], "--fps"),
+        ([*rseq, "--fps", "inf"], "--fps"),
         (["render", "training", "--motions", m, "--characters", c, "--out", str(o / "t"), "--angles", "inf"],
          "--angles"),
         (["render", "training", "--motions", m, "--characters", c, "--out", str(o / "t"), "--distance", "0"],
@@ -521,14 +528,14 @@ def make_cases(work: Path) -> list[Case]:
          "--views"),
         (["render", "training", "--motions", m, "--characters", c, "--out", str(o / "t"), "--elevation",
           "nan"], "--elevation"),
-        (["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r"), "--seed", "-1"], "--seed"),
-        (["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r"), "--seed", str(2**40)],
+        ([*trk, "--seed", "-1"], "--seed"),
+        ([*trk, "--seed", str(2**40)],
          "--seed"),
-        (["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r"), "--particles", "x"],
+        ([*trk, "--particles", "x"],
          "--particles"),
-        (["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r"), "--init", "inf", "0"],
+        ([*trk, "--init", "inf", "0"],
          "--init"),
-        (["track", str(fx["model"]), str(fx["seq"] / "frames"), "--out", str(o / "r"), "--fps", "nan"], "--fps"),
+        ([*trk, "--fps", "nan"], "--fps"),
         (["motions", "synth", "--out", str(o / "y"), "--seed", "-3"], "--seed"),
         (["motions", "synth", "--out", str(o / "y"), "--fps", "nan"], "--fps"),
         (["motions", "joints", m, "--out", str(o / "j.npz"), "--scale", "inf"], "--scale"),
@@ -552,9 +559,10 @@ def _snapshot(folder: str) -> list[tuple[str, int]]:
                   for p in root.rglob("*") if not p.is_symlink())
 
 
-def _vm_bytes() -> int:
+def _status_bytes(field: str) -> int:
+    """``VmSize`` or ``VmRSS`` of this process, in bytes."""
     for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmSize:"):
+        if line.startswith(field + ":"):
             return int(line.split()[1]) * 1024
     return 0
 
@@ -564,7 +572,7 @@ def run_case(case: Case, main) -> Outcome:
     before = _snapshot(case.watch)
     err_file = tempfile.NamedTemporaryFile(prefix="fuzz-", suffix=".err", delete=False)
     err_file.close()
-    vm = _vm_bytes()
+    vm, rss_now = _status_bytes("VmSize"), _status_bytes("VmRSS")
     t0 = time.monotonic()
     pid = os.fork()
     if pid == 0:  # the child
@@ -585,7 +593,6 @@ def run_case(case: Case, main) -> Outcome:
             sys.stderr.flush()
             sys.stdout.flush()
         os._exit(code)
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     status, usage, timed_out = None, None, False
     while True:
         wpid, status, usage = os.wait4(pid, os.WNOHANG)
@@ -605,7 +612,7 @@ def run_case(case: Case, main) -> Outcome:
     code = os.waitstatus_to_exitcode(status)
     err = Path(err_file.name).read_text(errors="replace")
     os.unlink(err_file.name)
-    peak = max(0, usage.ru_maxrss - rss0) * 1024
+    peak = max(0, usage.ru_maxrss * 1024 - rss_now)  # the child's peak above what it inherited
     lines = [line for line in re.split(r"[\r\n]+", err) if line.strip()]
     after = _snapshot(case.watch)
     why = ""

@@ -242,8 +242,8 @@ def test_damaged_result_and_truth_through_evaluate(what, sequence, tmp_path, cap
                               else fuzz.TRUTH_KEYS)
     if what == "result":
         meta = json.loads(str(good["meta"]))
-        cases.append(("version_str", fuzz.npz_bytes({**good, "meta": np.array(json.dumps({**meta,
-                                                                                             "version": "1"}))})))
+        meta = np.array(json.dumps({**meta, "version": "1"}))
+        cases.append(("version_str", fuzz.npz_bytes({**good, "meta": meta})))
     before = snapshot(result_dir)
     for k, (name, data) in enumerate(cases[::3]):
         if what == "result":
@@ -280,13 +280,15 @@ def test_damaged_cameras_are_refused(sequence, tmp_path):
             load_camera(f, n)
 
 
+SEQ = ["render", "sequence", "--motion", "M", "--character", "C", "--out", "O"]
+TRAIN = ["render", "training", "--motions", "M", "--characters", "C", "--out", "O"]
 FLAGS = [
-    (["render", "sequence", "--motion", "M", "--character", "C", "--out", "O", "--view", "nan"], "--view"),
-    (["render", "sequence", "--motion", "M", "--character", "C", "--out", "O", "--orbit", "nan:nan"], "--orbit"),
-    (["render", "sequence", "--motion", "M", "--character", "C", "--out", "O", "--orbit", "10"], "--orbit"),
-    (["render", "sequence", "--motion", "M", "--character", "C", "--out", "O", "--distance", "0"], "--distance"),
-    (["render", "training", "--motions", "M", "--characters", "C", "--out", "O", "--angles", "inf"], "--angles"),
-    (["render", "training", "--motions", "M", "--characters", "C", "--out", "O", "--workers", "0"], "--workers"),
+    (SEQ + ["--view", "nan"], "--view"),
+    (SEQ + ["--orbit", "nan:nan"], "--orbit"),
+    (SEQ + ["--orbit", "10"], "--orbit"),
+    (SEQ + ["--distance", "0"], "--distance"),
+    (TRAIN + ["--angles", "inf"], "--angles"),
+    (TRAIN + ["--workers", "0"], "--workers"),
     (["track", "M", "C", "--out", "O", "--seed", "-1"], "--seed"),
     (["track", "M", "C", "--out", "O", "--particles", "5"], "--particles"),
     (["motions", "synth", "--out", "O", "--seed", "4294967296"], "--seed"),

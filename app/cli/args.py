@@ -90,6 +90,10 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
 
 seed = int_in(0, SEED_MAX)
 seed.__doc__ = "A random seed, 0..2**32-1 (what numpy's generators accept)."
+#: Shorthands used by several commands.
+fps = float_in(0, 1000, lo_open=True)
+count = int_in(1, 100_000)
+views = int_in(1, 3600)
 
 
 @dataclass(frozen=True)

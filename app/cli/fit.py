@@ -13,13 +13,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        "(dualgait render training) and save it as one model file.")
     p.add_argument("dataset", metavar="DATASET")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file (.npz)")
-    p.add_argument("--gaits", type=v.int_in(1, 100_000), default=None, help="use the first N gaits (default all)")
+    p.add_argument("--gaits", type=v.count, default=None, help="use the first N gaits (default all)")
     p.add_argument("--shapes", nargs="+", default=None, metavar="SHAPE",
                    help="characters to use, by name or index (default all)")
     p.add_argument("--plots", default=None, metavar="DIR", help="write manifold PNGs here")
-    p.add_argument("--ranks", type=v.int_in(1, 100_000), nargs=3, default=None, metavar=("VIEW", "SHAPE", "GAIT"),
+    p.add_argument("--ranks", type=v.count, nargs=3, default=None, metavar=("VIEW", "SHAPE", "GAIT"),
                    help="VGGM dimensions kept per mode (default all)")
-    p.add_argument("--pixel-rank", type=v.int_in(1, 100_000), default=500, help="VGGM appearance dimensions")
+    p.add_argument("--pixel-rank", type=v.count, default=500, help="VGGM appearance dimensions")
     p.add_argument("--kernels", type=v.int_in(3, 1000), nargs=2, default=(10, 20), metavar=("KGGM", "VGGM"),
                    help="RBF centres on the pose circle (default 10 20)")
     p.set_defaults(run=run_fit)

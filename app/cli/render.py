@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--characters", nargs="+", required=True, metavar="PATH",
                    help="character files (.npz rig, .glb/.gltf, .fbx/.blend) or folders")
     views = q.add_mutually_exclusive_group()
-    views.add_argument("--views", type=v.int_in(1, 3600), default=12, help="views 360/N degrees apart (default 12)")
+    views.add_argument("--views", type=v.views, default=12, help="views 360/N degrees apart (default 12)")
     views.add_argument("--angles", type=v.angle, nargs="+", default=None, metavar="DEG",
                        help="view angles in degrees, instead of --views")
     q.add_argument("--elevation", type=v.float_in(-85, 85), default=0.0, help="camera elevation in degrees")

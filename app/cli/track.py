@@ -28,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz; "
                    "enables the hip filter, the global motion and ERR-II")
-    p.add_argument("--fps", type=v.float_in(0, 1000, lo_open=True), default=None, help="frame rate (default: the video's, or 30)")
+    p.add_argument("--fps", type=v.fps, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for video (default mog2)")
     p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
