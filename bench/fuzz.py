@@ -159,7 +159,8 @@ def good_bvh_text(frames: int = 40) -> str:
     return f"{head}MOTION\nFrames: {len(rows)}\n{lines[1]}\n" + "\n".join(rows) + "\n"
 
 
-def bvh_variants() -> list[tuple[str, bytes, bool]]:
+def bvh_variants(long: bool = True) -> list[tuple[str, bytes, bool]]:
+    """(name, bytes, valid) BVH files; ``long`` adds a 20 MB one above the frame limit."""
     text = good_bvh_text()
     lines = text.splitlines(keepends=True)
     out: list[tuple[str, bytes, bool]] = []
@@ -221,6 +222,8 @@ def bvh_variants() -> list[tuple[str, bytes, bool]]:
     out.append(("blank", b"  \n\n\t\n", False))
     out.append(("binary", bytes(range(256)) * 16, False))
     out.append(("no_motion", text[:text.index("MOTION")].encode(), False))
+    if not long:
+        return out
     width = len(lines[first].split())
     rows = 101_000  # above the default frame limit, in small rows (20 MB)
     big = f"{head}Frames: {rows}\n{ft}" + ("0 " * width + "\n") * rows
@@ -456,7 +459,7 @@ def make_cases(work: Path) -> list[Case]:
         folder.mkdir(exist_ok=True)
         (folder / "result.npz").write_bytes(data)
         cases.append(Case("result", name, ["evaluate", str(folder), "--truth", str(truth_path)],
-                          folder.name, str(folder)))
+                          folder.name, str(folder), name in ("nan_hip3d", "nan_heading")))  # uncalibrated
     truth = _load(truth_path)
     tr_extra = [("cycles_oob", npz_bytes({**truth, "cycles": truth["cycles"] + 10**6})),
                 ("cycles_reversed", npz_bytes({**truth, "cycles": truth["cycles"][..., ::-1].copy()}))]
@@ -464,7 +467,7 @@ def make_cases(work: Path) -> list[Case]:
         f = files / f"truth_{name}.npz"
         f.write_bytes(data)
         cases.append(Case("truth", name, ["evaluate", str(fx["result"]), "--truth", str(f)], f.name,
-                          str(fx["result"])))
+                          str(fx["result"]), name in ("drop_source_body", "short_cycles")))  # optional
     cam = {k: truth[k] for k in ("K", "R", "t", "image_size")}
     cam_extra = [("R_scaled", npz_bytes({**cam, "R": cam["R"] * 3})),
                  ("focal_zero", npz_bytes({**cam, "K": cam["K"] * 0})),
@@ -475,7 +478,8 @@ def make_cases(work: Path) -> list[Case]:
         f.write_bytes(data)
         o = out_dir(f"camera_{name}")
         cases.append(Case("camera", name, ["track", str(fx["model"]), str(fx["seq"] / "frames"), "--camera",
-                                           str(f), "--out", str(o / "r"), *track], f.name, str(o)))
+                                           str(f), "--out", str(o / "r"), *track], f.name, str(o),
+                          name == "drop_image_size"))  # optional
     model = _load(fx["model"])
     for name, data in npz_variants(model)[::3]:
         f = files / f"model_{name}.npz"

@@ -27,7 +27,7 @@ fuzz = importlib.util.module_from_spec(_spec)
 sys.modules["dualgait_fuzz"] = fuzz
 _spec.loader.exec_module(fuzz)
 
-BVH = [v for v in fuzz.bvh_variants() if v[0] != "long101k"]
+BVH = fuzz.bvh_variants(long=False)
 GLB = default_characters()[0].with_name(default_characters()[0].name.replace("_rig.npz", ".glb"))
 
 

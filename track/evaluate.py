@@ -80,9 +80,9 @@ def load_truth(path: str | os.PathLike) -> Truth:
     fps = float(d["fps"].reshape(-1)[0])
     if not 0 < fps <= 10_000:
         raise DualgaitInputError(path, f"fps {fps} is not within (0, 10000]")
-    for key in ("joints", "hip3d", "source_body"):
+    for key in ("joints", "hip3d", "source_body", "heading", "view_deg"):
         if key in d and (np.abs(d[key]) > 1e6).any():
-            raise DualgaitInputError(path, f"{key} holds absurd values (beyond 1e6 m)")
+            raise DualgaitInputError(path, f"{key} holds absurd values (beyond 1e6)")
     if len(cycles) == 0:
         raise DualgaitInputError(path, "holds no true gait cycle")
     if (cycles[:, 0] < 0).any() or (cycles[:, 1] > n).any() or (cycles[:, 0] >= cycles[:, 1]).any():
