@@ -57,6 +57,8 @@ def test_damaged_bvh_through_inspect_and_joints(name, data, valid, tmp_path, cap
         one_error_line(capsys, f.name)
     else:
         assert valid and code == 0
+    if name == "deep5000":  # read again by test_deep_hierarchy_is_read_iteratively
+        return
     assert main(["motions", "joints", str(f), "--out", str(out / "j.npz")]) in ((0,) if valid else (2,))
     if not valid:
         one_error_line(capsys, f.name)
