@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
     from dualgait.render.backends import BACKENDS
 
     p = sub.add_parser("render", help="render training silhouettes and test sequences",
@@ -22,14 +23,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--characters", nargs="+", required=True, metavar="PATH",
                    help="character files (.npz rig, .glb/.gltf, .fbx/.blend) or folders")
     views = q.add_mutually_exclusive_group()
-    views.add_argument("--views", type=int, default=12, help="views 360/N degrees apart (default 12)")
-    views.add_argument("--angles", type=float, nargs="+", default=None, metavar="DEG",
+    views.add_argument("--views", type=v.views, default=12, help="views 360/N degrees apart (default 12)")
+    views.add_argument("--angles", type=v.angle, nargs="+", default=None, metavar="DEG",
                        help="view angles in degrees, instead of --views")
-    q.add_argument("--elevation", type=float, default=0.0, help="camera elevation in degrees")
-    q.add_argument("--distance", type=float, default=5.0, help="camera distance in metres")
-    q.add_argument("--poses", type=int, default=30, help="poses per gait cycle (default 30)")
+    q.add_argument("--elevation", type=v.float_in(-85, 85), default=0.0, help="camera elevation in degrees")
+    q.add_argument("--distance", type=v.float_in(0.1, 1000), default=5.0, help="camera distance in metres")
+    q.add_argument("--poses", type=v.int_in(1, 10_000), default=30, help="poses per gait cycle (default 30)")
     q.add_argument("--backend", choices=BACKENDS, default="raster")
-    q.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    q.add_argument("--workers", type=v.int_in(1, 1024), default=os.cpu_count() or 1,
                    help="parallel processes (default: one per core)")
     q.add_argument("--force", action="store_true", help="render everything again")
     q.add_argument("--bone-map", default=None, metavar="JSON",
@@ -56,42 +57,43 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "character, into --out/MOTION_CHARACTER)")
     q.add_argument("--character", required=True, nargs="+", metavar="MESH")
     where = q.add_mutually_exclusive_group()
-    where.add_argument("--view", type=float, default=None, metavar="DEG",
+    where.add_argument("--view", type=v.angle, default=None, metavar="DEG",
                        help="fixed camera at this view angle from the middle of the walk, at "
                        "1.2 m height (default 90)")
-    where.add_argument("--orbit", default=None, metavar="START_DEG:DEG_PER_S",
+    where.add_argument("--orbit", type=v.orbit, default=None, metavar="START_DEG:DEG_PER_S",
                        help="camera orbiting the walker")
-    where.add_argument("--camera-at", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+    where.add_argument("--camera-at", type=v.float_in(-1e4, 1e4), nargs=3, default=None,
+                       metavar=("X", "Y", "Z"),
                        help="camera fixed in the world at this point (metres, Y up)")
-    where.add_argument("--static-view", type=float, default=None, metavar="DEG",
+    where.add_argument("--static-view", type=v.angle, default=None, metavar="DEG",
                        help="camera fixed in the world, placed --distance from the walker's hip "
                        "at the middle of the walk and seeing the walker from this body view "
                        "there (0 = faces the walker, 90 = their left side); the walk crosses "
                        "its view and the view angle changes along the path")
-    q.add_argument("--look-at", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+    q.add_argument("--look-at", type=v.float_in(-1e4, 1e4), nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="with --camera-at: the point it looks at (default: the walker's hip at "
                    "the middle of the walk)")
     high = q.add_mutually_exclusive_group()
-    high.add_argument("--height", type=float, default=None, metavar="M",
+    high.add_argument("--height", type=v.float_in(-100, 1000), default=None, metavar="M",
                       help="with --static-view: camera height above the floor (default 1.2)")
-    high.add_argument("--elevation", type=float, default=None, metavar="DEG",
+    high.add_argument("--elevation", type=v.float_in(-85, 85), default=None, metavar="DEG",
                       help="with --static-view: look down at the walker this much (10-45 like "
                       "a surveillance camera)")
-    q.add_argument("--fps", type=float, default=30.0)
-    q.add_argument("--distance", type=float, default=6.0,
+    q.add_argument("--fps", type=v.float_in(1, 1000), default=30.0)
+    q.add_argument("--distance", type=v.float_in(0.1, 1000), default=6.0,
                    help="camera distance in metres (default 6)")
     size = q.add_mutually_exclusive_group()
-    size.add_argument("--focal", type=float, default=800.0, metavar="PX",
+    size.add_argument("--focal", type=v.float_in(1, 1e5), default=800.0, metavar="PX",
                       help="focal length in pixels (default 800)")
-    size.add_argument("--subject-px", type=float, default=None, metavar="H",
+    size.add_argument("--subject-px", type=v.float_in(4, 1e4), default=None, metavar="H",
                       help="choose the focal length so the subject is H px tall at the middle "
                       "of the walk")
-    q.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"),
+    q.add_argument("--size", type=v.int_in(16, 8192), nargs=2, default=(640, 480), metavar=("W", "H"),
                    help="image size in pixels (default 640 480)")
     q.add_argument("--background", default=None, metavar="FILE",
                    help="a video (frames used in turn, looping) or an image, resized and "
                    "cropped to --size: write video.mp4, the RGB composite, and masks/")
-    q.add_argument("--distractors", type=int, default=0, metavar="N",
+    q.add_argument("--distractors", type=v.int_in(0, 50), default=0, metavar="N",
                    help="N other people walking other motions, directions and speeds, "
                    "crossing in front of and behind the subject (default 0); their truth is "
                    "in truth.npz, with or without --background")
@@ -100,11 +102,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--distractor-characters", nargs="+", default=None, metavar="MESH_OR_DIR",
                    help="their characters (default: the shipped characters other than the "
                    "subject's)")
-    q.add_argument("--noise", type=float, default=None, metavar="LEVELS",
+    q.add_argument("--noise", type=v.float_in(0, 255), default=None, metavar="LEVELS",
                    help="sensor noise, standard deviation in 8-bit levels (default 2)")
-    q.add_argument("--blur", type=float, default=None, metavar="PX",
+    q.add_argument("--blur", type=v.float_in(0, 50), default=None, metavar="PX",
                    help="Gaussian blur sigma in pixels (default 0.7)")
-    q.add_argument("--drift", type=float, default=None, metavar="GAIN",
+    q.add_argument("--drift", type=v.float_in(0, 1), default=None, metavar="GAIN",
                    help="global illumination drift amplitude, relative (default 0.08)")
     q.add_argument("--seed", type=int, default=0, help="seed of everything drawn (default 0)")
     q.add_argument("--backend", choices=BACKENDS, default="raster",

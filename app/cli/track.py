@@ -12,6 +12,7 @@ from dualgait.track.tracker import ALGORITHMS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dualgait.cli import args as v
     from dualgait.cli.render import add_ray_argument
 
     p = sub.add_parser("track", help="estimate a walk's 3-D kinematics from one camera's silhouettes",
@@ -31,19 +32,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algorithm", choices=ALGORITHMS, default="alg3",
                    help="alg1 no segmental gait model, alg2 offline alg1 with the gait fixed, alg3 "
                    "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
-    p.add_argument("--particles", type=int, default=DEFAULT_PARTICLES,
+    p.add_argument("--particles", type=v.particles, default=DEFAULT_PARTICLES,
                    help=f"pose-and-view particles (default {DEFAULT_PARTICLES})")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0; every input of a batch)")
+    p.add_argument("--seed", type=v.seed, default=0, help="random seed (default 0; every input of a batch)")
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz, or "
                    "'truth' for the input sequence folder's own truth.npz; enables the hip filter, "
                    "the global motion and ERR-II (default: uncalibrated, even for a sequence folder; "
                    "a batch: every input)")
-    p.add_argument("--fps", type=float, default=None, help="frame rate (default: the video's, or 30)")
+    p.add_argument("--fps", type=v.fps, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
                    "without --camera a video's people are found as by `dualgait people`)")
-    p.add_argument("--init", type=float, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
+    p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
