@@ -53,8 +53,8 @@ def test_library_errors_name_the_parameter():
 def test_the_cli_names_its_flags(tmp_path, capsys):
     assert main(["render", "sequence", "--motion", "x.bvh", "--character", "y.npz", "--fps", "0",
                  "--out", str(tmp_path / "s")]) == 2
-    assert capsys.readouterr().err == "dualgait: error: --fps must be > 0, not 0.0\n"
+    assert capsys.readouterr().err.startswith("dualgait: error: argument --fps: 0 is not within")
     assert main(["render", "sequence", "--motion", "x.bvh", "--character", "y.npz", "--orbit", "1:z",
                  "--out", str(tmp_path / "s")]) == 2
-    assert capsys.readouterr().err == "dualgait: error: --orbit must be START_DEG:DEG_PER_S, not '1:z'\n"
+    assert capsys.readouterr().err.startswith("dualgait: error: argument --orbit: 'z' is not a number")
     assert not (tmp_path / "s").exists()

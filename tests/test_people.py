@@ -194,9 +194,9 @@ def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):
                  str(tmp_path / "x"), "--person", "1", "--quiet"]) == 2
     assert "need a video input" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
-    with pytest.raises(SystemExit):  # one way of choosing at a time
-        main(["track", str(model_path), str(path), "--out", str(out / "x"), "--person", "1",
-              "--roi", "0", "0", "9", "9"])
+    assert main(["track", str(model_path), str(path), "--out", str(out / "x"), "--person", "1",
+                 "--roi", "0", "0", "9", "9"]) == 2  # one way of choosing at a time
+    assert "not allowed with argument --person" in capsys.readouterr().err
 
 
 def test_tracker_rejects_a_bad_rate():

@@ -278,6 +278,13 @@ class _Lines:
             pass
         return line
 
+    def at_end(self, look: int = 4096) -> bool:
+        """Whether nothing but blanks follows (looking ``look`` characters ahead; on an error path)."""
+        try:
+            return not self.stream.read(look).strip()
+        except UnicodeDecodeError:
+            return False
+
 
 def _motion_header(lines: _Lines, max_frames: int) -> tuple[int, float]:
     """Parse ``Frames:`` and ``Frame Time:``; return (frames, frame_time)."""
@@ -294,8 +301,7 @@ def _motion_header(lines: _Lines, max_frames: int) -> tuple[int, float]:
         raise DualgaitInputError(path, f"holds no frames (Frames: {parts[1]})", lines.n)
     if frames > max_frames:
         raise DualgaitInputError(path, f"{frames} frames is more than the limit of {max_frames} "
-                                 "(lift it: dualgait --max-frames N COMMAND ..., or "
-                                 "DUALGAIT_MAX_FRAMES=N)", lines.n)
+                                 "(the max_frames limit; DUALGAIT_MAX_FRAMES=N lifts it)", lines.n)
     line = lines.next()
     parts = line.split() if line is not None else []
     if len(parts) != 3 or [p.lower() for p in parts[:2]] != ["frame", "time:"]:
@@ -325,7 +331,9 @@ def _motion_values(lines: _Lines, frames: int, width: int) -> np.ndarray:
             if not row:
                 continue
             if len(row) != width:
-                raise DualgaitInputError(path, f"frame row has {len(row)} values, the hierarchy "
+                cut = len(row) < width and lines.at_end()
+                raise DualgaitInputError(path, ("truncated: the last " if cut else "") +
+                                         f"frame row has {len(row)} values, the hierarchy "
                                          f"declares {width} channels", lines.n)
             chunk.append(row)
             where.append(lines.n)
