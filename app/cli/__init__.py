@@ -134,7 +134,8 @@ def failure_line(err: BaseException) -> str | None:
     """The one line for an expected failure (bad input, a refused flag, a full or read-only disk,
     no memory for a declared size), or None for a bug, which keeps its traceback."""
     if isinstance(err, (DualgaitInputError, UsageError, ValueError)):  # the library names the parameter
-        return " ".join(str(err).split("\n"))
+        line = " ".join(str(err).split("\n"))
+        return line.replace("the max_frames limit;", "dualgait --max-frames N or")  # the CLI's flag
     if isinstance(err, OSError) and err.errno in EXPECTED_ERRNO:
         where = err.filename if err.filename is not None else None
         why = err.strerror or str(err)
