@@ -17,12 +17,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
 import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
-from dualgait.track.background import prepass
+from dualgait.track.background import open_video, prepass, video_frames
 from dualgait.track.opengait import OPENGAIT_FPS, opengait_sequences, read_pkl, sequence_pkl, silhouettes_of
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
@@ -154,25 +154,6 @@ def from_opengait(path: str | os.PathLike, fps: float = OPENGAIT_FPS) -> Observa
     return _checked(silhouettes_of(read_pkl(path)), fps, str(path), precropped=True)
 
 
-def _open(path: Path) -> cv2.VideoCapture:
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
-    return capture
-
-
-def _frames(path: Path) -> Iterator[np.ndarray]:
-    capture = _open(path)
-    try:
-        while True:
-            ok, frame = capture.read()
-            if not ok:
-                return
-            yield frame
-    finally:
-        capture.release()
-
-
 SUBTRACTOR_THRESHOLDS = {"mog2": 50.0, "knn": 1200.0}  # above OpenCV's 16 / 400: compression noise
 
 
@@ -191,15 +172,10 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     (:func:`track.background.prepass`). For several people, :func:`track.people.find_people`.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DualgaitInputError(path, "no such video")
-    capture = _open(path)
+    capture, video_fps, announced, _ = open_video(path)  # no such file, or unreadable: one line
     capture.release()
     prepass(path, fps=fps)  # refuses a moving camera in one line
-    capture = _open(path)
-    rate = fps or capture.get(cv2.CAP_PROP_FPS) or 30.0
-    announced = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-    capture.release()
+    rate = fps or video_fps or 30.0
     if method not in SUBTRACTOR_THRESHOLDS:
         raise DualgaitInputError(None, f"method must be mog2 or knn, not {method!r}")
     thr = SUBTRACTOR_THRESHOLDS[method] if threshold is None else threshold
@@ -208,13 +184,13 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     else:
         sub = cv2.createBackgroundSubtractorKNN(history=history, dist2Threshold=thr, detectShadows=True)
     stride = max(1, -(-announced // 200))  # at most 200 frames for the median
-    sample = [f for i, f in enumerate(_frames(path)) if i % stride == 0]
+    sample = [f for i, f in enumerate(video_frames(path)) if i % stride == 0]
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")
     background = np.median(np.stack(sample), axis=0).astype(np.uint8)
     for _ in range(min(history, 50)):
         sub.apply(background, learningRate=-1)
-    masks = [clean_silhouette(sub.apply(f, learningRate=0) == 255) for f in _frames(path)]
+    masks = [clean_silhouette(sub.apply(f, learningRate=0) == 255) for f in video_frames(path)]
     flags = {}
     for i in range(len(masks), max(announced, len(masks))):
         masks.append(np.zeros_like(masks[0]))
