@@ -270,3 +270,12 @@ def test_result_roundtrip_and_metrics(tracking_model, observed, tmp_path):
     turn = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])
     np.testing.assert_allclose(procrustes(1.3 * result.joints @ turn.T + 0.2, result.joints),
                                result.joints, atol=1e-9)
+
+
+def test_truth_keeps_its_fractional_heel_strikes(tracking_sequence):
+    """Cycle bounds are fractional frames (heel strikes between samples): a reader that rounds
+    them shifts the true phase, and the oracle and phase error with it."""
+    stored = np.load(tracking_sequence / "truth.npz")["cycles"].reshape(-1, 2)
+    truth = load_truth(tracking_sequence / "truth.npz")
+    assert (stored % 1 != 0).any()
+    np.testing.assert_array_equal(truth.cycles, stored)

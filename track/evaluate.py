@@ -88,7 +88,7 @@ def load_truth(path: str | os.PathLike) -> Truth:
     if (cycles[:, 0] < 0).any() or (cycles[:, 1] > n).any() or (cycles[:, 0] >= cycles[:, 1]).any():
         raise DualgaitInputError(path, f"a gait cycle is not a [start, end) range within {n} frames")
     return Truth(d["joints"].astype(float), d["hip3d"].astype(float), d["heading"].astype(float),
-                 d["view_deg"].astype(float), cycles.astype(np.int64), fps,
+                 d["view_deg"].astype(float), cycles.astype(float), fps,  # fractional frames
                  d["source_body"].astype(float) if "source_body" in d else None)
 
 
