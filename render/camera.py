@@ -27,11 +27,11 @@ class Camera:
     @property
     def center(self) -> np.ndarray:
         """Camera position in world coordinates."""
-        return -self.R.T @ self.t
+        return -rotate(self.R.T, self.t)
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (..., 2) and depths (...) of world points (..., 3)."""
-        cam = points @ self.R.T + self.t
+        cam = rotate(self.R, points) + self.t
         z = cam[..., 2]
         uv = cam[..., :2] / z[..., None] * np.diag(self.K)[:2] + self.K[:2, 2]
         return uv, z
@@ -40,16 +40,30 @@ class Camera:
         return {"K": self.K, "R": self.R, "t": self.t, "size": np.array([self.width, self.height])}
 
 
+def rotate(R: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``R @ p`` for points (..., 3), written out term by term.
+
+    BLAS's small products (and ``np.linalg.norm``) take alignment-dependent SIMD paths whose
+    last bit differs from one process to the next; cameras are part of a training shard, which
+    must be the same bytes wherever it is rendered (a Ray worker, a pool, this process).
+    """
+    p = np.asarray(points, float)
+    return np.stack([R[i, 0] * p[..., 0] + R[i, 1] * p[..., 1] + R[i, 2] * p[..., 2] for i in range(3)],
+                    axis=-1)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
     """World-to-camera rotation and translation of a camera at ``eye`` looking at ``target``."""
     eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, float))  # right; OpenCV y = z x x points down
-    x /= np.linalg.norm(x)
+    z = _unit(target - eye)
+    x = _unit(np.cross(z, np.asarray(up, float)))  # right; OpenCV y = z x x points down
     y = np.cross(z, x)
     R = np.stack([x, y, z])
-    return R, -R @ eye
+    return R, -rotate(R, eye)
 
 
 def intrinsics(width: int, height: int, focal_px: float) -> np.ndarray:

@@ -52,6 +52,9 @@ FORMAT = "dualgait-training"
 VERSION = 1
 
 
+HIP_DECIMALS = 9  # camera targets in metres, rounded (see render_shard)
+
+
 @dataclass(frozen=True)
 class RenderConfig:
     """How training silhouettes are rendered and normalized."""
@@ -105,7 +108,9 @@ def render_shard(cycle: Motion, character: Character, config: RenderConfig) -> d
 
     pose = ground(character, retarget(cycle, character))
     verts = skin(character, pose)
-    hips = pose.positions[:, character.joint("hip")]
+    # snapped to a nanometre: forward kinematics runs through BLAS, whose last bit can differ from
+    # one process to the next, and the cameras are part of the shard's bytes wherever it renders
+    hips = np.round(pose.positions[:, character.joint("hip")], HIP_DECIMALS)
     width, height = config.image
     cams = [view_camera(v, hips[q], config.distance, config.elevation, 0.0, width, height,
                         config.focal_px) for v in config.views for q in range(config.n_poses)]
