@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,10 +35,7 @@ def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "
     if isinstance(source, Observation):
         obs = source
     elif isinstance(source, (str, os.PathLike)):
-        path = Path(source)
-        if path.is_dir() and (path / "frames").is_dir() and (path / "truth.npz").is_file():
-            path = path / "frames"  # a sequence folder
-        obs = load_observation(path, fps)
+        obs = load_observation(source, fps)  # a sequence folder stands for its frames/
     else:
         obs = from_arrays(np.asarray(source), DEFAULT_FPS if fps is None else fps)
     if camera is not None and not isinstance(camera, CameraTrack):
