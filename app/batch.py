@@ -11,6 +11,7 @@ import csv
 import io
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -278,3 +279,13 @@ def camera_file(camera: str | None, input_path: str) -> Path | None:
     if src.is_dir() and (folder / "truth.npz").is_file():
         return folder / "truth.npz"
     raise DualgaitInputError(src, "--camera truth needs a `render sequence` folder with truth.npz")
+
+
+def report_rows(rows: list[dict], out: str | os.PathLike, what: str) -> int:
+    """Print a batch's summary table, a stderr line per failed row and the count; 1 if any failed."""
+    print(format_summary(rows))
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(error_line(r), file=sys.stderr)
+    print(f"{out}: {len(rows) - len(failed)} of {len(rows)} {what}")
+    return 1 if failed else 0

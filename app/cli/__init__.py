@@ -45,12 +45,6 @@ def _version() -> str:
         return "unknown"
 
 
-def args_int_in(lo: int, hi: int):
-    from dualgait.cli.args import int_in
-
-    return int_in(lo, hi)
-
-
 def _get_parser() -> argparse.ArgumentParser:
     from dualgait.cli import addon as addon_cli
     from dualgait.cli import data as data_cli
@@ -62,11 +56,12 @@ def _get_parser() -> argparse.ArgumentParser:
     from dualgait.cli import people as people_cli
     from dualgait.cli import render as render_cli
     from dualgait.cli import track as track_cli
+    from dualgait.cli.args import int_in
 
     parser = _Parser(prog="dualgait", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-V", "--version", action="version", version=f"dualgait {_version()}")
-    parser.add_argument("--max-frames", type=args_int_in(1, 10**9), default=None, metavar="N",
+    parser.add_argument("--max-frames", type=int_in(1, 10**9), default=None, metavar="N",
                         help="read BVH files of up to N frames (default 100000, or "
                         "$DUALGAIT_MAX_FRAMES); give it before the command")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -80,20 +75,7 @@ def _get_parser() -> argparse.ArgumentParser:
     evaluate_cli.add_parser(sub)
     demo.add_parser(sub)
     addon_cli.add_parser(sub)
-    _seeds_are_seeds(parser)
     return parser
-
-
-def _seeds_are_seeds(parser: argparse.ArgumentParser) -> None:
-    """Every ``--seed`` of every subcommand takes 0..2**32-1 (some modules cannot import args)."""
-    from dualgait.cli.args import seed
-
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for child in action.choices.values():
-                _seeds_are_seeds(child)
-        elif action.dest == "seed":
-            action.type = seed
 
 
 def main(argv: list[str] | None = None) -> int:

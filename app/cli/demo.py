@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from dualgait import demo
+from dualgait.cli.args import seed
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,5 +19,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--characters", default=None, metavar="DIR",
                    help="your own rigged characters (.glb/.gltf/_rig.npz/.fbx/.blend); the last is held out")
     p.add_argument("--force", action="store_true", help="redo every stage")
-    p.add_argument("--seed", type=int, default=0, help="tracking seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="tracking seed (default 0)")
     p.set_defaults(run=demo.run)

@@ -108,7 +108,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="Gaussian blur sigma in pixels (default 0.7)")
     q.add_argument("--drift", type=v.float_in(0, 1), default=None, metavar="GAIN",
                    help="global illumination drift amplitude, relative (default 0.08)")
-    q.add_argument("--seed", type=int, default=0, help="seed of everything drawn (default 0)")
+    q.add_argument("--seed", type=v.seed, default=0, help="seed of everything drawn (default 0)")
     q.add_argument("--backend", choices=BACKENDS, default="raster",
                    help="renderer of the silhouettes in frames/ (the composite is always "
                    "the numpy raster)")
@@ -304,13 +304,10 @@ def _render_one(job) -> dict:
 
 def run_sequences(args: argparse.Namespace, spec) -> int:
     """Every motion on every character, one folder each under --out; 1 if any failed."""
-    import sys
-
     from dualgait.batch import (
-        error_line,
-        format_summary,
         local_sequences,
         render_sequence_or_report,
+        report_rows,
         run_jobs,
         sequence_jobs,
     )
@@ -327,9 +324,4 @@ def run_sequences(args: argparse.Namespace, spec) -> int:
             rows = run_jobs(jobs, lambda js: run_on_cluster(render_sequence_or_report, js,
                                                             ClusterSettings(), Path(args.out),
                                                             lambda j: j.out), "render sequences")
-    print(format_summary(rows))
-    failed = [r for r in rows if r["status"] != "ok"]
-    for r in failed:
-        print(error_line(r), file=sys.stderr)
-    print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} sequences, each frames/ and truth.npz")
-    return 1 if failed else 0
+    return report_rows(rows, args.out, "sequences, each frames/ and truth.npz")

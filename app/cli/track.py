@@ -175,9 +175,7 @@ def run_track(args: argparse.Namespace) -> int:
 
 def run_batch(args: argparse.Namespace, settings) -> int:
     """Several inputs: one result folder each under --out, a summary; 1 if any input failed."""
-    import sys
-
-    from dualgait.batch import batch_jobs, error_line, format_summary, local_jobs, track_batch
+    from dualgait.batch import batch_jobs, local_jobs, report_rows, track_batch
 
     jobs = batch_jobs(args.model, args.input, args.out, settings)
     if args.ray is None:
@@ -191,9 +189,4 @@ def run_batch(args: argparse.Namespace, settings) -> int:
             rows = track_batch(jobs, args.out, lambda js: run_on_cluster(
                 track_or_report, js, ClusterSettings(), Path(args.out), lambda j: j.input),
                 progress=not args.quiet)
-    print(format_summary(rows))
-    failed = [r for r in rows if r["status"] != "ok"]
-    for r in failed:
-        print(error_line(r), file=sys.stderr)
-    print(f"{args.out}: {len(rows) - len(failed)} of {len(rows)} inputs tracked; summary.csv")
-    return 1 if failed else 0
+    return report_rows(rows, args.out, "inputs tracked; summary.csv")
