@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
-from dualgait.render.silhouette import normalize_silhouette, signed_distance, silhouette_extent
+from dualgait.render.silhouette import normalize_silhouette, signed_distance
 from dualgait.track.appearance import Appearance, AppearanceModel
 from dualgait.track.globalmotion import (
     CameraTrack,
@@ -120,13 +120,12 @@ class FramePreparer:
         why = check_silhouette(mask)
         if why is not None:
             self.flags[t] = why
-        if self.camera is None:
-            ext = silhouette_extent(mask, self.geo.hip_ratio) if why is None else None
-            ok = ext is not None
+        if self.camera is None:  # the crop prepare_frames makes, for this one frame
+            centre, height = extent_crops(mask[None], np.array([why is None]), self.geo.hip_ratio,
+                                          self.geo.height_ratio)
+            ok = bool(np.isfinite(height[0]))
             self.valid.append(ok)
-            if not ok:
-                return None, None
-            return appearance_of(self.app, mask, ext[0], ext[1] / self.geo.height_ratio), None
+            return (appearance_of(self.app, mask, centre[0], height[0]) if ok else None), None
         return self._prepare_calibrated(t, mask, why is None)
 
     def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
