@@ -34,6 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from dualgait.track.circular import angle_diff  # noqa: E402
 from dualgait.track.people import find_people, select_people  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
 
@@ -65,10 +66,6 @@ def view_from_image_motion(motion: dict, pixel_height: float, width: int) -> flo
     lateral = -motion["speed_px_s"][0] / pixel_height  # heights/s, positive right to left
     approach = motion["height_change_per_s"] * width / pixel_height  # heights/s toward the camera
     return float(np.degrees(np.arctan2(lateral, approach)) % 360)
-
-
-def angle_gap(a: float, b: float) -> float:
-    return float(abs((a - b + 180) % 360 - 180))
 
 
 def main() -> None:
@@ -117,11 +114,10 @@ def main() -> None:
     print(f"ratio people / tracker: {people_fps / tracker_fps:.1f}")
     if args.all_people:
         print(f"{'id':>3} {'used':>5} {'steps/min':>9} {'view':>6} {'motion':>6} {'gap':>5}  direction")
-        for pid, used, cad, view, exp, direction in rows:
-            print(f"{pid:>3} {used:>5} {cad:>9.1f} {view:>6.0f} {exp:>6.0f} {angle_gap(view, exp):>5.0f}  "
-                  f"{direction}")
+        gaps = np.abs(angle_diff(np.array([r[3] for r in rows]), np.array([r[4] for r in rows]), 360.0))
+        for (pid, used, cad, view, exp, direction), gap in zip(rows, gaps):
+            print(f"{pid:>3} {used:>5} {cad:>9.1f} {view:>6.0f} {exp:>6.0f} {gap:>5.0f}  {direction}")
         cads = np.array([r[2] for r in rows])
-        gaps = np.array([angle_gap(r[3], r[4]) for r in rows])
         print(f"cadence in 70-140 steps/min: {np.mean((cads >= 70) & (cads <= 140)):.0%}; view within "
               f"30 deg of the image motion: {np.mean(gaps <= 30):.0%}")
 
