@@ -11,6 +11,7 @@ from dualgait.track.algorithm1 import (
     FilterPass,
     estimate_gait,
     initial_state,
+    likelihood_table,
     lookup,
     pose_view_estimate,
     predict,
@@ -64,8 +65,6 @@ def _ctx(app, seed=0, **settings):
 
 def _table(app, ctx, obs, weights, nu):
     m = app.given_shape_gait(app.shape_coef(weights), app.gait_coef(nu))
-    from dualgait.track.algorithm1 import likelihood_table
-
     return likelihood_table(ctx, obs, m, None)
 
 
