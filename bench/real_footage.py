@@ -22,8 +22,9 @@ the better match decides the side, and CASIA-B's 0 (camera in front), 90
 
 Composites (CMU walks over the real videos and empty backgrounds made from
 them, static cameras at 0/20/40 deg elevation, 0 and 3 distractors, one model
-per left-out CMU subject, characters not in the model) need ``render sequence
---background`` (issue 12's other half); until it exists the section says so.
+per left-out CMU subject, characters not in the model) are rendered by
+``dualgait render sequence --background`` and tracked from their video and
+from the subject's clean silhouettes.
 
 Models and renders are cached under ``--cache`` (re-runs skip them). Contact
 sheets (PNG) go to ``--sheets`` (default: the cache): CASIA-B's silhouettes
@@ -416,7 +417,8 @@ def composite_cases(data: Path, cache: Path, settings: BenchSettings, quick: boo
                 rng = np.random.default_rng(seed)
                 px = rng.uniform(*SUBJECT_PX)
                 focal = float(w)
-                cases.append({"walk": walks[len(cases) % len(walks)], "background": bg, "elevation": elev,
+                walk = walks[(len(cases) // len(distractors)) % len(walks)]  # not tied to the distractors
+                cases.append({"walk": walk, "background": bg, "elevation": elev,
                               "distractors": n, "seed": seed, "view": float(rng.uniform(30, 150)),
                               "size": (w, h), "focal": focal, "distance": round(focal * 1.7 / px, 2)})
     return cases
@@ -461,6 +463,7 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     """
     import cv2
     from dualgait.cli import main
+    from dualgait.render.errors import DualgaitInputError
     from dualgait.track.evaluate import evaluate, load_truth
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder
@@ -475,31 +478,38 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     truth = load_truth(seq / "truth.npz")
     with np.load(seq / "truth.npz") as t:
         visible = np.asarray(t["visible"], bool)
-    video = load_observation(seq / "video.mp4")
-    clean = from_folder(seq / "frames", video.fps)
+    clean = from_folder(seq / "frames", float(truth.fps))
     camera = load_camera(seq / "truth.npz", len(clean.masks))
-    scores = {}
-    for label, obs in (("video", video), ("clean", clean)):
+    scores, extracted = {}, np.zeros_like(clean.masks)
+    for label in ("video", "clean"):
         tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
                               random_state=settings.seed)
-        result = tracker.track(obs, camera=camera)
+        try:
+            obs = load_observation(seq / "video.mp4") if label == "video" else clean
+            if label == "video":
+                extracted = obs.masks
+            result = tracker.track(obs, camera=camera)
+        except DualgaitInputError as err:  # a case the tracker refuses is a result, not a crash
+            scores[label] = {"err1": np.nan, "used": 0, "raw": np.nan, "mirror": np.nan, "failed": err.why}
+            continue
         ev = evaluate(result, truth)
         ok = result.valid
         raw, mirror = view_errors(result.view_deg[ok], truth.view_deg[ok])
         scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror}
     true_masks = np.stack([cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127
                            for f in sorted((seq / "masks").glob("*.png"))])
-    ious = np.array([_iou(a, b) for a, b in zip(video.masks, true_masks)])
+    ious = np.array([_iou(a, b) for a, b in zip(extracted, true_masks)])
     n = min(len(ious), len(visible))
-    contact_sheet([("frames", [_video_frames(seq / "video.mp4")]), ("extracted", [list(video.masks)]),
+    contact_sheet([("frames", [_video_frames(seq / "video.mp4")]), ("extracted", [list(extracted)]),
                    ("true mask", [list(true_masks)])], sheets / f"composite_{name}.png", tile=(96, 128),
                   titles=(f"{name}, seed {case['seed']}",))
     return {"case": name, "seed": case["seed"], "command": "dualgait " + " ".join(argv),
             "err1_video": scores["video"]["err1"], "err1_clean": scores["clean"]["err1"],
             "used": scores["video"]["used"], "used_clean": scores["clean"]["used"],
-            "frames": len(video.masks),
+            "frames": len(clean.masks),
             "bad_iou": int(((ious[:n] < 0.7) & visible[:n]).sum()), "visible": int(visible.sum()),
-            "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"]}
+            "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"],
+            "failed": "; ".join(f"{k}: {v['failed']}" for k, v in scores.items() if "failed" in v)}
 
 
 def _composite_one(task: tuple) -> dict:
@@ -609,14 +619,26 @@ def composite_report(rows: list[dict] | None) -> list[str]:
         return lines + ["composites: needs render sequence --background (issue 12's static cameras and RGB "
                         "footage, not on this branch yet); the cases, their commands and the scoring are "
                         "written against that interface.", ""]
+    video, clean = (np.array([r[k] for r in rows]) for k in ("err1_video", "err1_clean"))
+    both = np.isfinite(video) & np.isfinite(clean)
+    raw = np.array([r["raw_deg"] for r in rows])
+    lines += [f"{len(rows)} cases, tracked calibrated (the render's camera) from the video (`dualgait "
+              f"track`'s default person) and from the subject's clean silhouettes; "
+              f"{int((~np.isfinite(video)).sum())} video and {int((~np.isfinite(clean)).sum())} clean "
+              f"tracks refused (reason in the table). ERR-I video / clean: median "
+              f"{_f(np.median(video[both] / clean[both]) if both.any() else np.nan, '{:.2f}')} over "
+              f"{int(both.sum())} cases; view error raw <= 15 deg in "
+              f"{int((raw <= 15).sum())} of {len(rows)}. A tracked person other than the subject shows "
+              "as IoU < 0.7 on most visible frames.", ""]
     lines += ["| case | seed | ERR-I video (mm) | ERR-I clean (mm) | frames used (clean) | "
-              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | command |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | refused | command |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['case']} | {r['seed']} | {r['err1_video']:.0f} | {r['err1_clean']:.0f} | "
-                     f"{r['used']}/{r['frames']} ({r['used_clean']}) | {r['bad_iou']}/{r['visible']} | "
-                     f"{r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | `{r['command']}` |")
-    return lines + ["", "identity switches: not measured (needs issue 13's people tracking).", ""]
+        lines.append(f"| {r['case']} | {r['seed']} | {_f(r['err1_video'], '{:.0f}')} | "
+                     f"{_f(r['err1_clean'], '{:.0f}')} | {r['used']}/{r['frames']} ({r['used_clean']}) | "
+                     f"{r['bad_iou']}/{r['visible']:.0f} | {_f(r['raw_deg'], '{:.0f}')} | "
+                     f"{_f(r['mirror_deg'], '{:.0f}')} | {r.get('failed') or ''} | `{r['command']}` |")
+    return lines + [""]
 
 
 def _cpu_seconds() -> float:

@@ -1,6 +1,7 @@
 """Benchmark: the tracker on new people, new bodies and a moving camera (issue 5's numbers).
 
     python bench/track.py [--model MODEL] [--trials 02_01,05_01,...] [--seeds 3] [--data DIR]
+                          [--baseline REV] [--repeats 3] [--speed-only]
 
 Without ``--model`` it renders the paper-size training set (the 20 default
 gaits x the first 5 characters x 12 views x 30 poses) and fits the model.
@@ -12,15 +13,28 @@ mean: the lower error bound (LEB) of the sequence, ERR-I of alg1-alg4
 oracle, the view error and the tracker's frames/s, each the mean over
 ``--seeds`` seeds (one seed's ERR-I varies by a few mm on a short walk).
 Trials marked * were looked at while the tracker's defaults were chosen.
+
+Speed is compared in the same run with the tracker of ``--baseline`` (a git
+revision of this repository, default the commit before issue 16's speed-up):
+both track the same sequences (alg3, 300 particles, calibrated, seed 0) in
+fresh processes, taking turns ``--repeats`` times; each side's best run per
+sequence counts (the least disturbed by other load), and the ratio of the two
+total rates is printed. ``--speed-only`` skips the accuracy table.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
+import json
 import os
+import shutil
+import subprocess
 import sys
+import tarfile
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +53,8 @@ from dualgait.track.observe import from_folder  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
 
 TRIALS = "02_01,02_02,05_01,06_01,07_01,07_03,07_06,08_01,08_03,08_06"
+BASELINE = "488c4e7"  # the tracker before issue 16's speed-up
+REPO = Path(__file__).resolve().parents[1]
 DEVELOPMENT = {"02_01", "07_01", "08_01"}
 RUNS = [("alg1", True), ("alg2", True), ("alg3", True), ("alg4", True), ("alg3", False)]
 
@@ -46,6 +62,54 @@ RUNS = [("alg1", True), ("alg2", True), ("alg3", True), ("alg4", True), ("alg3",
 def _row(label: str, r) -> str:
     return (f"{label} " + " ".join(f"{v:5.1f}" for v in r[:5]) + f" {r[5]:10.1f} {r[6]:6.1f} {r[7]:9.1f}"
             f" {r[8]:4.0f}")
+
+
+def baseline_package(rev: str, tmp: Path) -> Path:
+    """``rev`` of this repository as an importable ``dualgait`` (a folder for PYTHONPATH): its
+    files from ``git archive``, arranged as its own pyproject's package-dir says."""
+    src, pkg = tmp / f"src-{rev}", tmp / f"pkg-{rev}"
+    src.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(src, filter="data")
+    dirs = tomllib.loads((src / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    shutil.copytree(src / dirs["dualgait"], pkg / "dualgait")
+    for name, folder in dirs.items():
+        if name != "dualgait":
+            (pkg / name.replace(".", "/")).symlink_to(src / folder, target_is_directory=True)
+    return pkg
+
+
+def time_tracking(model_path: str, sequences: list[str], particles: int) -> list[float]:
+    """Frames/s of alg3 (calibrated, seed 0) on each sequence folder, in this process."""
+    model = load_model(model_path)
+    rates = []
+    for seq in map(Path, sequences):
+        obs = from_folder(seq / "frames", 30)
+        camera = load_camera(seq / "truth.npz", len(obs.masks))
+        tracker = GaitTracker(model, algorithm="alg3", n_particles=particles, random_state=0)
+        t0 = time.perf_counter()
+        tracker.track(obs, camera=camera)
+        rates.append(len(obs.masks) / (time.perf_counter() - t0))
+    return rates
+
+
+def compare_speed(model_path: Path, sequences: list[Path], rev: str, repeats: int, particles: int,
+                  tmp: Path) -> tuple[float, float]:
+    """Frames/s of this tree and of ``rev`` over ``sequences``, best of ``repeats`` turns each."""
+    sides = {"this tree": os.environ.get("PYTHONPATH", ""),
+             rev: str(baseline_package(rev, tmp))}
+    frames = np.array([len(list((s / "frames").glob("*.png"))) for s in sequences])
+    best = {side: np.zeros(len(sequences)) for side in sides}
+    for _ in range(repeats):
+        for side, path in sides.items():
+            env = dict(os.environ, PYTHONPATH=path)
+            out = subprocess.run([sys.executable, __file__, "--worker", str(model_path),
+                                  ",".join(map(str, sequences)), "--particles", str(particles)],
+                                 check=True, capture_output=True, text=True, env=env).stdout
+            best[side] = np.maximum(best[side], json.loads(out.strip().splitlines()[-1]))
+    this, base = (frames.sum() / (frames / best[side]).sum() for side in sides)
+    return float(this), float(base)
 
 
 def main(argv: list[str]) -> int:
@@ -56,24 +120,43 @@ def main(argv: list[str]) -> int:
         Path(__file__).resolve().parents[2] / "shared" / "data")))
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--baseline", default=BASELINE, help="git revision to compare frames/s against")
+    ap.add_argument("--repeats", type=int, default=3, help="turns of the speed comparison")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed comparison")
+    ap.add_argument("--worker", nargs=2, metavar=("MODEL", "SEQUENCES"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(time_tracking(args.worker[0], args.worker[1].split(","), args.particles)))
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         if args.model:
-            model = load_model(args.model)
+            model_path = Path(args.model)
+            model = load_model(model_path)
         else:
             render_training(default_motions()[:20], default_characters()[:5], Path(tmp) / "train",
                             workers=2, progress=False)
             model = fit_dual_model(load_training(Path(tmp) / "train"), progress=False)
+            model_path = Path(tmp) / "model.npz"
+            model.save(model_path)
         character = default_characters()[5]
         print(f"model: {model.n_gaits} gaits x {len(model.shape_names)} shapes x "
               f"{len(model.view_angles)} views; test character {Path(character).stem}")
+        sequences = []
+        for trial in args.trials.split(","):
+            sequences.append(Path(tmp) / trial)
+            render_sequence(Path(args.data) / "cmu_walk" / f"{trial}.bvh", character, sequences[-1],
+                            SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30, progress=False)
+        this, base = compare_speed(model_path, sequences, args.baseline, args.repeats, args.particles,
+                                   Path(tmp))
+        print(f"frames/s, alg3, {args.particles} particles, calibrated (best of {args.repeats} turns, "
+              f"{os.cpu_count()} cores): this tree {this:.1f}, {args.baseline} {base:.1f}: "
+              f"{this / base:.2f} x", flush=True)
+        if args.speed_only:
+            return 0
         head = "sequence  frames   LEB  alg1  alg2  alg3  alg4 alg3-uncal oracle view(deg) fps"
         print(head)
         rows = []
-        for trial in args.trials.split(","):
-            seq = Path(tmp) / trial
-            render_sequence(Path(args.data) / "cmu_walk" / f"{trial}.bvh", character, seq,
-                            SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30, progress=False)
+        for trial, seq in zip(args.trials.split(","), sequences):
             obs = from_folder(seq / "frames", 30)
             truth = load_truth(seq / "truth.npz")
             camera = load_camera(seq / "truth.npz", len(obs.masks))

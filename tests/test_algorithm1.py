@@ -134,11 +134,12 @@ def test_update_shape_moves_towards_the_shape_of_the_appearance(sharp):
     obs = app.observe(app.synthesize(TRUE_PHASE, TRUE_VIEW, target, TRUE_NU))
     ctx = _ctx(app, seed=1)
     state, _, _ = initial_state(ctx, obs, None)
-    q = app.given_view_pose(app.view_coef(TRUE_VIEW), app.pose_features(TRUE_PHASE))
+    qs = app.fix_view_pose(app.given_gait(app.gait_coef(TRUE_NU)), app.view_coef(TRUE_VIEW),
+                           app.pose_features(TRUE_PHASE))
     start = shape_estimate(state)
     for _ in range(10):
         predict(state, ctx)
-        update_shape(state, ctx, obs, q, TRUE_NU, refine=False)
+        update_shape(state, ctx, obs, qs, refine=False)
     end = shape_estimate(state)
     assert end[0] > start[0] + 0.15  # measured 0.2 -> 0.5 on the default characters
     assert np.abs(end - target).sum() < 0.7 * np.abs(start - target).sum()
@@ -150,9 +151,8 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
     app = sharp
     ctx = _ctx(app, seed=2)
     obs, weights = truth
-    q = app.given_view_pose(app.view_coef(TRUE_VIEW), app.pose_features(TRUE_PHASE))
-    shape = app.shape_coef(weights)
-    table = app.gait_loglik_table(obs, q, shape)
+    view, shape, psi = app.view_coef(TRUE_VIEW), app.shape_coef(weights), app.pose_features(TRUE_PHASE)
+    table = app.gait_loglik_table(obs, app.given_view_shape_pose(view, shape, psi))
     best = np.argmax(table) * TAU / len(table)  # the gait the likelihood prefers
     if kind == "walk":
         gait = RandomWalkGait(DynamicsNoise(), ctx.settings)
@@ -161,7 +161,7 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
         gait = SegmentalGait(GaitModes.uniform(4), True, ctx.settings, SJDSettings(), len(app.gait_grid))
         gait.start(best + 0.3, np.empty(0))
     for _ in range(5):
-        step = estimate_gait(ctx, gait, obs, q, shape, 0.0)  # at a contact pose: jumps allowed
+        step = estimate_gait(ctx, gait, obs, view, shape, psi, 0.0)  # at a contact pose: jumps allowed
     assert abs(angle_diff(gait.nu, best)) < 0.25
     assert len(step.accepted) > 0 and np.isfinite(gait.spread)
 
@@ -169,7 +169,7 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
 def test_fixed_gait_stays_and_reports_no_spread(app, truth):
     ctx = _ctx(app)
     gait = FixedGait(1.0)
-    step = estimate_gait(ctx, gait, truth[0], None, None, 0.0)  # needs no likelihood at all
+    step = estimate_gait(ctx, gait, truth[0], None, None, None, 0.0)  # needs no likelihood at all
     assert gait.nu == 1.0 and gait.spread == 0.0 and step.accepted.tolist() == [1.0]
 
 
@@ -284,3 +284,42 @@ def test_random_state_is_an_int_or_a_generator():
     for bad in (-1, 1.5, "3", True):
         with pytest.raises(ValueError, match="random_state"):
             check_random_state(bad)
+
+
+def _walk(app, view, n, speed=TAU / 30):
+    """Appearances the model synthesizes for a walk at a fixed view, the pose advancing."""
+    weights = np.full(app.shape_prototypes.shape[0], 1.0 / app.shape_prototypes.shape[0])
+    return [app.observe(app.synthesize(TRUE_PHASE + k * speed, view, weights, TRUE_NU)) for k in range(n)]
+
+
+def test_mirror_groups_start_as_mirror_images_and_resample_apart(app, truth):
+    from dualgait.track.algorithm1 import mirror_view
+
+    ctx = dataclasses.replace(_ctx(app, seed=3), init_phase=None, init_view_deg=None)
+    state, _, _ = initial_state(ctx, truth[0], None)
+    n, m = len(state.phase), len(state.phase) // 2
+    assert state.side.sum() == m
+    np.testing.assert_allclose(state.view[n - m:], mirror_view(state.view[:m]))
+    np.testing.assert_allclose(angle_diff(state.phase[n - m:], state.phase[:m]), -np.pi, atol=1e-12)
+    table = likelihood_table(ctx, truth[0], app.given_shape_gait(app.shape_coef(truth[1]),
+                                                                 app.gait_coef(TRUE_NU)), None)
+    update_pose_view(state, ctx, table, refine=False)
+    assert state.side.sum() == m  # every group keeps its size
+    assert np.isfinite(state.side_evidence).all() and state.side_evidence[0] != state.side_evidence[1]
+    calibrated, _, _ = initial_state(ctx, truth[0], 60.0)
+    assert calibrated.side is None  # a calibrated view needs no mirror
+
+
+@pytest.mark.parametrize("view", [60.0, 120.0])
+def test_the_evidence_picks_the_true_side_of_the_mirror(sharp, view):
+    """Walks synthesized at 60 and at its mirror 120 deg, uncalibrated: the group of the true
+    view wins, the other is dropped once the evidence separates them, and the posterior of the
+    dropped one is tiny."""
+    ctx = dataclasses.replace(_ctx(sharp, seed=4, mirror_min_s=0.3), init_phase=None, init_view_deg=None)
+    fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
+    estimates = [fpass.step(obs) for obs in _walk(sharp, view, 30)]
+    trace = fpass.finish()
+    assert abs(angle_diff(estimates[-1].view_deg, view, 360.0)) < 15
+    assert trace.mirror_decided is not None and trace.mirror_decided >= 8  # the 9th frame: 0.3 s
+    assert fpass.state.side is None and trace.mirror_prob[-1] < np.exp(-ctx.settings.mirror_decide_nats)
+    assert (trace.mirror_prob[:trace.mirror_decided] >= trace.mirror_prob[-1]).all()

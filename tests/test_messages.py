@@ -58,3 +58,12 @@ def test_the_cli_names_its_flags(tmp_path, capsys):
                  "--out", str(tmp_path / "s")]) == 2
     assert capsys.readouterr().err.startswith("dualgait: error: argument --orbit: 'z' is not a number")
     assert not (tmp_path / "s").exists()
+
+
+def test_input_errors_cross_process_boundaries_whole():
+    """A worker process's error is pickled to its parent: the file, line and reason survive."""
+    import pickle
+
+    err = pickle.loads(pickle.dumps(DualgaitInputError("walk.bvh", "truncated", 12)))
+    assert (type(err), str(err), err.source, err.why, err.line) == (
+        DualgaitInputError, "walk.bvh:12: truncated", "walk.bvh", "truncated", 12)

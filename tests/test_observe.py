@@ -100,3 +100,17 @@ def test_unusable_inputs_are_clear_errors(tmp_path):
         load_observation(tmp_path / "x.avi")
     with pytest.raises(DualgaitInputError, match="input must be"):
         load_observation(tmp_path / "x.txt")
+
+
+def test_a_far_walker_in_a_large_frame_is_a_person():
+    """Usability does not scale with the image: a walker 80 px tall in a portrait phone frame
+    (0.1 % of its pixels) is used, a speck of noise is not."""
+    from dualgait.track.observe import check_silhouette
+
+    frame = np.zeros((1280, 720), bool)
+    cv2.ellipse(frame.view(np.uint8), (360, 700), (9, 40), 0, 0, 360, 1, -1)  # 80 x 18 px
+    assert frame.sum() < 0.002 * frame.size
+    assert check_silhouette(frame) is None
+    speck = np.zeros((1280, 720), bool)
+    speck[700:712, 360:366] = True
+    assert check_silhouette(speck).startswith("no person")

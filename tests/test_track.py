@@ -55,10 +55,14 @@ def test_fast_likelihood_equals_direct_synthesis(tracking_model):
 
     table = app.pose_view_table(obs, app.given_shape_gait(app.shape_coef(w), app.gait_coef(nu)))
     assert table[iv, ip] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
-    q = app.given_view_pose(app.view_coef(view), app.pose_features(phase))
-    gait = app.gait_loglik_table(obs, q, app.shape_coef(w))
+    qg = app.given_view_shape_pose(app.view_coef(view), app.shape_coef(w), app.pose_features(phase))
+    gait = app.gait_loglik_table(obs, qg)
     assert gait[100] == pytest.approx(direct(phase, view, w, app.gait_grid[100]), rel=1e-3)
-    shape = app.shape_loglik(obs, q, app.gait_coef(nu), w[None])
+    by_shape = app.given_shape(app.shape_coef(w))  # every gait at once, as the initialization reads it
+    m = app.fix_gait(by_shape, app.gait_coef(nu))
+    assert app.pose_view_table(obs, m)[iv, ip] == pytest.approx(table[iv, ip], rel=1e-6)
+    qs = app.fix_view_pose(app.given_gait(app.gait_coef(nu)), app.view_coef(view), app.pose_features(phase))
+    shape = app.shape_loglik(obs, qs, w[None])
     assert shape[0] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
     c = rng.normal(0, 5, obs.y_basis.shape)  # Eq. 13 of any coefficients: the basis expansion's MSE
     assert observation_loglik(obs, c, 0.75) == pytest.approx(

@@ -83,6 +83,10 @@ class FilterState:
     pred_logits: np.ndarray
     pv_loglik: np.ndarray | None = None
     shape_loglik: np.ndarray | None = None
+    side: np.ndarray | None = None  # (n,) bool, the mirror hypothesis's particles (None: one group)
+    side_evidence: np.ndarray = field(default_factory=lambda: np.zeros(2))  # log evidence per group
+    observed: int = 0  # observed frames so far
+    mirror_decided: int | None = None  # the observed frame at which one group was dropped
 
 
 @dataclass(frozen=True)
@@ -106,6 +110,7 @@ class FrameEstimate:
     gait_std: float
     modes: np.ndarray | None = None
     gait_step: GaitStep | None = None
+    mirror_prob: float = float("nan")  # posterior of the silhouette-mirror hypothesis not reported
 
 
 @dataclass
@@ -123,6 +128,8 @@ class PassTrace:
     modes: np.ndarray  # (F, R, 2) mean and spread of each gait mode, NaN without SJD
     proposed: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(b)
     accepted: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(c)
+    mirror_prob: np.ndarray | None = None  # (F,) posterior of the mirror hypothesis not reported
+    mirror_decided: int | None = None  # the frame at which the evidence decided it
 
 
 # -- the likelihood tables -------------------------------------------------------------------------
@@ -159,7 +166,8 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
     mean_shape = app.shape_coef(np.full(n_shapes, 1.0 / n_shapes))
     model = app.model
     candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
-    tables = [likelihood_table(ctx, obs, app.given_shape_gait(mean_shape, app.gait_coef(nu)), view_prior_deg)
+    by_gait = app.given_shape(mean_shape)  # one core read for every candidate
+    tables = [likelihood_table(ctx, obs, app.fix_gait(by_gait, app.gait_coef(nu)), view_prior_deg)
               for nu in candidates]
     if ctx.init_phase is not None and ctx.init_view_deg is not None:  # around the rough guess
         phase = wrap(rng.normal(ctx.init_phase, s.init_phase_spread, n))
@@ -170,14 +178,83 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
         best = int(np.argmax([t.max() for t in tables]))
         nu0, table = float(candidates[best]), tables[best]
         top = np.argsort(table.ravel())[-max(s.init_top_min, table.size // s.init_top_divisor):]
-        cells = rng.choice(top, n)
-        nv, nph = table.shape  # table values sit at the grid points: jitter half a cell each way
+        nv, nph = table.shape
+        mirrored = s.mirror_hypotheses and view_prior_deg is None
+        if mirrored:  # the best view's side; the other group starts at the mirror images
+            top_view = (top // nph) * 360.0 / nv
+            top = top[np.abs(angle_diff(top_view, top_view[-1], 360.0))
+                      <= np.abs(angle_diff(top_view, mirror_view(top_view[-1]), 360.0))]
+        cells = rng.choice(top, n)  # table values sit at the grid points: jitter half a cell each way
         view = wrap((cells // nph + rng.random(n) - 0.5) * 360.0 / nv, 360.0)
         phase = wrap((cells % nph + rng.random(n) - 0.5) * TAU / nph)
     # drawn whatever the gait strategy, so one seed gives the same stream for every algorithm
     gait_particles = wrap(rng.normal(nu0, s.init_gait_spread, s.n_gait))
     state = FilterState(phase, speed, view, logits, phase.copy(), view.copy(), logits.copy())
+    if ctx.init_phase is None or ctx.init_view_deg is None:
+        if s.mirror_hypotheses and view_prior_deg is None:
+            split_mirror(state)
     return state, nu0, gait_particles
+
+
+# -- the silhouette mirror (an extension of Algorithm 1) ---------------------------------------------
+def mirror_view(view_deg: np.ndarray | float) -> np.ndarray:
+    """The view whose silhouettes mirror those of ``view_deg`` (front and back swapped): 180 - view."""
+    return wrap(180.0 - np.asarray(view_deg), 360.0)
+
+
+def split_mirror(state: FilterState) -> None:
+    """Make the second half of the particles the mirror images of the first half's: view
+    180 - view and pose half a cycle on, the pose and view a silhouette cannot tell from them."""
+    n = len(state.phase)
+    m = n // 2
+    state.view[n - m:] = mirror_view(state.view[:m])
+    state.phase[n - m:] = wrap(state.phase[:m] + np.pi)
+    state.pred_view, state.pred_phase = state.view.copy(), state.phase.copy()
+    state.side = np.arange(n) >= n - m
+
+
+def resample(state: FilterState, logw: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Systematic resampling by log weights; with two mirror groups, within each group, whose
+    log evidence grows by the log mean of its weights (the particle filter's marginal likelihood)."""
+    if state.side is None:
+        return systematic_resample(normalized(logw), rng)
+    idx = np.empty(len(logw), dtype=np.int64)
+    for g, members in enumerate((np.flatnonzero(~state.side), np.flatnonzero(state.side))):
+        w = logw[members]
+        top = w.max()
+        state.side_evidence[g] += top + np.log(np.mean(np.exp(w - top)))
+        idx[members] = members[systematic_resample(normalized(w), rng)]
+    return idx
+
+
+def leading_side(state: FilterState) -> bool:
+    """Whether the mirror group holds more evidence."""
+    return bool(state.side_evidence[1] > state.side_evidence[0])
+
+
+def mirror_probability(state: FilterState) -> float:
+    """The posterior of the mirror hypothesis that is not the estimate (even prior odds; NaN
+    when there were never two groups, e.g. with a calibrated view)."""
+    if state.side is None and state.mirror_decided is None:
+        return float("nan")
+    gap = abs(state.side_evidence[1] - state.side_evidence[0])
+    return float(np.exp(-gap - np.logaddexp(0.0, -gap)))
+
+
+def decide_mirror(state: FilterState, ctx: FilterContext) -> None:
+    """Drop the weaker group once the log evidence ratio reaches ``mirror_decide_nats`` after
+    ``mirror_min_s`` of the walk: its particles become copies of the winner's, spread evenly."""
+    s = ctx.settings
+    if state.side is None or state.observed < s.mirror_min_s * ctx.fps:
+        return
+    if abs(state.side_evidence[1] - state.side_evidence[0]) < s.mirror_decide_nats:
+        return
+    keep = np.flatnonzero(state.side == leading_side(state))
+    n = len(state.phase)
+    idx = keep[np.arange(n) * len(keep) // n]
+    for name in ("phase", "speed", "view", "pred_phase", "pred_view", "pv_loglik"):
+        setattr(state, name, getattr(state, name)[idx])
+    state.side, state.mirror_decided = None, state.observed
 
 
 # -- the steps of Algorithm 1 ----------------------------------------------------------------------
@@ -211,8 +288,7 @@ def update_pose_view(state: FilterState, ctx: FilterContext, table: np.ndarray, 
     """
     rng, noise, n = ctx.rng, ctx.noise, len(state.phase)
     lp = lookup(table, state.view, state.phase)
-    weights = normalized(lp - state.pv_loglik if refine else lp)
-    idx = systematic_resample(weights, rng)
+    idx = resample(state, lp - state.pv_loglik if refine else lp, rng)
     for name in ("phase", "speed", "view", "pred_phase", "pred_view"):
         setattr(state, name, getattr(state, name)[idx])
     state.pv_loglik = lp[idx]
@@ -230,13 +306,12 @@ def update_pose_view(state: FilterState, ctx: FilterContext, table: np.ndarray, 
             state.pv_loglik, post = np.where(ok, lp, state.pv_loglik), np.where(ok, new, post)
 
 
-def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, q: np.ndarray, nu: float, *,
+def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, qs: np.ndarray, *,
                  refine: bool) -> None:
     """Algorithm 1, line 5 (and, with ``refine``, line 9): the shape by MCMC, given pose, view
-    (``q``, a :meth:`AppearanceModel.given_view_pose` map) and gait ``nu``."""
+    and gait (``qs``, an :meth:`AppearanceModel.fix_view_pose` map)."""
     rng, noise, app = ctx.rng, ctx.noise, ctx.app
-    gait = app.gait_coef(nu)
-    lp = app.shape_loglik(obs, q, gait, shape_weights(state.logits))
+    lp = app.shape_loglik(obs, qs, shape_weights(state.logits))
     idx = systematic_resample(normalized(lp - state.shape_loglik if refine else lp), rng)
     state.logits, state.pred_logits, lp = state.logits[idx], state.pred_logits[idx], lp[idx]
 
@@ -246,7 +321,7 @@ def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, q: np.
     post = log_posterior(lp, prior(state.logits))
     for _ in range(ctx.settings.mcmc_steps):
         prop = state.logits + noise.shape_logit * rng.standard_normal(state.logits.shape)
-        lp_new = app.shape_loglik(obs, q, gait, shape_weights(prop))
+        lp_new = app.shape_loglik(obs, qs, shape_weights(prop))
         new = log_posterior(lp_new, prior(prop))
         ok = np.log(rng.random(len(prop))) < new - post
         state.logits = np.where(ok[:, None], prop, state.logits)
@@ -254,10 +329,17 @@ def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, q: np.
     state.shape_loglik = lp
 
 
-def estimate_gait(ctx: FilterContext, gait: GaitStrategy, obs: Appearance, q: np.ndarray,
-                  shape: np.ndarray, phase: float) -> GaitStep:
-    """Algorithm 1, line 6: the gait, given pose, view and shape (Section VI-B), by ``gait``."""
-    return gait.estimate(lambda: ctx.app.gait_loglik_table(obs, q, shape), phase, ctx.rng)
+def estimate_gait(ctx: FilterContext, gait: GaitStrategy, obs: Appearance, view: np.ndarray,
+                  shape: np.ndarray, psi: np.ndarray, phase: float) -> GaitStep:
+    """Algorithm 1, line 6: the gait, given view, shape and pose (coefficients and features; the
+    pose ``phase`` for the segmental prior) (Section VI-B), by ``gait``; the core is contracted
+    only if the strategy asks for the likelihood."""
+    app = ctx.app
+
+    def table() -> np.ndarray:
+        return app.gait_loglik_table(obs, app.given_view_shape_pose(view, shape, psi))
+
+    return gait.estimate(table, phase, ctx.rng)
 
 
 def pose_view_estimate(state: FilterState, settings: TrackerSettings
@@ -268,12 +350,15 @@ def pose_view_estimate(state: FilterState, settings: TrackerSettings
     particles that holds the most particles: counting particles, not picking the single
     best one, keeps the estimate on one mode when two nearly tie, e.g. poses half a cycle apart.
     """
-    n = len(state.phase)
-    step = max(1, n // settings.mode_candidates)
-    dp = np.abs(angle_diff(state.phase[:, None], state.phase[None, ::step]))
-    dv = np.abs(angle_diff(state.view[:, None], state.view[None, ::step], 360.0))
+    members = np.arange(len(state.phase)) if state.side is None else \
+        np.flatnonzero(state.side == leading_side(state))  # the leading mirror group's particles
+    phase, view = state.phase[members], state.view[members]
+    step = max(1, len(members) // settings.mode_candidates)
+    dp = np.abs(angle_diff(phase[:, None], phase[None, ::step]))
+    dv = np.abs(angle_diff(view[:, None], view[None, ::step], 360.0))
     inside = (dp <= settings.mode_window_phase) & (dv <= settings.mode_window_view_deg)
-    near = inside[:, int(np.argmax(inside.sum(axis=0)))]
+    near = np.zeros(len(state.phase), dtype=bool)
+    near[members[inside[:, int(np.argmax(inside.sum(axis=0)))]]] = True
     return circular_mean(state.phase[near]), circular_mean(state.view[near], period=360.0), near
 
 
@@ -283,28 +368,32 @@ def shape_estimate(state: FilterState) -> np.ndarray:
 
 
 def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-                     view_prior_deg: float | None, refine: bool) -> tuple[float, np.ndarray]:
+                     view_prior_deg: float | None, refine: bool
+                     ) -> tuple[float, np.ndarray, np.ndarray]:
     """Pose and view given shape and gait, then shape given them: lines 3-5, or 7-9 when refining.
 
-    Returns the pose estimate and the (r_s, r_g, r_d) map of the core at the estimated view
-    and pose, which the gait estimate of line 6 reuses.
+    Both read one map of the core with the gait fixed. Returns the pose estimate, its pose
+    features and the view coefficient at the estimated view, which line 6 reuses.
     """
     app = ctx.app
-    m = app.given_shape_gait(app.shape_coef(shape_estimate(state)), app.gait_coef(gait.nu))
+    gait_map = app.given_gait(app.gait_coef(gait.nu))
+    m = app.fix_shape(gait_map, app.shape_coef(shape_estimate(state)))
     update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=refine)
-    phase, view, _ = pose_view_estimate(state, ctx.settings)
-    q = app.given_view_pose(app.view_coef(view), app.pose_features(phase))
-    update_shape(state, ctx, obs, q, gait.nu, refine=refine)
-    return phase, q
+    phase, view_deg, _ = pose_view_estimate(state, ctx.settings)
+    view, psi = app.view_coef(view_deg), app.pose_features(phase)
+    update_shape(state, ctx, obs, app.fix_view_pose(gait_map, view, psi), refine=refine)
+    return phase, psi, view
 
 
 def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
            view_prior_deg: float | None) -> GaitStep:
     """Algorithm 1, lines 3-9, for one observed frame."""
-    phase, q = _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=False)  # lines 3-5
+    phase, psi, view = _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=False)  # lines 3-5
     shape = ctx.app.shape_coef(shape_estimate(state))
-    step = estimate_gait(ctx, gait, obs, q, shape, phase)  # line 6
+    step = estimate_gait(ctx, gait, obs, view, shape, psi, phase)  # line 6
     refine(state, ctx, gait, obs, view_prior_deg)  # lines 7-9
+    state.observed += 1
+    decide_mirror(state, ctx)
     return step
 
 
@@ -322,7 +411,7 @@ def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSett
     modes = None if gait.modes is None else np.stack([gait.modes.mu, gait.modes.delta], axis=1)
     return FrameEstimate(frame, observed, p, circular_std(state.phase[near]), v,
                          circular_std(state.view[near], period=360.0), w.mean(axis=0), w.std(axis=0),
-                         gait.nu, gait.spread, modes, step)
+                         gait.nu, gait.spread, modes, step, mirror_probability(state))
 
 
 class FilterPass:
@@ -374,7 +463,10 @@ class FilterPass:
         F, S = len(self.estimates), len(first_est.shape_weights)
         R = 1 if first_est.modes is None else len(first_est.modes)
         trace = PassTrace(*(np.zeros(F) for _ in range(4)), np.zeros((F, S)), np.zeros((F, S)),
-                          np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan))
+                          np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan), mirror_prob=np.zeros(F))
+        decided = self.state.mirror_decided  # an observed-frame count: find its frame
+        observed = np.cumsum([e is not None and e.observed for e in self.estimates])
+        trace.mirror_decided = None if decided is None else int(np.searchsorted(observed, decided))
         for t, e in enumerate(self.estimates):
             pending = e is None
             e = first_est if pending else e
@@ -382,6 +474,7 @@ class FilterPass:
                 e.phase, e.phase_std, e.view_deg, e.view_std
             trace.shape[t], trace.shape_std[t] = e.shape_weights, e.shape_std
             trace.gait[t], trace.gait_std[t] = e.gait_angle, e.gait_std
+            trace.mirror_prob[t] = e.mirror_prob
             if e.modes is not None:
                 trace.modes[t] = self.initial_modes if pending else e.modes
             step = None if pending else e.gait_step

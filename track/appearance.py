@@ -11,6 +11,7 @@ gait, a 1-D table over the gait angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from dualgait.model.dual import DualGaitModel
@@ -19,6 +20,7 @@ from dualgait.model.tensor import multi_mode_dot
 from dualgait.render.silhouette import WINDOW
 from dualgait.track.circular import TAU
 from dualgait.track.settings import TrackerSettings
+from scipy.linalg.blas import dsyrk
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,18 +60,49 @@ class CropGeometry:
         return np.interp(np.mod(view_deg, 360.0), self.view_deg, self.offsets, period=360.0)
 
 
+@dataclass(frozen=True, eq=False)
+class _CoreLayouts:
+    """The core in the two layouts the contractions read, made once per model."""
+
+    by_view_shape: np.ndarray  # (r_v r_s, r_g L r_d) float32
+    by_gait: np.ndarray  # (r_g, r_s r_v L r_d) float32
+
+
+_LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
+_GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
+
+
+def _layouts(model: DualGaitModel) -> _CoreLayouts:
+    """The core's layouts of ``model``, kept while the model lives (every tracker of it reads them)."""
+    if model not in _LAYOUTS:
+        rv, rs, rg, L, rd = model.vggm.core_.shape
+        core = np.ascontiguousarray(model.vggm.core_, dtype=np.float32)
+        _LAYOUTS[model] = _CoreLayouts(core.reshape(rv * rs, -1),
+                                       np.ascontiguousarray(core.transpose(2, 1, 0, 3, 4)).reshape(rg, -1))
+    return _LAYOUTS[model]
+
+
 class AppearanceModel:
     """VGGM of a fitted model with its core laid out for coordinate-wise contraction.
+
+    Algorithm 1 fixes all latent variables but one, so each step needs the
+    core (Eq. 4) contracted with the fixed ones. The core is the one large
+    array (r_v r_s r_g L r_d floats), and reading it is what a frame costs, so
+    each contraction that reads it is one gemv over a layout made for it, and
+    everything else is derived from the small maps those return:
+
+    - :meth:`given_gait` (the gait fixed): (r_s, r_v, L, r_d), kept for the
+      last two gaits, since the gait changes at most once a frame; the pose
+      and view table (with the shape fixed too, :meth:`fix_shape`) and the
+      shape likelihood (with view and pose, :meth:`fix_view_pose`) read it;
+    - :meth:`given_view_shape_pose` (all but the gait): (r_g, r_d), for the
+      gait likelihood over the gait grid;
+    - :meth:`given_shape` (the shape fixed): (r_v, r_g, L, r_d), for a search
+      over all training gaits at once (the initialization).
 
     The core stays float32 (it is read once per contraction); what follows a
     contraction is float64, so results do not hang on float32 rounding that
     varies with memory alignment, and a seed gives the same track every time.
-    Mode products are :func:`model.tensor.multi_mode_dot`, except in the three
-    inner-loop contractions (:meth:`given_shape_gait`, :meth:`given_view_pose`,
-    :meth:`shape_loglik`), which keep their own layouts (a pre-arranged core,
-    two modes in one product, the tensor on the left of the product): mode by
-    mode, the sums would run in another order, and a seed's track would change
-    in its last bits.
 
     Parameters
     ----------
@@ -81,21 +114,25 @@ class AppearanceModel:
         circle and the gait angle.
     """
 
+    GAIT_MAPS_KEPT = 2  # maps of the last gaits :meth:`given_gait` keeps (a frame asks for two)
+
     def __init__(self, model: DualGaitModel, sigma: float = TrackerSettings.sigma, n_phase: int = 72,
                  n_view: int = 72, n_gait: int = 360):
         v = model.vggm
         self.model, self.sigma = model, sigma
         rv, rs, rg, L, rd = v.core_.shape
         self.ranks = (rv, rs, rg, L, rd)
-        core = np.ascontiguousarray(v.core_, dtype=np.float32)
-        self._by_view = core.reshape(rv, -1)
-        self._by_shape_gait = np.ascontiguousarray(core.transpose(1, 2, 0, 3, 4)).reshape(rs * rg, -1)
+        layouts = _layouts(model)
+        self._by_view_shape, self._by_gait = layouts.by_view_shape, layouts.by_gait
+        self._gait_maps: dict[bytes, np.ndarray] = {}
         self.basis = np.ascontiguousarray(v.pixel_basis_, dtype=np.float64)
         self.phase_grid = np.arange(n_phase) * TAU / n_phase
         self.view_grid = np.arange(n_view) * 360.0 / n_view
         self.gait_grid = np.arange(n_gait) * TAU / n_gait
         self.psi_grid = self.pose_features(self.phase_grid)
+        self._psi_outer = np.einsum("pl,pm->plm", self.psi_grid, self.psi_grid).reshape(n_phase, -1)
         self.view_table = model.view_manifold(self.view_grid)
+        self._view_pairs = np.einsum("tv,tw->tvw", self.view_table, self.view_table).reshape(n_view, -1)
         self.gait_table = model.visual_manifold(self.gait_grid)
         self.shape_prototypes = v.shape_coefs_.astype(np.float64)
 
@@ -118,40 +155,90 @@ class AppearanceModel:
         y = np.asarray(y, np.float64).ravel()
         return Appearance(y, y @ self.basis, float(y @ y))
 
+    # -- the contractions that read the core ------------------------------------------------------
+    def given_gait(self, gait: np.ndarray) -> np.ndarray:
+        """The (r_s, r_v, L, r_d) map of the core with the gait coefficient fixed (one core read,
+        kept for the last :attr:`GAIT_MAPS_KEPT` gaits asked for)."""
+        g = np.asarray(gait, np.float32)
+        key = g.tobytes()
+        if key not in self._gait_maps:
+            rv, rs, _, L, rd = self.ranks
+            if len(self._gait_maps) >= self.GAIT_MAPS_KEPT:
+                del self._gait_maps[next(iter(self._gait_maps))]
+            self._gait_maps[key] = (g @ self._by_gait).reshape(rs, rv, L, rd).astype(np.float64)
+        return self._gait_maps[key]
+
+    def given_view_shape_pose(self, view: np.ndarray, shape: np.ndarray, psi: np.ndarray) -> np.ndarray:
+        """The (r_g, r_d) map of the core with view, shape and pose fixed (one core read)."""
+        _, _, rg, L, rd = self.ranks
+        vs = np.outer(view, shape).astype(np.float32).ravel()
+        m = (vs @ self._by_view_shape).reshape(rg, L, rd).astype(np.float64)
+        return np.matmul(np.asarray(psi, np.float64), m)
+
+    def given_shape(self, shape: np.ndarray) -> np.ndarray:
+        """The (r_g, r_v, L, r_d) map of the core with the shape coefficient fixed (one core read):
+        with :meth:`fix_gait`, the (r_v, L, r_d) map of any gait."""
+        rv, rs, rg, L, rd = self.ranks
+        by_view = self._by_view_shape.reshape(rv, rs, -1)
+        m = np.matmul(np.asarray(shape, np.float32), by_view).reshape(rv, rg, L, rd)
+        return np.ascontiguousarray(m.transpose(1, 0, 2, 3), dtype=np.float64)
+
     def given_shape_gait(self, shape: np.ndarray, gait: np.ndarray) -> np.ndarray:
         """The (r_v, L, r_d) map of the core with shape and gait coefficients fixed."""
-        rv, _, _, L, rd = self.ranks
-        sg = np.outer(shape, gait).astype(np.float32).ravel()
-        return (sg @ self._by_shape_gait).reshape(rv, L, rd).astype(np.float64)
+        return self.fix_shape(self.given_gait(gait), shape)
 
-    def given_view_pose(self, view: np.ndarray, psi: np.ndarray) -> np.ndarray:
-        """The (r_s, r_g, r_d) map of the core with view coefficient and pose features fixed."""
-        _, rs, rg, L, rd = self.ranks
-        m = (np.asarray(view, np.float32) @ self._by_view).reshape(rs * rg, L, rd)
-        psi = np.asarray(psi, np.float32)
-        return np.einsum("kld,l->kd", m, psi, optimize=True).reshape(rs, rg, rd).astype(np.float64)
+    # -- what the small maps give ---------------------------------------------------------------------
+    @staticmethod
+    def fix_shape(gait_map: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        """A :meth:`given_gait` map with the shape coefficient fixed too: (r_v, L, r_d)."""
+        rs, rv, L, rd = gait_map.shape
+        return (np.asarray(shape, np.float64) @ gait_map.reshape(rs, -1)).reshape(rv, L, rd)
+
+    @staticmethod
+    def fix_gait(shape_map: np.ndarray, gait: np.ndarray) -> np.ndarray:
+        """A :meth:`given_shape` map with the gait coefficient fixed too: (r_v, L, r_d)."""
+        rg, rv, L, rd = shape_map.shape
+        return (np.asarray(gait, np.float64) @ shape_map.reshape(rg, -1)).reshape(rv, L, rd)
+
+    @staticmethod
+    def fix_view_pose(gait_map: np.ndarray, view: np.ndarray, psi: np.ndarray) -> np.ndarray:
+        """A :meth:`given_gait` map with view and pose fixed too: (r_s, r_d)."""
+        rs, rv, L, rd = gait_map.shape
+        view_pose = np.outer(np.asarray(view, np.float64), np.asarray(psi, np.float64)).ravel()
+        return np.matmul(view_pose, gait_map.reshape(rs, rv * L, rd))
 
     def pose_view_table(self, obs: Appearance, m: np.ndarray) -> np.ndarray:
-        """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map."""
-        a = multi_mode_dot(m, [self.view_table])  # (n_view, L, r_d)
-        h = a @ obs.y_basis  # (n_view, L)
-        gram = a @ a.transpose(0, 2, 1)  # (n_view, L, L)
-        psi = self.psi_grid
-        norm2 = np.einsum("pl,tlm,pm->tp", psi, gram, psi, optimize=True)
-        sq = obs.y_norm2 - 2.0 * h @ psi.T + norm2
+        """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map.
+
+        With ``A_t = sum_v V[t, v] m_v`` the map at grid view t, the coefficients at
+        (t, p) are ``A_t^T psi_p``; their product with ``B^T y`` is linear in ``m`` and their
+        squared norm is ``psi_p^T A_t A_t^T psi_p``, which the Gram matrices ``m_v m_w^T`` of
+        the map give without forming any ``A_t``.
+        """
+        rv, L, rd = m.shape
+        h = self.view_table @ (m @ obs.y_basis)  # (n_view, L)
+        upper = dsyrk(1.0, m.reshape(rv * L, rd).T, trans=1)  # m_v m_w^T, upper triangle (no copy)
+        gram = upper + np.triu(upper, 1).T
+        pairs = gram.reshape(rv, L, rv, L).transpose(0, 2, 1, 3).reshape(rv * rv, L * L)
+        norm2 = self._view_pairs @ (pairs @ self._psi_outer.T)  # psi_p^T A_t A_t^T psi_p
+        sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
         return -np.maximum(sq, 0.0) / (obs.y.shape[0] * 2.0 * self.sigma ** 2)
 
-    def gait_loglik_table(self, obs: Appearance, q: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """Eq. 13 over the gait grid (n_gait,) for a :meth:`given_view_pose` map and shape."""
-        return observation_loglik(obs, self.gait_table @ multi_mode_dot(q, [shape]), self.sigma)
+    def gait_loglik_table(self, obs: Appearance, qg: np.ndarray) -> np.ndarray:
+        """Eq. 13 over the gait grid (n_gait,) for a :meth:`given_view_shape_pose` map."""
+        return observation_loglik(obs, self.gait_table @ qg, self.sigma)
 
-    def shape_loglik(self, obs: Appearance, q: np.ndarray, gait: np.ndarray,
-                     weights: np.ndarray) -> np.ndarray:
-        """Eq. 13 for shape weight samples (n, S), given a :meth:`given_view_pose` map and gait."""
-        qs = np.tensordot(q, gait, axes=(1, 0))  # (r_s, r_d)
+    def shape_loglik(self, obs: Appearance, qs: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """Eq. 13 for shape weight samples (n, S), given a :meth:`fix_view_pose` map."""
         return observation_loglik(obs, self.shape_coef(weights) @ qs, self.sigma)
 
-    def geometry(self, n_views: int = 12, n_phases: int = 8) -> CropGeometry:
+    def geometry(self) -> CropGeometry:
+        """How training framed a person (:meth:`measure_geometry`), measured once per model."""
+        if self.model not in _GEOMETRY:
+            _GEOMETRY[self.model] = self.measure_geometry()
+        return _GEOMETRY[self.model]
+
+    def measure_geometry(self, n_views: int = 12, n_phases: int = 8) -> CropGeometry:
         """How training framed a person, read off the model's own appearances.
 
         Positive signed distance is the silhouette; measured at the mean

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 TAU = 2 * np.pi
@@ -58,14 +60,32 @@ def mode_estimate(angles: np.ndarray, centre: float, window: float,
 
 
 def periodic_lookup(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-    """Multilinear interpolation in a table periodic in every axis; coords in cells (any real)."""
+    """Multilinear interpolation in a table periodic in every axis; coords in cells (any real).
+
+    A 1-D or 2-D table (the gait and the pose-view tables, looked up many times a frame) is
+    read through its flat index, corners added in a fixed order.
+    """
+    coords = tuple(np.asarray(c, dtype=float) for c in coords)
+    if table.ndim != len(coords):
+        raise ValueError(f"a {table.ndim}-D table needs {table.ndim} coordinates, not {len(coords)}")
+    floors = [np.floor(c) for c in coords]
+    if table.ndim == 1:
+        n = table.shape[0]
+        i = floors[0].astype(np.int64) % n
+        f = coords[0] - floors[0]
+        return (1.0 - f) * table[i] + f * table[(i + 1) % n]
+    if table.ndim == 2:
+        n0, n1 = table.shape
+        flat = table.ravel()
+        i0, i1 = floors[0].astype(np.int64) % n0, floors[1].astype(np.int64) % n1
+        f0, f1 = coords[0] - floors[0], coords[1] - floors[1]
+        j0, j1 = ((i0 + 1) % n0) * n1, (i1 + 1) % n1
+        i0 = i0 * n1
+        return ((1.0 - f0) * (1.0 - f1) * flat[i0 + i1] + f0 * (1.0 - f1) * flat[j0 + i1]
+                + (1.0 - f0) * f1 * flat[i0 + j1] + f0 * f1 * flat[j0 + j1])
     out = 0.0
-    idx0, frac = [], []
-    for axis, c in enumerate(coords):
-        c = np.asarray(c, dtype=float)
-        f = np.floor(c)
-        idx0.append(f.astype(np.int64) % table.shape[axis])
-        frac.append(c - f)
+    idx0 = [f.astype(np.int64) % n for f, n in zip(floors, table.shape)]
+    frac = [c - f for c, f in zip(coords, floors)]
     for corner in range(1 << len(coords)):
         w = 1.0
         index = []
@@ -77,9 +97,31 @@ def periodic_lookup(table: np.ndarray, *coords: np.ndarray) -> np.ndarray:
     return out
 
 
+WRAP_IMAGES_BELOW = np.pi / 6
+"""Spreads (rad) below which the wrapped normal keeps only the two images nearest to x: the
+third adds less than exp(-4 pi^2 / spread^2) < 1e-60 of the density where it is largest."""
+
+
 def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
                           delta: np.ndarray | float) -> np.ndarray:
-    """log of the wrapped normal density of x around mu with spread delta (three images)."""
+    """log of the wrapped normal density of x around mu with spread delta (three images; the
+    two nearest where every spread is below :data:`WRAP_IMAGES_BELOW`)."""
+    if np.ndim(x) == np.ndim(mu) == np.ndim(delta) == 0 and delta < WRAP_IMAGES_BELOW:
+        return _wrapped_normal_logpdf_scalar(float(x), float(mu), float(delta))
     d = angle_diff(x, mu)
+    norm = np.log(np.sqrt(TAU) * delta)
+    if np.max(delta) < WRAP_IMAGES_BELOW:
+        near = -0.5 * (d / delta) ** 2
+        second = -0.5 * ((np.abs(d) - TAU) / delta) ** 2  # never above ``near``: |d| <= pi
+        return near + np.log1p(np.exp(second - near)) - norm
     terms = [-0.5 * ((d + k * TAU) / delta) ** 2 for k in (-1, 0, 1)]
-    return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - np.log(np.sqrt(TAU) * delta)
+    return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - norm
+
+
+def _wrapped_normal_logpdf_scalar(x: float, mu: float, delta: float) -> float:
+    """:func:`wrapped_normal_logpdf` of one angle with a spread below :data:`WRAP_IMAGES_BELOW`,
+    in plain floats (Algorithm 2's chain calls it once a move)."""
+    d = (x - mu + math.pi) % TAU - math.pi
+    near = -0.5 * (d / delta) ** 2
+    second = -0.5 * ((abs(d) - TAU) / delta) ** 2
+    return near + math.log1p(math.exp(second - near)) - math.log(math.sqrt(TAU) * delta)

@@ -13,6 +13,7 @@ gait grid, and :meth:`bridge` on a frame without one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -61,7 +62,13 @@ class GaitStrategy(Protocol):
         """A frame without an observation."""
 
 
-def _lookup(table: np.ndarray, nu: np.ndarray) -> np.ndarray:
+def _lookup(table: np.ndarray, nu: np.ndarray | float) -> np.ndarray | float:
+    """The gait table at gait angles ``nu`` (linear interpolation; one angle in plain floats)."""
+    if np.ndim(nu) == 0:
+        c = float(nu) * len(table) / TAU
+        i = math.floor(c)
+        f = c - i
+        return (1.0 - f) * float(table[i % len(table)]) + f * float(table[(i + 1) % len(table)])
     return periodic_lookup(table, np.asarray(nu) * len(table) / TAU)
 
 

@@ -27,7 +27,9 @@ from dualgait.track.opengait import OPENGAIT_FPS, opengait_sequences, read_pkl, 
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
-MIN_AREA_FRACTION = 0.002  # of the image: smaller foreground is noise, not a person
+MIN_AREA_PX = 150  # foreground pixels: less is noise, not a person
+MIN_HEIGHT_PX = 32  # a person's silhouette spans at least this many rows (a far walker in a
+# large frame is small, so neither bound is a share of the image)
 MIN_COMPONENT_SHARE = 0.6  # the person must hold this share of all foreground
 ASPECT_RANGE = (1.0, 9.0)  # bounding-box height / width of a walking person, long stride to side-on
 
@@ -69,12 +71,14 @@ def check_silhouette(mask: np.ndarray, precropped: bool = False) -> str | None:
     A ``precropped`` silhouette spans the image height by construction: it is never "cut off".
     """
     area = int(mask.sum())
-    if area < MIN_AREA_FRACTION * mask.size:
+    if area < MIN_AREA_PX:
         return "no person (foreground too small)"
     person, share = largest_component(mask)
     if share < MIN_COMPONENT_SHARE:
         return f"broken silhouette (largest part holds {share:.0%} of the foreground)"
     rows, cols = np.flatnonzero(person.any(axis=1)), np.flatnonzero(person.any(axis=0))
+    if rows[-1] - rows[0] + 1 < MIN_HEIGHT_PX:
+        return f"no person (silhouette {rows[-1] - rows[0] + 1} px tall, under {MIN_HEIGHT_PX})"
     aspect = (rows[-1] - rows[0] + 1) / (cols[-1] - cols[0] + 1)
     if not ASPECT_RANGE[0] <= aspect <= ASPECT_RANGE[1]:
         return f"broken silhouette (height/width {aspect:.2f} is not a walking person)"

@@ -65,10 +65,19 @@ class TrackerSettings:
     """Half-width (rad) of the window of the random-walk gait's estimate."""
     min_contact_gap: float = 1e-3
     """Floor of 1 - P_seg where the gait prior opens at the contact poses."""
+    mirror_hypotheses: bool = True
+    """Without a calibrated view, keep the first frame's best view and its silhouette mirror
+    (180 deg - view, half a cycle on) as two particle groups, each resampled on its own with its
+    own evidence, until the evidence decides (an extension of Algorithm 1)."""
+    mirror_decide_nats: float = 12.0
+    """The log evidence ratio between the groups at which the weaker one is dropped..."""
+    mirror_min_s: float = 1.0
+    """...but not before this much of the walk (s) has been seen."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
         positive = ("sigma", "gait_prior", "view_prior_deg", "slowest_cycle_s", "init_shape_logit",
+                    "mirror_decide_nats", "mirror_min_s",
                     "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
                     "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap")
         for name in positive:

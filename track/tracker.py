@@ -13,6 +13,7 @@ Table II differ in how the gait is estimated (:mod:`track.gait`):
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,15 @@ from dualgait.track.sjd import GaitModes, SJDSettings
 ALGORITHMS = ("alg1", "alg2", "alg3", "alg4")
 ONLINE_ALGORITHMS = ("alg1", "alg3")
 MIN_PARTICLES = 10
+
+
+def _mirror_meta(trace: PassTrace) -> dict | None:
+    """The silhouette-mirror hypotheses in the result: the posterior of the one not reported, per
+    frame and at the end, and the frame the evidence decided at (None: kept to the end)."""
+    if trace.mirror_prob is None or not np.isfinite(trace.mirror_prob).any():
+        return None
+    return {"posterior": float(trace.mirror_prob[-1]), "decided_frame": trace.mirror_decided,
+            "per_frame": [round(float(p), 6) for p in trace.mirror_prob]}
 
 
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
@@ -151,7 +161,14 @@ class GaitTracker:
         if not isinstance(observation, Observation):
             observation = from_arrays(observation, DEFAULT_FPS if fps is None else fps)
         app = AppearanceModel(self.model, self.settings.sigma)
-        frames = prepare_frames(app, observation, camera, rng, self.hip_filter)
+        with ThreadPoolExecutor(1, thread_name_prefix="dualgait-frames") as pool:  # beside the filter
+            trace, frames = self._track(app, observation, camera, rng, pool)
+        self.trace_ = trace
+        return self._result(observation, trace, frames)
+
+    def _track(self, app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
+               rng: np.random.Generator, pool: Executor) -> tuple[PassTrace, PreparedFrames]:
+        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, pool)
         ctx = self._context(app, observation.fps, rng)
         if self.algorithm in ("alg1", "alg2"):
             trace = self._run(ctx, frames, self._gait("walk", app), "alg1")
@@ -165,15 +182,14 @@ class GaitTracker:
             self.modes_ = gait.modes
             if self.algorithm == "alg4":
                 trace = self._run(ctx, frames, self._gait("sjd", app, gait.modes.learned()), "alg4")
-        self.trace_ = trace
-        return self._result(observation, trace, frames)
+        return trace, frames
 
     def _run(self, ctx: FilterContext, frames: PreparedFrames, gait: GaitStrategy, label: str) -> PassTrace:
         from tqdm import tqdm
 
         fpass = FilterPass(ctx, gait)
         for t in tqdm(range(frames.n_frames), desc=f"track {label}", unit="frame", disable=not self.progress):
-            fpass.step(frames.appearances[t], frames.view_prior_at(t))
+            fpass.step(frames.appearance(t), frames.view_prior_at(t))
         return fpass.finish()
 
     def _result(self, observation: Observation, trace: PassTrace, frames: PreparedFrames) -> TrackResult:
@@ -191,7 +207,8 @@ class GaitTracker:
                 "flags": {str(k): v for k, v in sorted(flags.items())}, "input": observation.source,
                 "stature_m": hip_track.stature if hip_track is not None else None,
                 "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
-                if self.algorithm in ("alg3", "alg4") else None}
+                if self.algorithm in ("alg3", "alg4") else None,
+                "mirror": _mirror_meta(trace)}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
