@@ -33,6 +33,7 @@ class TrackSettings:
     fps: float | None = None
     subtractor: str = "mog2"
     init: tuple[float, float] | None = None  # phase and view, degrees
+    focal: float | None = None  # pixels, of the fitted camera without a calibration (default: assumed)
 
     def check(self) -> None:
         if self.particles < 10:
@@ -79,6 +80,10 @@ def track_input(job: TrackJob) -> dict:
     t0 = time.perf_counter()
     result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
+    if camera is None:
+        from dualgait.track.placement import place_results
+
+        place_results([result], s.focal)
     result.meta.update({"model": str(Path(job.model).resolve()), "seed": s.seed,
                         "camera": str(Path(camera_path).resolve()) if camera_path else None,
                         "seconds": round(secs, 3)})

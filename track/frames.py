@@ -41,6 +41,7 @@ class PreparedFrames:
     view_prior: np.ndarray | None = None  # (F,) deg, with a calibrated camera
     hip_track: HipTrack | None = None
     camera: CameraTrack | None = None
+    hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
 
     @property
     def n_frames(self) -> int:
@@ -82,7 +83,7 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
     appearances = [appearance_of(app, m, c, h) if ok else None
                    for m, c, h, ok in zip(masks, centres, heights, valid)]
-    return PreparedFrames(appearances, valid, view_prior, hip_track, camera)
+    return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio)
 
 
 class FramePreparer:

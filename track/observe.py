@@ -32,12 +32,45 @@ MIN_COMPONENT_SHARE = 0.6  # the person must hold this share of all foreground
 ASPECT_RANGE = (1.0, 9.0)  # bounding-box height / width of a walking person, long stride to side-on
 
 
+@dataclass(frozen=True, eq=False)
+class ImageSource:
+    """Where each silhouette lies in the source footage: the file, its frames and the offsets.
+
+    ``path`` is a video or a folder of images (``kind`` ``"video"`` or
+    ``"images"``) of ``size`` (width, height) pixels as decoded (OpenCV applies
+    a video's ``rotation_deg`` metadata); silhouette ``f`` is source frame
+    ``frames[f]``, and its pixel (0, 0) is source pixel ``offsets[f]`` (x, y).
+    """
+
+    path: str
+    kind: str
+    size: tuple[int, int]
+    frames: np.ndarray  # (F,) int
+    offsets: np.ndarray  # (F, 2) pixels
+    rotation_deg: int = 0
+
+    def record(self) -> dict:
+        """The JSON-able description stored in a result's meta."""
+        return {"path": str(Path(self.path).resolve()), "kind": self.kind, "size": list(self.size),
+                "rotation_deg": int(self.rotation_deg)}
+
+
+def video_rotation_deg(path: str | os.PathLike) -> int:
+    """The rotation a video's metadata asks for (0, 90, 180, 270; OpenCV applies it when decoding)."""
+    capture = cv2.VideoCapture(str(path))
+    try:
+        return int(round(capture.get(cv2.CAP_PROP_ORIENTATION_META) or 0)) % 360
+    finally:
+        capture.release()
+
+
 @dataclass(eq=False)
 class Observation:
     """Per-frame silhouettes (F, H, W) and the frames not to trust, with why.
 
     ``precropped``: each frame is already cropped to the person and scaled to
     the image height (the image position and size of the walker are gone).
+    ``origin``: where the silhouettes lie in the source footage, when known.
     """
 
     masks: np.ndarray
@@ -45,6 +78,7 @@ class Observation:
     flags: dict[int, str] = field(default_factory=dict)
     source: str | None = None
     precropped: bool = False
+    origin: ImageSource | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -146,7 +180,11 @@ def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
                                      f"{shape[1]}x{shape[0]}")
         masks.append(img > 127)
     stack = np.stack(masks)
-    return _checked(stack, fps, str(root), flags, height_normalized(stack))
+    obs = _checked(stack, fps, str(root), flags, height_normalized(stack))
+    if not obs.precropped:
+        obs.origin = ImageSource(str(root), "images", (shape[1], shape[0]), np.arange(len(stack)),
+                                 np.zeros((len(stack), 2)))
+    return obs
 
 
 def from_opengait(path: str | os.PathLike, fps: float = OPENGAIT_FPS) -> Observation:
@@ -195,7 +233,10 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
     for i in range(len(masks), max(announced, len(masks))):
         masks.append(np.zeros_like(masks[0]))
         flags[i] = "missing (the video is truncated here)"
-    return _checked(np.stack(masks), float(rate), str(path), flags)
+    obs = _checked(np.stack(masks), float(rate), str(path), flags)
+    obs.origin = ImageSource(str(path), "video", masks[0].shape[::-1], np.arange(len(masks)),
+                             np.zeros((len(masks), 2)), video_rotation_deg(path))
+    return obs
 
 
 def sequence_input(path: str | os.PathLike) -> Path:

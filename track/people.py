@@ -37,7 +37,7 @@ from dualgait.track.association import (
     colour_histogram,
 )
 from dualgait.track.background import BackgroundModel, BackgroundSettings, prepass, shrink, video_frames
-from dualgait.track.observe import Observation, check_silhouette
+from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
 
 HIST_SIZE = int(np.prod(HIST_BINS))
 
@@ -190,7 +190,8 @@ class People:
         The window's size is fixed (the person's largest usable box with a
         margin); each silhouette is placed with its feet at the same spot,
         so the uncalibrated tracker crops it by its extent as usual. Flagged
-        frames are empty and carry the reason.
+        frames are empty and carry the reason; ``origin`` says where each
+        window lies in the video.
         """
         p = self.person(person_id)
         ok = p.usable
@@ -199,20 +200,23 @@ class People:
                                                                             0.8 * ref[:, 3].max()) * 1.4)) + 8
         masks = np.zeros((len(p.frames), wh, ww), dtype=bool)
         flags: dict[int, str] = {}
-        for i, (box, crop) in enumerate(zip(p.boxes, p.masks)):
+        sizes = np.maximum(1, np.round(p.boxes[:, 2:])).astype(int)
+        corners = np.column_stack([ww // 2 - sizes[:, 0] // 2, wh - 4 - sizes[:, 1]])
+        for i, crop in enumerate(p.masks):
             if p.flags[i] or crop is None:
                 flags[i] = "; ".join(p.flags[i]) or "no silhouette"
                 continue
-            bw, bh = max(1, round(box[2])), max(1, round(box[3]))
-            full = cv2.resize(crop.unpack().astype(np.uint8) * 255, (bw, bh),
+            (bw, bh), (x0, y0) = sizes[i], corners[i]
+            full = cv2.resize(crop.unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
                               interpolation=cv2.INTER_LINEAR) > 127
-            x0, y0 = ww // 2 - bw // 2, wh - 4 - bh
             sy, sx = max(0, -y0), max(0, -x0)
             ey, ex = min(bh, wh - y0), min(bw, ww - x0)
             masks[i, y0 + sy:y0 + ey, x0 + sx:x0 + ex] = full[sy:ey, sx:ex]
             if (why := check_silhouette(masks[i])) is not None:
                 flags[i] = why
-        return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})")
+        origin = ImageSource(self.source, "video", tuple(self.size), p.frames.copy(),
+                             p.boxes[:, :2] - corners, video_rotation_deg(self.source))
+        return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})", origin=origin)
 
     def to_json(self) -> dict:
         return {"video": self.source, "fps": self.fps, "size": list(self.size),

@@ -12,8 +12,17 @@ A result folder holds
   and ``heading`` (F,) radians about +Y, 0 = +Z; ``joints_world`` (F, 15, 3));
   these three are NaN without a calibrated camera. With one, ``K``, ``R``,
   ``t`` per frame (OpenCV convention, world to camera) and ``image_size``
-  (width, height). ``meta`` is a JSON string (format, version, algorithm,
-  settings, names, flagged frames and why);
+  (width, height). Where the footage is known (a video or an image folder):
+  ``image_frames`` (F,) its frame of each result frame, ``image_offset`` (F, 2)
+  where silhouette pixel (0, 0) lies in it, and the person there:
+  ``image_box`` (F, 4) x0 y0 x1 y1, ``image_hip`` (F, 2), ``image_height``
+  (F,) pixels, NaN where not measured; meta ``source`` names the footage
+  (``relative`` to the result folder, tried first, and ``path``). Without a
+  calibration a fitted camera then places the estimate on the person
+  (:mod:`track.placement`): ``fit_K``, ``fit_R``, ``fit_t`` (one static
+  camera), ``fit_hip3d``, ``fit_heading``, ``fit_joints_world`` (the walk on its
+  ground), described by meta ``placement``. ``meta`` is a JSON string (format,
+  version, algorithm, settings, names, flagged frames and why);
 - ``estimated.bvh``: the motion on the reference skeleton (Y up, file units of
   the training motions), which Blender's BVH importer reads;
 - ``silhouettes/NNNNN.png``: the observed silhouettes, one per frame;
@@ -35,6 +44,7 @@ from dualgait.render.io import atomic_dir, atomic_imwrite, atomic_savez, atomic_
 from dualgait.render.motion.bvh import Skeleton, write_bvh
 from dualgait.render.motion.kinematics import motion_from_rotations
 from dualgait.render.motion.rotations import axis_rotation
+from dualgait.track.placement import FIT_ARRAYS, IMAGE_ARRAYS
 
 if TYPE_CHECKING:
     from dualgait.track.algorithm1 import PassTrace
@@ -78,6 +88,8 @@ class TrackResult:
     camera: dict[str, np.ndarray] | None = None  # K, R, t, image_size when calibrated
     masks: np.ndarray | None = field(default=None, repr=False)  # (F, H, W) the observed silhouettes
     trace: "PassTrace | None" = field(default=None, repr=False)  # the final pass, for the SJD plot
+    image: dict[str, np.ndarray] | None = None  # image_* arrays: the person in the footage
+    placement: dict[str, np.ndarray] | None = None  # fit_* arrays: the fitted camera's placement
 
     @property
     def n_frames(self) -> int:
@@ -99,7 +111,7 @@ class TrackResult:
         from dualgait.track.plots import write_track_plots
 
         with atomic_dir(folder) as tmp:
-            save_result(self, tmp, self.masks)
+            save_result(self, tmp, self.masks, final=folder)
             if plots:
                 write_track_plots(self, tmp / "plots", self.trace)
         return Path(folder)
@@ -118,16 +130,22 @@ class TrackResult:
         return rot
 
 
-def save_result(result: TrackResult, out: str | os.PathLike, masks: np.ndarray | None = None) -> Path:
-    """Write the result folder (arrays, BVH, CSV and, given ``masks`` (F, H, W), silhouettes)."""
+def save_result(result: TrackResult, out: str | os.PathLike, masks: np.ndarray | None = None, *,
+                final: str | os.PathLike | None = None) -> Path:
+    """Write the result folder (arrays, BVH, CSV and, given ``masks`` (F, H, W), silhouettes);
+    the footage's relative path is taken from ``final`` (where the folder ends up; default ``out``)."""
     out = Path(out)
     sk = result.skeleton
     meta = {"format": RESULT_FORMAT, "version": RESULT_VERSION, "dualgait": package_version(),
             "fps": result.fps, "frames": result.n_frames, "calibrated": result.calibrated,
             "unit_m": result.unit_m, "joint_names": list(result.joint_names),
             "skeleton_joints": list(sk.names), **result.meta}
+    if isinstance(meta.get("source"), dict):
+        where = Path(final if final is not None else out).resolve()
+        meta["source"] = {**meta["source"], "relative": Path(os.path.relpath(meta["source"]["path"],
+                                                                              where)).as_posix()}
     arrays = {name: getattr(result, name) for name in _ARRAYS}
-    camera = result.camera or {}
+    camera = {**(result.camera or {}), **(result.image or {}), **(result.placement or {})}
     if masks is not None:
         sil = out / "silhouettes"
         sil.mkdir(parents=True, exist_ok=True)
@@ -174,7 +192,8 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
     if not path.is_file():
         raise DualgaitInputError(folder, "not a dualgait result folder (no result.npz)")
     arrays = load_npz(path, ("meta", "fps", "joint_names", "offsets", "parents", "channels") + _ARRAYS,
-                      optional=("K", "R", "t", "image_size", "joints_world"), max_bytes=2 << 30,
+                      optional=("K", "R", "t", "image_size", "joints_world") + IMAGE_ARRAYS + FIT_ARRAYS,
+                      max_bytes=2 << 30,
                       what="a dualgait result")
     try:
         meta = json.loads(str(arrays["meta"]))
@@ -207,9 +226,11 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
         if arrays["fps"].dtype.kind not in "iuf" or not (0 < fps <= 10_000 and 0 < unit <= 1e3):
             raise DualgaitInputError(path, "corrupted result: fps not within (0, 10000] or unit_m "
                                      "not within (0, 1000]")
+        image = {k: arrays[k] for k in IMAGE_ARRAYS} if all(k in arrays for k in IMAGE_ARRAYS) else None
+        placement = {k: arrays[k] for k in FIT_ARRAYS} if all(k in arrays for k in FIT_ARRAYS) else None
         return TrackResult(fps, **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
                            unit_m=unit, joint_names=tuple(str(x) for x in meta["joint_names"]),
-                           meta=meta, camera=camera)
+                           meta=meta, camera=camera, image=image, placement=placement)
     except DualgaitInputError:
         raise
     except KeyError as err:
@@ -228,6 +249,13 @@ def _check_result_arrays(path: Path, a: dict[str, np.ndarray], n: int) -> None:
             "heading": (n,), "offsets": (j, 3), "channels": (j,), "fps": ()}
     for key, shape in want.items():
         if n < 1 or j < 1 or s < 1 or a[key].shape != shape:
+            raise DualgaitInputError(path, f"corrupted result: {key} has shape {a[key].shape}, "
+                                     f"expected {shape} for {n} frames")
+    optional = {"image_frames": (n,), "image_offset": (n, 2), "image_box": (n, 4), "image_hip": (n, 2),
+                "image_height": (n,), "fit_K": (3, 3), "fit_R": (3, 3), "fit_t": (3,), "fit_hip3d": (n, 3),
+                "fit_heading": (n,), "fit_joints_world": (n, 15, 3)}
+    for key, shape in optional.items():
+        if key in a and a[key].shape != shape:
             raise DualgaitInputError(path, f"corrupted result: {key} has shape {a[key].shape}, "
                                      f"expected {shape} for {n} frames")
     if "K" in a and (a["K"].shape not in ((n, 3, 3), (1, 3, 3), (3, 3))):

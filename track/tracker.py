@@ -27,6 +27,7 @@ from dualgait.track.frames import FramePreparer, PreparedFrames, prepare_frames
 from dualgait.track.gait import FixedGait, GaitStrategy, RandomWalkGait, SegmentalGait
 from dualgait.track.globalmotion import CameraTrack
 from dualgait.track.observe import Observation, from_arrays
+from dualgait.track.placement import image_measures
 from dualgait.track.result import TrackResult
 from dualgait.track.settings import DEFAULT_FPS, DEFAULT_PARTICLES, HipFilterSettings, TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
@@ -194,11 +195,15 @@ class GaitTracker:
                 if self.algorithm in ("alg3", "alg4") else None}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
+        image = None
+        if observation.origin is not None and frames.hip_ratio is not None:
+            image = image_measures(observation.masks, frames.valid, observation.origin, frames.hip_ratio)
+            meta.update(source=observation.origin.record(), hip_ratio=frames.hip_ratio)
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
                            trace.shape, trace.shape_std, trace.gait, trace.gait_std, frames.valid, rotations,
                            joints, hip3d, heading, model.space.skeleton, model.space.unit_m,
                            CANONICAL_JOINTS, meta, camera.as_arrays() if camera is not None else None,
-                           masks=observation.masks, trace=trace)
+                           masks=observation.masks, trace=trace, image=image)
 
     # -- online --------------------------------------------------------------------------------------
     def start(self, *, fps: float = DEFAULT_FPS, camera: CameraTrack | None = None,

@@ -41,6 +41,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "the global motion and ERR-II (default: uncalibrated, even for a sequence folder; "
                    "a batch: every input)")
     p.add_argument("--fps", type=v.fps, default=None, help="frame rate (default: the video's, or 30)")
+    p.add_argument("--focal", type=v.positive_float, default=None, metavar="PX",
+                   help="without --camera: the focal length (pixels) of the camera fitted to put the "
+                   "estimate on the person (default: assumed, a phone's 26 mm-equivalent lens)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
                    "without --camera a video's people are found as by `dualgait people`)")
@@ -72,6 +75,7 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
     from dualgait.render.errors import DualgaitInputError
     from dualgait.render.io import atomic_write_text
     from dualgait.track.people import find_people, select_people
+    from dualgait.track.placement import place_results
 
     out = Path(args.out)
     people = find_people(args.input[0], fps=args.fps, progress=not args.quiet)
@@ -86,9 +90,9 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
         import json
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "people.json", json.dumps(people.to_json(), indent=1) + "\n")
+    tracked = []
     for person in chosen:
         obs = people.observation(person.id)
-        where = out / f"person_{person.id}" if args.all_people else out
         if obs.valid.sum() < 2:
             print(f"person {person.id}: fewer than 2 usable frames, not tracked")
             continue
@@ -101,6 +105,10 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
                             "seconds": round(secs, 3), "video": str(Path(args.input[0]).resolve()),
                             "person": person.id, "first_frame": record["first_frame"],
                             "image_motion": record["image_motion"]})
+        tracked.append((person, obs, result, record, secs))
+    place_results([r for _, _, r, _, _ in tracked], args.focal, people.ground)  # one camera, one ground
+    for person, obs, result, record, secs in tracked:
+        where = out / f"person_{person.id}" if args.all_people else out
         result.save(where)
         reasons: dict[str, int] = {}
         for why in obs.flags.values():
@@ -116,7 +124,7 @@ def settings_of(args: argparse.Namespace):
     from dualgait.batch import TrackSettings
 
     return TrackSettings(args.algorithm, args.particles, args.seed, args.camera, args.fps,
-                         args.subtractor, tuple(args.init) if args.init else None)
+                         args.subtractor, tuple(args.init) if args.init else None, args.focal)
 
 
 def run_track(args: argparse.Namespace) -> int:
