@@ -15,11 +15,16 @@ import bpy
 import numpy as np
 
 from .animation import Keyer
+from .axes import to_blender
 from .errors import AddonInputError
 from .results import Result
 
 ESTIMATE_RGB = (0.1, 0.85, 0.2)  # as the paper's Fig. 12: estimate green, truth red
 PALETTE = {"estimate": "THEME03", "truth": "THEME01"}
+# the people of a multi-person result, in turn: green first, then colours apart from it and red
+PEOPLE_RGB = ((0.1, 0.85, 0.2), (0.1, 0.45, 1.0), (1.0, 0.75, 0.05), (0.85, 0.2, 0.95), (0.05, 0.85, 0.9),
+              (1.0, 0.45, 0.1))
+PEOPLE_PALETTE = ("THEME03", "THEME04", "THEME09", "THEME06", "THEME08", "THEME02")
 NOT_EVALUATED = -1.0
 ANKLE_HEIGHT_M = 0.08  # where an in-place (uncalibrated) walker's lowest ankle is put
 GROUP = "Dual Gait"
@@ -49,13 +54,18 @@ def import_bvh_armature(context, path, scale: float, name: str, use_fps_scale: b
     return arm
 
 
-def style_armature(arm, role: str) -> None:
-    """Bone colours per role (estimate green, truth red); drawn in front of meshes."""
+def style_armature(arm, role: str, palette: str | None = None) -> None:
+    """Bone colours per role (estimate green, truth red) or ``palette``; drawn in front of meshes."""
     arm.show_in_front = True
     arm["dg_role"] = role
     for bone in arm.data.bones:
         if hasattr(bone, "color"):  # Blender 4.0+
-            bone.color.palette = PALETTE.get(role, "DEFAULT")
+            bone.color.palette = palette or PALETTE.get(role, "DEFAULT")
+
+
+def person_colour(k: int) -> tuple[tuple[float, float, float], str]:
+    """The stick colour and bone palette of the ``k``-th person of a result (0: the estimate's green)."""
+    return PEOPLE_RGB[k % len(PEOPLE_RGB)], PEOPLE_PALETTE[k % len(PEOPLE_PALETTE)]
 
 
 def latent_series(result: Result) -> list[tuple[str, np.ndarray, dict]]:
@@ -117,12 +127,31 @@ def foot_lift(result: Result) -> float:
     return float(ANKLE_HEIGHT_M - np.nanmin(ankles))
 
 
-def import_estimate(context, result: Result, canonical: dict[str, str]):
-    """The estimate armature with its action, latent properties and canonical bone map."""
+def place_armature(arm, result: Result) -> None:
+    """Key the in-place armature's object transform so it walks where the fitted camera sees its
+    person: turned by ``fit_heading`` about the vertical, at ``fit_hip3d`` on the ground."""
+    hip = result.arrays["fit_hip3d"]
+    frames = np.arange(1, result.n_frames + 1, dtype=float)
+    location = to_blender(hip * [1.0, 0.0, 1.0]) + [0.0, 0.0, float(hip[0, 1] - result.root_position_m[1])]
+    arm.rotation_mode = "XYZ"
+    keyer = Keyer(arm)
+    keyer.key("location", frames, location, group="Object Transforms")
+    keyer.key("rotation_euler", frames, np.column_stack([np.zeros((len(frames), 2)),
+                                                          result.arrays["fit_heading"]]),
+              group="Object Transforms")
+
+
+def import_estimate(context, result: Result, canonical: dict[str, str], person: int = 0):
+    """The estimate armature with its action, latent properties and canonical bone map; placed on
+    its person through a fitted camera, in the ``person``-th colour, when the result has one."""
     arm = import_bvh_armature(context, result.bvh, result.unit_m, f"{result.name} estimate")
-    if not result.calibrated:
+    if result.placed:
+        place_armature(arm, result)
+    elif not result.calibrated:
         arm.location.z = foot_lift(result)
-    style_armature(arm, "estimate")
+    style_armature(arm, "estimate", person_colour(person)[1])
     arm["dg_canonical"] = json.dumps(canonical)
+    if result.person is not None:
+        arm["dg_person"] = result.person
     add_latents(arm, result)
     return arm

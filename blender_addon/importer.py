@@ -8,7 +8,7 @@ from . import estimate, observation, sticks, truth
 from .cleanup import Transaction
 from .errors import AddonInputError, reported
 from .layouts import detect
-from .results import read_result
+from .results import read_results
 
 OBSERVATION_MODES = ("NONE", "BACKGROUND", "PLANE", "BOTH")
 
@@ -23,7 +23,8 @@ def set_scene_time(scene, fps: float, n_frames: int) -> None:
 
 def load(context, filepath, *, truth_path: str = "", observation_mode: str = "BACKGROUND",
          add_sticks: bool = True, report=print) -> set[str]:
-    """Import the result at ``filepath`` (its folder or ``result.npz``); ``{'FINISHED'}`` or
+    """Import the result at ``filepath`` (its folder or ``result.npz``; a ``--all-people`` folder
+    or its ``people.json``: one armature per person, through one camera); ``{'FINISHED'}`` or
     ``{'CANCELLED'}`` after an error report, leaving the scene as it was."""
     return reported(report, lambda: "imported " + ", ".join(
         o.name for o in _load(context, filepath, truth_path, observation_mode, add_sticks, report)))
@@ -32,26 +33,48 @@ def load(context, filepath, *, truth_path: str = "", observation_mode: str = "BA
 def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
     if mode not in OBSERVATION_MODES:
         raise AddonInputError(None, f"observation must be one of {', '.join(OBSERVATION_MODES)}")
-    result = read_result(filepath)  # everything is checked before anything is built
-    _, canonical = detect(result.header.names, result.bvh)
+    results = read_results(filepath)  # everything is checked before anything is built
+    result = results[0]  # the camera, the footage and the scene's time are the first person's
+    canonical = [detect(r.header.names, r.bvh)[1] for r in results]
+    if truth_path and len(results) > 1:
+        raise AddonInputError(truth_path, "a ground truth goes with one result, not several people")
     checked_truth = truth.check_truth(truth_path) if truth_path else None
-    if mode != "NONE" and not result.silhouettes:
+    footage = result.placed and result.has_image and result.footage is not None
+    if result.placed and result.footage is None:
+        report({"WARNING"}, f"{result.folder}: its footage ({(result.meta.get('source') or {}).get('path')}) "
+               "is not found beside the result or where it was tracked")
+    if footage and int(result.meta["source"].get("rotation_deg", 0)):
+        report({"WARNING"}, f"{result.footage}: the video asks to be turned "
+               f"{result.meta['source']['rotation_deg']} deg; Blender may show it unturned")
+    if mode != "NONE" and not result.silhouettes and not footage:
         report({"WARNING"}, f"{result.folder}: no silhouettes to show")
-    if mode in ("PLANE", "BOTH") and not result.calibrated:
+    if mode in ("PLANE", "BOTH") and not (result.calibrated or footage):
         report({"WARNING"}, "uncalibrated result: the silhouettes are the camera's background only")
     scene = context.scene
-    made = []
+    made, estimates = [], []
     with Transaction(context):
         if context.object is not None and context.object.mode != "OBJECT":
             bpy.ops.object.mode_set(mode="OBJECT")
         set_scene_time(scene, result.fps, result.n_frames)
-        est = estimate.import_estimate(context, result, canonical)
-        made.append(est)
-        if add_sticks:
-            made.append(sticks.add_sticks(est, estimate.ESTIMATE_RGB))
-        cam = observation.add_camera(context, result, est, f"{result.name} camera")
+        for k, (r, bones) in enumerate(zip(results, canonical)):
+            est = estimate.import_estimate(context, r, bones, k)
+            estimates.append(est)
+            made.append(est)
+            if add_sticks:
+                made.append(sticks.add_sticks(est, estimate.person_colour(k)[0]))
+        est = estimates[0]
+        scene_name = result.folder.parent.name if len(results) > 1 else result.name
+        cam = observation.add_camera(context, result, est, f"{scene_name} camera")
         made.append(cam)
-        if mode != "NONE" and result.silhouettes:
+        if footage:
+            if mode in ("BACKGROUND", "BOTH"):
+                observation.add_footage_background(cam, result)
+            if mode in ("PLANE", "BOTH"):
+                for r in results:
+                    if r.silhouettes:
+                        image = observation.silhouette_image(r, f"{r.name} silhouettes")
+                        made.append(observation.add_overlay(context, r, cam, image, f"{r.name} silhouettes"))
+        elif mode != "NONE" and result.silhouettes:
             image = observation.silhouette_image(result, f"{result.name} silhouettes")
             if mode in ("BACKGROUND", "BOTH") or not result.calibrated:
                 observation.add_background(cam, image, result.n_frames)
@@ -71,7 +94,8 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
             settings.truth = true
         for ob in context.view_layer.objects:
             ob.select_set(False)
-        est.select_set(True)
+        for ob in estimates:
+            ob.select_set(True)
         context.view_layer.objects.active = est
         scene.frame_set(1)
     return made

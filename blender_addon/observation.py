@@ -6,8 +6,12 @@ With a calibrated result the camera is the recorded one, frame by frame
 one image-sequence data-block, shown as the camera's background image
 (viewport only) and/or on a plane that fills the camera's view beyond the
 walker (rendered too), so scrubbing compares the estimate with the image.
-An uncalibrated result gets a camera that circles the walker at the
-estimated view angle; its silhouettes are only the camera's background.
+An uncalibrated result of known footage gets its fitted static camera, the
+footage (a movie clip, or the image folder as a sequence) as the camera's
+background, frame for frame, and its silhouettes on a plane where they lie in
+the footage; an older uncalibrated result gets a camera that circles the
+walker at the estimated view angle, its silhouettes only the camera's
+background.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from .axes import SENSOR_WIDTH_MM, blender_cameras, continuous_quaternions, look
 from .results import Result
 from .sticks import emission_material
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")  # as the tracker reads
 VIRTUAL_DISTANCE_M = 5.0
 VIRTUAL_HEIGHT_M = 1.2
 PLANE_BEYOND_M = 2.5  # the silhouette plane is this far beyond the walker's farthest hip depth
@@ -48,11 +53,15 @@ def add_camera(context, result: Result, estimate, name: str):
     scene = context.scene
     n = result.n_frames
     width, height = _image_size(result)
-    if result.calibrated:
+    if result.calibrated or result.placed:
         a = result.arrays
-        cams = blender_cameras(a["K"], a["R"], a["t"], (width, height))
+        K, R, t = (a[k] for k in (("K", "R", "t") if result.calibrated else ("fit_K", "fit_R", "fit_t")))
+        if not result.calibrated:  # one static camera
+            K, R, t = (np.repeat(a[None], n, axis=0) for a in (K, R, t))
+            width, height = (int(v) for v in result.meta["source"]["size"])
+        cams = blender_cameras(K, R, t, (width, height))
         matrices, lens, shift = cams.matrix_world, cams.lens, np.column_stack([cams.shift_x, cams.shift_y])
-        hips = to_blender(a["hip3d"])
+        hips = to_blender(a["hip3d"] if result.calibrated else a["fit_hip3d"])
     else:
         view = np.radians(result.arrays["view_deg"])
         hips = to_blender(result.world_joints()[:, 0]) + np.array(estimate.location)
@@ -109,6 +118,56 @@ def silhouette_image(result: Result, name: str):
     return img
 
 
+def add_footage_background(camera, result: Result) -> None:
+    """The footage behind the camera view, frame for frame: result frame ``f`` (Blender frame
+    ``f + 1``) shows footage frame ``image_frames[f]`` (consecutive frames)."""
+    data = camera.data
+    data.show_background_images = True
+    bg = data.background_images.new()
+    first = int(result.arrays["image_frames"][0])
+    if result.footage_kind == "video":
+        clip = bpy.data.movieclips.load(str(result.footage), check_existing=True)
+        clip.frame_start = 1  # Blender frame s shows video frame s - frame_start + frame_offset
+        clip.frame_offset = first
+        bg.source = "MOVIE_CLIP"
+        bg.clip = clip
+        bg.clip_user.use_render_undistorted = False
+    else:
+        files = sorted(f for f in result.footage.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        img = bpy.data.images.load(str(files[first]), check_existing=False)
+        img.source = "SEQUENCE"
+        bg.image = img
+        _sequence_user(bg.image_user, result.n_frames)
+        bg.image_user.frame_offset = first - 1 + _first_number(files)
+    bg.alpha = 1.0
+    bg.display_depth = "BACK"
+    bg.frame_method = "STRETCH"
+    camera["dg_footage"] = str(result.footage)
+
+
+def _first_number(files: list) -> int:
+    """The frame number Blender reads from the first file's name (its last digits)."""
+    digits = "".join(c if c.isdigit() else " " for c in files[0].stem).split()
+    return int(digits[-1]) if digits else 0
+
+
+def add_overlay(context, result: Result, camera, image, name: str):
+    """The silhouettes on a plane in the camera's view where they lie in the footage: the plane
+    spans one silhouette image at its ``image_offset``, keyed per frame."""
+    distance = float(camera["dg_plane_distance"])
+    K = result.arrays["fit_K"]
+    at_origin = K.copy()
+    at_origin[:2, 2] = 0.0  # the plane's corners about the silhouette image's pixel (0, 0)
+    plane = _textured_plane(context, result, camera, image, name,
+                            plane_corners(at_origin, (int(image.size[0]), int(image.size[1])), distance))
+    offset = result.arrays["image_offset"] - K[:2, 2]
+    location = np.column_stack([offset[:, 0] * distance / K[0, 0], -offset[:, 1] * distance / K[1, 1],
+                                np.zeros(len(offset))])
+    Keyer(plane, name=name).key("location", np.arange(1, result.n_frames + 1, dtype=float), location,
+                                group="Object Transforms")
+    return plane
+
+
 def add_background(camera, image, n_frames: int, alpha: float = 0.6) -> None:
     """The silhouettes as the camera's background image (seen in the camera view)."""
     data = camera.data
@@ -135,6 +194,11 @@ def add_plane(context, result: Result, camera, image, name: str):
     distance = float(camera["dg_plane_distance"])
     size = tuple(camera["dg_image_size"])
     corners = plane_corners(result.arrays["K"][0], size, distance)
+    return _textured_plane(context, result, camera, image, name, corners)
+
+
+def _textured_plane(context, result: Result, camera, image, name: str, corners: np.ndarray):
+    """A quad with ``corners`` (4, 3) in camera space, showing the silhouette sequence ``image``."""
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata([tuple(c) for c in corners], [], [(0, 1, 2, 3)])
     uv = mesh.uv_layers.new(name="UVMap")

@@ -13,9 +13,10 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from .errors import AddonInputError, atomic_path, reported
 
 OBSERVATION_ITEMS = (
-    ("BACKGROUND", "Camera Background", "The silhouettes as the camera's background image"),
+    ("BACKGROUND", "Camera Background", "The footage (video or images) as the camera's background, "
+     "or without footage the silhouettes"),
     ("PLANE", "Image Plane", "The silhouettes on a plane beyond the walker, filling the camera's "
-     "view (rendered too)"),
+     "view or, over footage, where they lie in it (rendered too)"),
     ("BOTH", "Both", "Camera background and image plane"),
     ("NONE", "None", "No silhouettes"),
 )
@@ -42,7 +43,7 @@ class DUALGAIT_OT_import_result(bpy.types.Operator, ImportHelper):
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".npz"
-    filter_glob: StringProperty(default="result.npz;*.npz", options={"HIDDEN"})
+    filter_glob: StringProperty(default="result.npz;*.npz;people.json", options={"HIDDEN"})
     truth_path: StringProperty(name="Ground Truth", subtype="FILE_PATH",
                                description="Optional truth.npz (from render sequence) or BVH file")
     observation: EnumProperty(name="Silhouettes", items=OBSERVATION_ITEMS, default="BACKGROUND")

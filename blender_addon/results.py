@@ -3,8 +3,13 @@
 The result folder is the contract written by ``track.result.save_result``:
 ``result.npz`` (latent variables, kinematics, camera), ``estimated.bvh``,
 ``silhouettes/NNNNN.png`` and, after evaluation, ``evaluation.json``. Result
-frame ``f`` (0-based) is Blender frame ``f + 1``. Plain Python and numpy: no
-``bpy`` here, so everything is checked before a data-block is made.
+frame ``f`` (0-based) is Blender frame ``f + 1``. An uncalibrated result of
+known footage also records the footage (meta ``source``: a video or an image
+folder, found relative to the result folder first), where each silhouette lies
+in it (``image_*``) and a fitted camera placing the estimate on the person
+(``fit_*``); ``dualgait track --all-people`` writes a folder of such results,
+``person_ID/``, beside ``people.json``. Plain Python and numpy: no ``bpy``
+here, so everything is checked before a data-block is made.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ RESULT_VERSION = 1
 PER_FRAME = ("phase", "phase_std", "view_deg", "view_std", "gait_angle", "gait_std", "valid",
              "shape_weights", "rotations", "joints", "hip3d", "heading")
 EVALUATION_SERIES = ("err1_mm", "err2_mm", "view_err_deg")
+IMAGE_ARRAYS = ("image_frames", "image_offset", "image_box", "image_hip", "image_height")
+FIT_ARRAYS = ("fit_K", "fit_R", "fit_t", "fit_hip3d", "fit_heading", "fit_joints_world")
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
@@ -46,6 +53,7 @@ class Result:
     header: "BvhHeader | None" = None  # of estimated.bvh, read once by read_result
     evaluation: dict[str, np.ndarray] = field(default_factory=dict)
     silhouettes: list[Path] = field(default_factory=list)
+    footage: Path | None = None  # the source video or image folder, where it was found
 
     @property
     def name(self) -> str:
@@ -73,6 +81,25 @@ class Result:
         return "K" in self.arrays
 
     @property
+    def placed(self) -> bool:
+        """Uncalibrated, with a static camera fitted to put the estimate on its person."""
+        return not self.calibrated and all(k in self.arrays for k in FIT_ARRAYS)
+
+    @property
+    def has_image(self) -> bool:
+        """Whether the result says where each silhouette lies in its footage."""
+        return all(k in self.arrays for k in IMAGE_ARRAYS)
+
+    @property
+    def footage_kind(self) -> str:
+        return str((self.meta.get("source") or {}).get("kind", ""))
+
+    @property
+    def person(self) -> int | None:
+        person = self.meta.get("person")
+        return int(person) if isinstance(person, int) else None
+
+    @property
     def shape_names(self) -> list[str]:
         n = self.arrays["shape_weights"].shape[1]
         names = list(self.meta.get("shape_names") or [])
@@ -91,6 +118,8 @@ class Result:
         """Canonical joints (F, 15, 3), Y up, metres, where ``estimated.bvh`` puts them."""
         if self.calibrated:
             return self.arrays["joints_world"]
+        if self.placed:
+            return self.arrays["fit_joints_world"]
         return self.arrays["joints"] + self.root_position_m
 
 
@@ -129,11 +158,46 @@ def read_result(path: str | os.PathLike) -> Result:
         raise AddonInputError(npz, "a camera K without R, t, image_size and joints_world")
     if not (folder / "estimated.bvh").is_file():
         raise AddonInputError(folder, "the result has no estimated.bvh")
+    for group in (IMAGE_ARRAYS, FIT_ARRAYS):
+        present = [k for k in group if k in arrays]
+        if present and len(present) < len(group):
+            raise AddonInputError(npz, f"corrupted result: {', '.join(present)} without "
+                                  f"{', '.join(k for k in group if k not in arrays)}")
+        wrong = [k for k in present if k not in ("fit_K", "fit_R", "fit_t") and len(arrays[k]) != n]
+        if wrong:
+            raise AddonInputError(npz, f"{n} frames, but {', '.join(wrong)} disagrees")
+    result.footage = find_footage(folder, meta.get("source"))
     result.header = read_bvh_header(result.bvh)
     result.evaluation = read_evaluation(folder / "evaluation.json", n)
     sil = folder / "silhouettes"
     result.silhouettes = sorted(sil.glob("[0-9]*.png")) if sil.is_dir() else []
     return result
+
+
+def find_footage(folder: Path, source) -> Path | None:
+    """The footage a result names: relative to its folder first (a moved folder with its video
+    beside it), else where it was tracked; None when neither exists."""
+    if not isinstance(source, dict):
+        return None
+    tries = [folder / str(source["relative"])] if source.get("relative") else []
+    tries += [Path(str(source["path"]))] if source.get("path") else []
+    return next((p.resolve() for p in tries if p.exists()), None)
+
+
+def read_results(path: str | os.PathLike) -> list[Result]:
+    """One result, or every ``person_ID`` result of a ``--all-people`` folder (its folder or
+    ``people.json``), in id order."""
+    path = Path(path)
+    folder = path.parent if path.name in ("people.json", "result.npz") else path
+    if path.name != "result.npz" and not (folder / "result.npz").is_file() and \
+            (folder / "people.json").is_file():
+        people = sorted((p for p in folder.glob("person_*") if (p / "result.npz").is_file()),
+                        key=lambda p: int(p.name.removeprefix("person_")) if
+                        p.name.removeprefix("person_").isdigit() else 1 << 30)
+        if not people:
+            raise AddonInputError(folder, "people.json but no person_ID/result.npz beside it")
+        return [read_result(p) for p in people]
+    return [read_result(path)]
 
 
 def read_evaluation(path: Path, n_frames: int) -> dict[str, np.ndarray]:
