@@ -31,8 +31,10 @@ def _kept(owner, names: tuple[str, ...]):
             setattr(owner, n, v)
 
 
-def render_png(scene, path: str | os.PathLike, engine: str = "BLENDER_WORKBENCH") -> Path:
-    """Render ``scene``'s current frame through its camera to ``path`` (PNG, RGB)."""
+def render_png(scene, path: str | os.PathLike, engine: str = "BLENDER_WORKBENCH", *,
+               transparent: bool = False) -> Path:
+    """Render ``scene``'s current frame through its camera to ``path`` (PNG, RGB; RGBA on a
+    ``transparent`` film, to lay over the footage)."""
     if engine not in ENGINES:
         raise AddonInputError(None, f"engine must be one of {', '.join(ENGINES)}")
     if scene.camera is None:
@@ -47,8 +49,8 @@ def render_png(scene, path: str | os.PathLike, engine: str = "BLENDER_WORKBENCH"
                 _kept(scene.display.shading, ("light", "color_type", "background_type",
                                               "background_color")):
             r.engine = engine
-            r.filepath, r.use_file_extension, r.film_transparent = str(tmp), False, False
-            img.file_format, img.color_mode, img.color_depth = "PNG", "RGB", "8"
+            r.filepath, r.use_file_extension, r.film_transparent = str(tmp), False, transparent
+            img.file_format, img.color_mode, img.color_depth = "PNG", "RGBA" if transparent else "RGB", "8"
             scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
             if engine == "BLENDER_WORKBENCH":
                 s = scene.display.shading

@@ -12,6 +12,7 @@ camera, the estimate over the silhouette, to a PNG. Both need ``bpy``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import os
 import shutil
@@ -20,11 +21,14 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from dualgait.render.errors import DualgaitInputError
 
 ADDON_MODULE = "dualgait.blender_addon"
 TOOL = "scripts/addons_core/bl_pkg/cli/blender_ext.py"
 TAGS = "scripts/modules/_bpy_internal/extensions/tags.py"
+SILHOUETTE_RGB = (90, 160, 255)  # the silhouettes over the footage, light blue ...
+SILHOUETTE_ALPHA = 0.45  # ... and this opaque
 
 
 def addon_dir() -> Path:
@@ -49,8 +53,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q = asub.add_parser("preview", help="a PNG of the estimate over the silhouette, through the camera",
                         description="Import a result folder into an empty Blender scene with the "
                         "add-on and render one frame through the recorded camera: the estimate "
-                        "(green) over the observed silhouette, and the truth (red) if given.")
-    q.add_argument("result", metavar="RESULT", help="a result folder (from dualgait track)")
+                        "(green) over the observed silhouette, and the truth (red) if given. A "
+                        "result of known footage (a tracked video) is drawn over its footage frame "
+                        "through the fitted camera, every person of a --all-people folder in their "
+                        "colour.")
+    q.add_argument("result", metavar="RESULT", help="a result folder (from dualgait track), or a "
+                   "--all-people folder")
     q.add_argument("--out", required=True, metavar="FILE.png")
     q.add_argument("--frame", type=v.int_in(0, 10_000_000), default=None,
                    help="result frame, 0-based as silhouettes/NNNNN.png (default: the middle one)")
@@ -58,6 +66,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="ground truth to overlay: truth.npz (render sequence) or a BVH file")
     q.add_argument("--engine", choices=("auto", "workbench", "cycles"), default="auto",
                    help="Blender render engine (default: Workbench where OpenGL works, else Cycles)")
+    q.add_argument("--silhouettes", action="store_true",
+                   help="over a result's footage, lay its silhouettes on it too")
     q.set_defaults(run=run_preview)
 
 
@@ -147,31 +157,140 @@ def _operator(call, **kwargs) -> None:
         raise DualgaitInputError(None, str(err).removeprefix("Error: ").strip()) from None
 
 
+@contextlib.contextmanager
+def quiet_native():
+    """Silence what Blender's C code prints on fd 1 and fd 2 (render progress, EGL probes): the
+    command's own line is its only output; errors still come as Python exceptions."""
+    from dualgait.render.backends.blender import quiet_stdout
+
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        fd = None
+    with quiet_stdout():
+        if fd is None:
+            yield
+            return
+        sys.stderr.flush()
+        saved = os.dup(fd)
+        try:
+            with open(os.devnull, "wb") as null:
+                os.dup2(null.fileno(), fd)
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, fd)
+            os.close(saved)
+
+
+def footage_frame(result, frame: int) -> np.ndarray:
+    """Footage frame of result frame ``frame`` (BGR), read as the tracker read it."""
+    import cv2
+
+    index = int(result.arrays["image_frames"][frame])
+    if result.footage_kind == "video":
+        capture = cv2.VideoCapture(str(result.footage))
+        try:
+            capture.set(cv2.CAP_PROP_POS_FRAMES, index)
+            ok, image = capture.read()
+        finally:
+            capture.release()
+    else:
+        from dualgait.track.observe import IMAGE_SUFFIXES
+
+        files = sorted(f for f in result.footage.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        image = cv2.imread(str(files[index]), cv2.IMREAD_COLOR) if index < len(files) else None
+        ok = image is not None
+    if not ok:
+        raise DualgaitInputError(result.footage, f"cannot read its frame {index}")
+    return image
+
+
+def overlay_silhouette(image: np.ndarray, result, frame: int, rgb=SILHOUETTE_RGB,
+                       alpha: float = SILHOUETTE_ALPHA) -> np.ndarray:
+    """``image`` with result frame ``frame``'s silhouette laid where it lies in the footage."""
+    import cv2
+
+    path = result.folder / "silhouettes" / f"{frame:05d}.png"
+    mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if mask is None:
+        return image
+    x, y = np.round(result.arrays["image_offset"][frame]).astype(int)
+    h, w = image.shape[:2]
+    sy, sx = max(0, -y), max(0, -x)
+    ey, ex = min(mask.shape[0], h - y), min(mask.shape[1], w - x)
+    if ey <= sy or ex <= sx:
+        return image
+    region = image[y + sy:y + ey, x + sx:x + ex]
+    on = mask[sy:ey, sx:ex] > 127
+    region[on] = (1 - alpha) * region[on] + alpha * np.array(rgb[::-1], float)
+    return image
+
+
+def composite(footage: np.ndarray, rgba: np.ndarray) -> np.ndarray:
+    """A transparent render (RGBA, as cv2 reads it: BGRA) laid over the footage frame (BGR)."""
+    if rgba.shape[:2] != footage.shape[:2]:
+        raise RuntimeError(f"the render is {rgba.shape[1]}x{rgba.shape[0]}, the footage "
+                           f"{footage.shape[1]}x{footage.shape[0]}")
+    a = rgba[..., 3:4].astype(float) / 255.0
+    return np.round(footage * (1 - a) + rgba[..., :3] * a).astype(np.uint8)
+
+
 def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int | None = None,
-                   truth: str | os.PathLike | None = None, engine: str = "auto") -> tuple[Path, int]:
-    """Render result frame ``frame`` (default the middle one) to the PNG ``out``; (out, frame)."""
+                   truth: str | os.PathLike | None = None, engine: str = "auto",
+                   silhouettes: bool = False) -> tuple[Path, int, bool]:
+    """Render result frame ``frame`` (default the middle one) to the PNG ``out``: over the footage
+    (and its silhouettes if asked) when the result has it, else over the silhouette plane;
+    (out, frame, over the footage)."""
     _require_bpy()
     import bpy
-    from dualgait.render.backends.blender import choose_engine, quiet_stdout
+    from dualgait.render.backends.blender import choose_engine
 
-    engine_id = choose_engine(None if engine == "auto" else engine)
-    with quiet_stdout():
+    with quiet_native():
+        engine_id = choose_engine(None if engine == "auto" else engine)
         bpy.ops.wm.read_factory_settings(use_empty=True)
         enable_addon()
+        from dualgait.blender_addon.errors import AddonInputError
+        from dualgait.blender_addon.preview import render_png
+        from dualgait.blender_addon.results import read_results
+
+        try:
+            results = read_results(result)
+        except AddonInputError as err:
+            raise DualgaitInputError(None, str(err)) from None
+        first = results[0]
+        over_footage = first.placed and first.has_image and first.footage is not None
         _operator(bpy.ops.import_anim.dualgait_result, filepath=os.fspath(result),
-                  truth_path=os.fspath(truth) if truth else "", observation="PLANE", sticks=True)
+                  truth_path=os.fspath(truth) if truth else "",
+                  observation="NONE" if over_footage else "PLANE", sticks=True)
         scene = bpy.context.scene
         n = scene.frame_end - scene.frame_start + 1
         frame = n // 2 if frame is None else frame
         if not 0 <= frame < n:
             raise DualgaitInputError(None, f"--frame must be within 0..{n - 1}, not {frame}")
         scene.frame_set(scene.frame_start + frame)
-        _operator(bpy.ops.dualgait.render_preview, filepath=os.path.abspath(out), engine=engine_id)
-    return Path(out), frame
+        if not over_footage:
+            _operator(bpy.ops.dualgait.render_preview, filepath=os.path.abspath(out), engine=engine_id)
+            return Path(out), frame, False
+        import cv2
+        from dualgait.render.io import atomic_imwrite
+
+        image = footage_frame(first, frame)
+        if silhouettes:
+            for r in results:
+                image = overlay_silhouette(image, r, frame)
+        with tempfile.TemporaryDirectory(prefix="dualgait-preview-") as tmp:
+            render_png(scene, Path(tmp) / "render.png", engine_id, transparent=True)
+            rgba = cv2.imread(str(Path(tmp) / "render.png"), cv2.IMREAD_UNCHANGED)
+        atomic_imwrite(out, composite(image, rgba))
+    return Path(out), frame, True
 
 
 def run_preview(args: argparse.Namespace) -> int:
-    out, frame = render_preview(args.result, args.out, args.frame, args.truth, args.engine)
-    print(f"{out}: frame {frame} of {args.result}, estimate (green) over the silhouette"
+    out, frame, over_footage = render_preview(args.result, args.out, args.frame, args.truth, args.engine,
+                                              args.silhouettes)
+    under = ("the footage" + (" and its silhouettes" if args.silhouettes else "")) if over_footage \
+        else "the silhouette"
+    print(f"{out}: frame {frame} of {args.result}, estimate (green) over {under}"
           + (", truth (red)" if args.truth else ""))
     return 0
