@@ -6,6 +6,7 @@ import base64
 import html
 from pathlib import Path
 
+import numpy as np
 from dualgait.model.lowerbound import format_table
 from dualgait.render.io import atomic_write_text
 
@@ -109,3 +110,104 @@ def write_reports(out: Path, stages: dict, reports: dict, bound: dict, info: dic
     atomic_write_text(out / "report.md", md)
     atomic_write_text(out / "report.html", _html(md, out))
     return out / "report.md", out / "report.html"
+
+
+# -- a real-video track's report: the estimate over the footage ------------------------------------
+
+PERSON_BGR = ((51, 217, 26), (255, 115, 26), (13, 191, 255), (242, 51, 217), (230, 217, 13), (26, 115, 255))
+
+
+def project_fitted(result) -> np.ndarray:
+    """The placed estimate's joints (F, 15, 2) in footage pixels, through the fitted camera."""
+    p = result.placement
+    cam = result.placement["fit_joints_world"] @ p["fit_R"].T + p["fit_t"]
+    return cam[..., :2] / cam[..., 2:] * np.diag(p["fit_K"])[:2] + p["fit_K"][:2, 2]
+
+
+def _footage_frames(result, indices: np.ndarray) -> list[np.ndarray | None]:
+    """Footage frames (BGR) at the footage indices ``indices``; None where unreadable."""
+    import cv2
+    from dualgait.track.observe import IMAGE_SUFFIXES
+
+    source = result.meta["source"]
+    if source["kind"] == "video":
+        capture = cv2.VideoCapture(source["path"])
+        out = []
+        try:
+            for i in indices:
+                capture.set(cv2.CAP_PROP_POS_FRAMES, int(i))
+                ok, image = capture.read()
+                out.append(image if ok else None)
+        finally:
+            capture.release()
+        return out
+    files = sorted(f for f in Path(source["path"]).iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+    return [cv2.imread(str(files[i]), cv2.IMREAD_COLOR) if i < len(files) else None for i in indices]
+
+
+def footage_strip(result, colour: tuple[int, int, int] = PERSON_BGR[0], n_tiles: int = 6,
+                  tile_height: int = 240) -> np.ndarray:
+    """Frames of the footage cropped about the person, the placed estimate drawn on each (BGR)."""
+    import cv2
+    from dualgait.render.motion.skeletons import CANONICAL_PARENT_INDEX
+
+    frames = np.unique(np.linspace(0, result.n_frames - 1, n_tiles).round().astype(int))
+    uv = project_fitted(result)
+    images = _footage_frames(result, result.image["image_frames"][frames])
+    heights = result.image["image_height"]
+    size = float(np.nanmedian(heights)) * 1.5
+    tiles = []
+    for f, image in zip(frames, images):
+        if image is None:
+            continue
+        image = image.copy()
+        points = np.round(uv[f]).astype(int)
+        for j, parent in enumerate(CANONICAL_PARENT_INDEX):
+            if parent >= 0:
+                cv2.line(image, tuple(points[parent]), tuple(points[j]), colour, max(2, int(size / 100)),
+                         cv2.LINE_AA)
+        centre = uv[f, 0]
+        x0, y0 = (np.clip(centre - size / 2, 0, None)).astype(int)
+        crop = image[y0:y0 + int(size), x0:x0 + int(size * 0.75)]
+        if crop.size == 0:
+            continue
+        tile = cv2.resize(crop, (max(1, round(crop.shape[1] * tile_height / crop.shape[0])), tile_height))
+        cv2.putText(tile, f"frame {int(result.image['image_frames'][f])}", (6, 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(tile)
+    if not tiles:
+        return np.zeros((tile_height, tile_height, 3), np.uint8)
+    return np.hstack(tiles)
+
+
+def write_track_report(out: Path, results: list) -> Path:
+    """``report.html`` in ``out`` for a real-video track: per person a strip of footage frames with
+    the estimate drawn over them through the fitted camera (self-contained, images inline)."""
+    import cv2
+
+    out = Path(out)
+    placed = [r for r in results if r.placement is not None and r.image is not None]
+    body = ["<h1>dualgait track</h1>"]
+    if placed:
+        source, cam = placed[0].meta["source"], placed[0].meta["placement"]
+        body.append(f"<p>Footage {html.escape(source['path'])} ({source['size'][0]}x{source['size'][1]}); "
+                    f"a {cam['model']} camera fitted to it: focal {cam['focal_px']:.0f} px ({cam['focal']}), "
+                    f"{cam['camera_height_m']:.2f} m above the ground, looking down {cam['pitch_deg']:.1f} "
+                    "deg.</p>")
+    for k, r in enumerate(placed):
+        who = f"person {r.meta['person']}" if r.meta.get("person") is not None else "the walker"
+        frames = r.image["image_frames"]
+        ok, png = cv2.imencode(".png", footage_strip(r, PERSON_BGR[k % len(PERSON_BGR)]))
+        data = base64.b64encode(png.tobytes()).decode("ascii")
+        body.append(f"<h2>{html.escape(who)}</h2><p>footage frames {int(frames[0])}-{int(frames[-1])}, "
+                    f"{int(r.valid.sum())} of {r.n_frames} used</p>"
+                    f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(who)}: the estimate '
+                    "over the footage\"><figcaption>The estimate over the footage, through the fitted "
+                    "camera</figcaption></figure>")
+    if not placed:
+        body.append("<p>No footage to show: the results were not placed on it.</p>")
+    style = "body{font-family:sans-serif;max-width:75em;margin:2em auto}img{max-width:100%}"
+    atomic_write_text(out / "report.html", "<!DOCTYPE html><html><head><meta charset='utf-8'><title>dualgait "
+                      f"track</title><style>{style}</style></head><body>\n" + "\n".join(body) +
+                      "\n</body></html>\n")
+    return out / "report.html"

@@ -117,6 +117,10 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
         bridged = f"; bridged: {bridged}" if bridged else ""
         print(f"{where}: person {person.id}, video frames {record['first_frame']}-{record['last_frame']} "
               f"({int(result.valid.sum())} of {result.n_frames} used{bridged}) in {secs:.1f} s")
+    if tracked:
+        from dualgait.report import write_track_report
+
+        print(f"{write_track_report(out, [r for _, _, r, _, _ in tracked])}: the estimate over the footage")
     return 0
 
 
