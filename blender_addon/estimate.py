@@ -34,11 +34,13 @@ def _uids(collection) -> set[int]:
     return {b.session_uid for b in collection}
 
 
-def import_bvh_armature(context, path, scale: float, name: str, use_fps_scale: bool = False):
-    """Blender's own BVH importer (Y up, -Z forward: ``(x, y, z) -> (x, -z, y)``); the new armature."""
+def import_bvh_armature(context, path, scale: float, name: str, use_fps_scale: bool = False,
+                        frame_start: int = 1):
+    """Blender's own BVH importer (Y up, -Z forward: ``(x, y, z) -> (x, -z, y)``); the new armature,
+    its first key at ``frame_start``."""
     before = _uids(bpy.data.objects)
     try:
-        status = bpy.ops.import_anim.bvh(filepath=str(path), global_scale=scale, frame_start=1,
+        status = bpy.ops.import_anim.bvh(filepath=str(path), global_scale=scale, frame_start=frame_start,
                                          use_fps_scale=use_fps_scale, update_scene_fps=False,
                                          update_scene_duration=False, rotate_mode="NATIVE",
                                          axis_forward="-Z", axis_up="Y")
@@ -98,9 +100,10 @@ def latent_series(result: Result) -> list[tuple[str, np.ndarray, dict]]:
     return out
 
 
-def add_latents(arm, result: Result) -> None:
-    """Key every latent series on ``arm`` (into its BVH action) and store the result's facts."""
-    frames = np.arange(1, result.n_frames + 1, dtype=float)
+def add_latents(arm, result: Result, start: int = 0) -> None:
+    """Key every latent series on ``arm`` (into its BVH action; result frame ``f`` at Blender frame
+    ``f + 1 + start``) and store the result's facts."""
+    frames = np.arange(1, result.n_frames + 1, dtype=float) + start
     keyer = Keyer(arm)
     for name, values, ui in latent_series(result):
         arm[name] = float(values[0])
@@ -127,11 +130,11 @@ def foot_lift(result: Result) -> float:
     return float(ANKLE_HEIGHT_M - np.nanmin(ankles))
 
 
-def place_armature(arm, result: Result) -> None:
+def place_armature(arm, result: Result, start: int = 0) -> None:
     """Key the in-place armature's object transform so it walks where the fitted camera sees its
     person: turned by ``fit_heading`` about the vertical, at ``fit_hip3d`` on the ground."""
     hip = result.arrays["fit_hip3d"]
-    frames = np.arange(1, result.n_frames + 1, dtype=float)
+    frames = np.arange(1, result.n_frames + 1, dtype=float) + start
     location = to_blender(hip * [1.0, 0.0, 1.0]) + [0.0, 0.0, float(hip[0, 1] - result.root_position_m[1])]
     arm.rotation_mode = "XYZ"
     keyer = Keyer(arm)
@@ -141,17 +144,20 @@ def place_armature(arm, result: Result) -> None:
               group="Object Transforms")
 
 
-def import_estimate(context, result: Result, canonical: dict[str, str], person: int = 0):
+def import_estimate(context, result: Result, canonical: dict[str, str], person: int = 0, start: int = 0):
     """The estimate armature with its action, latent properties and canonical bone map; placed on
-    its person through a fitted camera, in the ``person``-th colour, when the result has one."""
-    arm = import_bvh_armature(context, result.bvh, result.unit_m, f"{result.name} estimate")
+    its person through a fitted camera when the result has one; in the ``person``-th colour,
+    result frame ``f`` at Blender frame ``f + 1 + start``."""
+    arm = import_bvh_armature(context, result.bvh, result.unit_m, f"{result.name} estimate",
+                              frame_start=1 + start)
     if result.placed:
-        place_armature(arm, result)
+        place_armature(arm, result, start)
     elif not result.calibrated:
         arm.location.z = foot_lift(result)
     style_armature(arm, "estimate", person_colour(person)[1])
     arm["dg_canonical"] = json.dumps(canonical)
     if result.person is not None:
         arm["dg_person"] = result.person
-    add_latents(arm, result)
+    add_latents(arm, result, start)
+    arm["dg_start"] = start
     return arm

@@ -40,6 +40,10 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
         raise AddonInputError(truth_path, "a ground truth goes with one result, not several people")
     checked_truth = truth.check_truth(truth_path) if truth_path else None
     footage = result.placed and result.has_image and result.footage is not None
+    # the people of one video, each at their own frames: Blender frame 1 is the earliest one's first
+    firsts = [int(r.arrays["image_frames"][0]) if r.has_image else 0 for r in results]
+    first = min(firsts)
+    starts = [f - first for f in firsts]
     if result.placed and result.footage is None:
         report({"WARNING"}, f"{result.folder}: its footage ({(result.meta.get('source') or {}).get('path')}) "
                "is not found beside the result or where it was tracked")
@@ -55,9 +59,9 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
     with Transaction(context):
         if context.object is not None and context.object.mode != "OBJECT":
             bpy.ops.object.mode_set(mode="OBJECT")
-        set_scene_time(scene, result.fps, result.n_frames)
-        for k, (r, bones) in enumerate(zip(results, canonical)):
-            est = estimate.import_estimate(context, r, bones, k)
+        set_scene_time(scene, result.fps, max(s + r.n_frames for s, r in zip(starts, results)))
+        for k, (r, bones, start) in enumerate(zip(results, canonical, starts)):
+            est = estimate.import_estimate(context, r, bones, k, start)
             estimates.append(est)
             made.append(est)
             if add_sticks:
@@ -68,12 +72,13 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
         made.append(cam)
         if footage:
             if mode in ("BACKGROUND", "BOTH"):
-                observation.add_footage_background(cam, result)
+                observation.add_footage_background(cam, result, first)
             if mode in ("PLANE", "BOTH"):
-                for r in results:
+                for r, start in zip(results, starts):
                     if r.silhouettes:
                         image = observation.silhouette_image(r, f"{r.name} silhouettes")
-                        made.append(observation.add_overlay(context, r, cam, image, f"{r.name} silhouettes"))
+                        made.append(observation.add_overlay(context, r, cam, image, f"{r.name} silhouettes",
+                                                            start))
         elif mode != "NONE" and result.silhouettes:
             image = observation.silhouette_image(result, f"{result.name} silhouettes")
             if mode in ("BACKGROUND", "BOTH") or not result.calibrated:

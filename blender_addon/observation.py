@@ -102,9 +102,9 @@ def add_camera(context, result: Result, estimate, name: str):
     return cam
 
 
-def _sequence_user(user, n_frames: int) -> None:
-    """Frame ``f + 1`` shows ``NNNNN.png`` number ``f``."""
-    user.frame_start = 1
+def _sequence_user(user, n_frames: int, start: int = 0) -> None:
+    """Frame ``f + 1 + start`` shows ``NNNNN.png`` number ``f``."""
+    user.frame_start = 1 + start
     user.frame_offset = -1
     user.frame_duration = n_frames
     user.use_auto_refresh = True
@@ -118,13 +118,12 @@ def silhouette_image(result: Result, name: str):
     return img
 
 
-def add_footage_background(camera, result: Result) -> None:
-    """The footage behind the camera view, frame for frame: result frame ``f`` (Blender frame
-    ``f + 1``) shows footage frame ``image_frames[f]`` (consecutive frames)."""
+def add_footage_background(camera, result: Result, first: int) -> None:
+    """The footage behind the camera view, frame for frame: Blender frame ``s`` shows footage frame
+    ``first + s - 1`` (a result's frames are consecutive footage frames)."""
     data = camera.data
     data.show_background_images = True
     bg = data.background_images.new()
-    first = int(result.arrays["image_frames"][0])
     if result.footage_kind == "video":
         clip = bpy.data.movieclips.load(str(result.footage), check_existing=True)
         clip.frame_start = 1  # Blender frame s shows video frame s - frame_start + frame_offset
@@ -137,7 +136,7 @@ def add_footage_background(camera, result: Result) -> None:
         img = bpy.data.images.load(str(files[first]), check_existing=False)
         img.source = "SEQUENCE"
         bg.image = img
-        _sequence_user(bg.image_user, result.n_frames)
+        _sequence_user(bg.image_user, len(files))
         bg.image_user.frame_offset = first - 1 + _first_number(files)
     bg.alpha = 1.0
     bg.display_depth = "BACK"
@@ -151,20 +150,21 @@ def _first_number(files: list) -> int:
     return int(digits[-1]) if digits else 0
 
 
-def add_overlay(context, result: Result, camera, image, name: str):
+def add_overlay(context, result: Result, camera, image, name: str, start: int = 0):
     """The silhouettes on a plane in the camera's view where they lie in the footage: the plane
-    spans one silhouette image at its ``image_offset``, keyed per frame."""
+    spans one silhouette image at its ``image_offset``, keyed per frame (result frame ``f`` at
+    Blender frame ``f + 1 + start``)."""
     distance = float(camera["dg_plane_distance"])
     K = result.arrays["fit_K"]
     at_origin = K.copy()
     at_origin[:2, 2] = 0.0  # the plane's corners about the silhouette image's pixel (0, 0)
-    plane = _textured_plane(context, result, camera, image, name,
-                            plane_corners(at_origin, (int(image.size[0]), int(image.size[1])), distance))
+    corners = plane_corners(at_origin, (int(image.size[0]), int(image.size[1])), distance)
+    plane = _textured_plane(context, result, camera, image, name, corners, start)
     offset = result.arrays["image_offset"] - K[:2, 2]
     location = np.column_stack([offset[:, 0] * distance / K[0, 0], -offset[:, 1] * distance / K[1, 1],
                                 np.zeros(len(offset))])
-    Keyer(plane, name=name).key("location", np.arange(1, result.n_frames + 1, dtype=float), location,
-                                group="Object Transforms")
+    Keyer(plane, name=name).key("location", np.arange(1, result.n_frames + 1, dtype=float) + start,
+                                location, group="Object Transforms")
     return plane
 
 
@@ -197,7 +197,8 @@ def add_plane(context, result: Result, camera, image, name: str):
     return _textured_plane(context, result, camera, image, name, corners)
 
 
-def _textured_plane(context, result: Result, camera, image, name: str, corners: np.ndarray):
+def _textured_plane(context, result: Result, camera, image, name: str, corners: np.ndarray,
+                    start: int = 0):
     """A quad with ``corners`` (4, 3) in camera space, showing the silhouette sequence ``image``."""
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata([tuple(c) for c in corners], [], [(0, 1, 2, 3)])
@@ -208,7 +209,7 @@ def _textured_plane(context, result: Result, camera, image, name: str, corners: 
     tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
     tex.image = image
     tex.interpolation = "Closest"
-    _sequence_user(tex.image_user, result.n_frames)
+    _sequence_user(tex.image_user, result.n_frames, start)
     mat.node_tree.links.new(tex.outputs["Color"], emit.inputs["Color"])
     mat.node_tree.nodes.active = tex  # Workbench's texture colour shows the active image node
     mesh.materials.append(mat)

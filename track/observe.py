@@ -40,6 +40,9 @@ class ImageSource:
     ``"images"``) of ``size`` (width, height) pixels as decoded (OpenCV applies
     a video's ``rotation_deg`` metadata); silhouette ``f`` is source frame
     ``frames[f]``, and its pixel (0, 0) is source pixel ``offsets[f]`` (x, y).
+    ``boxes`` (F, 4) x0 y0 x1 y1, where known, is the person's box as a people
+    tracker followed it (predicted when occluded, the visible part when cut by
+    the image edge).
     """
 
     path: str
@@ -48,6 +51,7 @@ class ImageSource:
     frames: np.ndarray  # (F,) int
     offsets: np.ndarray  # (F, 2) pixels
     rotation_deg: int = 0
+    boxes: np.ndarray | None = None
 
     def record(self) -> dict:
         """The JSON-able description stored in a result's meta."""

@@ -215,7 +215,8 @@ class People:
             if (why := check_silhouette(masks[i])) is not None:
                 flags[i] = why
         origin = ImageSource(self.source, "video", tuple(self.size), p.frames.copy(),
-                             p.boxes[:, :2] - corners, video_rotation_deg(self.source))
+                             p.boxes[:, :2] - corners, video_rotation_deg(self.source),
+                             np.column_stack([p.boxes[:, :2], p.boxes[:, :2] + p.boxes[:, 2:]]))
         return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})", origin=origin)
 
     def to_json(self) -> dict:

@@ -43,13 +43,16 @@ class PlacementSettings:
     pitch_range_deg: tuple[float, float] = (-30.0, 80.0)  # searched, 0.25 deg apart
     horizon_sd_deg: float = 3.0  # how firmly the ground model's horizon sets the pitch
     depth_smoothing_s: float = 0.5  # a walker's depth changes smoothly
+    end_fit_s: float = 0.5  # before the first and after the last measured frame the walker keeps the
+    # velocity of this long a stretch of measured frames ...
+    box_inset: float = 0.25  # ... but keeps this share of the box width inside a people tracker's box
 
 
 def image_measures(masks: np.ndarray, valid: np.ndarray, origin: ImageSource,
                    hip_ratio: float) -> dict[str, np.ndarray]:
     """Per frame in source pixels: the box (x0, y0, x1, y1), the hip point (the tracker's crop centre:
-    the centroid column, ``hip_ratio`` of the box above its bottom) and the box height; NaN where the
-    frame is not used."""
+    the centroid column, ``hip_ratio`` of the box above its bottom) and the box height of the
+    silhouette; NaN where the frame is not used, but for the box the people tracker's where known."""
     n = len(masks)
     box, hip, height = np.full((n, 4), np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)
     for i in np.flatnonzero(valid):
@@ -60,8 +63,11 @@ def image_measures(masks: np.ndarray, valid: np.ndarray, origin: ImageSource,
         box[i] = [cols[0], rows[0], cols[-1] + 1, rows[-1] + 1]
         hip[i], height[i] = ext
     offset = np.asarray(origin.offsets, float)
+    box += np.tile(offset, 2)
+    if origin.boxes is not None:
+        box[np.isnan(height)] = origin.boxes[np.isnan(height)]
     return {"image_frames": np.asarray(origin.frames, np.int64), "image_offset": offset,
-            "image_box": box + np.tile(offset, 2), "image_hip": hip + offset, "image_height": height}
+            "image_box": box, "image_hip": hip + offset, "image_height": height}
 
 
 def hip_height_m(result: "TrackResult") -> float:
@@ -149,11 +155,35 @@ def fit_camera(results: Sequence["TrackResult"], size: tuple[int, int], focal: f
                         float(height[best]), float(np.degrees(pitch[best])))
 
 
-def _filled(values: np.ndarray) -> np.ndarray:
-    """NaN gaps of a per-frame series linearly bridged, the ends held."""
-    ok = np.isfinite(values)
+def _filled(values: np.ndarray, end_frames: int | None = None) -> np.ndarray:
+    """NaN gaps of a per-frame series linearly bridged; the ends held, or with ``end_frames``
+    continued along the line through that many measured frames at each end."""
+    ok = np.flatnonzero(np.isfinite(values))
     idx = np.arange(len(values))
-    return np.interp(idx, idx[ok], values[ok]) if ok.any() else values
+    if not len(ok):
+        return values
+    out = np.interp(idx, ok, values[ok])
+    if end_frames is not None and len(ok) >= 2:
+        k = max(2, end_frames)
+        for near, outside in ((ok[:k], idx < ok[0]), (ok[-k:], idx > ok[-1])):
+            slope, icpt = np.polyfit(near, values[near], 1)
+            out[outside] = slope * idx[outside] + icpt
+    return out
+
+
+def _onto_boxes(hip: np.ndarray, boxes: np.ndarray, camera: FittedCamera, inset: float) -> np.ndarray:
+    """Bridged hips (n, 3) moved sideways (along the camera's x axis, world -X: depth and image row
+    unchanged) into the columns of the people tracker's box of their frame (n, 4; NaN where none),
+    ``inset`` of its width from its sides: a person cut by the image edge keeps to what is seen."""
+    cam = hip @ camera.R.T + camera.t
+    u = cam[:, 0] / cam[:, 2] * camera.K[0, 0] + camera.K[0, 2]
+    known = np.isfinite(boxes).all(axis=1)
+    shift = np.zeros(len(hip))
+    margin = inset * (boxes[known, 2] - boxes[known, 0])
+    shift[known] = np.clip(u[known], boxes[known, 0] + margin, boxes[known, 2] - margin) - u[known]
+    out = hip.copy()
+    out[:, 0] -= shift * cam[:, 2] / camera.K[0, 0]  # camera x is world -X
+    return out
 
 
 def place(result: "TrackResult", camera: FittedCamera,
@@ -164,11 +194,17 @@ def place(result: "TrackResult", camera: FittedCamera,
     f, (cx, cy) = camera.K[0, 0], camera.K[:2, 2]
     z = _depths(result, f, float(result.meta["hip_ratio"]))
     sigma = max(settings.depth_smoothing_s * result.fps, 1.0)
+    measured = np.isfinite(z)
     z = gaussian_filter1d(_filled(z), sigma, mode="nearest")
-    u, v = (_filled(result.image["image_hip"][:, k]) for k in (0, 1))
+    u, v = (result.image["image_hip"][:, k] for k in (0, 1))
     cam = np.column_stack([(u - cx) * z / f, (v - cy) * z / f, z])
-    world = camera.centre + cam @ camera.R  # R^T p for each row
-    hip = np.column_stack([world[:, 0], np.full(len(z), hip_height_m(result)), world[:, 2]])
+    world = camera.centre + cam @ camera.R  # R^T p for each row; NaN where not measured
+    world[~measured] = np.nan
+    end = round(settings.end_fit_s * result.fps)
+    hip = np.column_stack([_filled(world[:, 0], end), np.full(len(z), hip_height_m(result)),
+                           _filled(world[:, 2], end)])
+    hip[~measured] = _onto_boxes(hip[~measured], result.image["image_box"][~measured], camera,
+                                 settings.box_inset)
     eye = camera.centre
     heading = np.unwrap(np.arctan2(eye[0] - hip[:, 0], eye[2] - hip[:, 2]) - np.radians(result.view_deg))
     result.placement = {"fit_K": camera.K, "fit_R": camera.R, "fit_t": camera.t, "fit_hip3d": hip,

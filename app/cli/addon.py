@@ -159,28 +159,25 @@ def _operator(call, **kwargs) -> None:
 
 @contextlib.contextmanager
 def quiet_native():
-    """Silence what Blender's C code prints on fd 1 and fd 2 (render progress, EGL probes): the
-    command's own line is its only output; errors still come as Python exceptions."""
-    from dualgait.render.backends.blender import quiet_stdout
-
+    """Silence what Blender prints, from C on file descriptors 1 and 2 (render progress, the EGL
+    probe's lines) and from Python: the command's own line is its only output; errors still come
+    as exceptions."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = [os.dup(fd) for fd in (1, 2)]
     try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):
-        fd = None
-    with quiet_stdout():
-        if fd is None:
-            yield
-            return
-        sys.stderr.flush()
-        saved = os.dup(fd)
-        try:
-            with open(os.devnull, "wb") as null:
+        with open(os.devnull, "wb") as null:
+            for fd in (1, 2):
                 os.dup2(null.fileno(), fd)
-            yield
-        finally:
-            sys.stderr.flush()
-            os.dup2(saved, fd)
-            os.close(saved)
+        with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink), \
+                contextlib.redirect_stderr(sink):
+            yield  # the importers' Python prints too, wherever sys.stdout points
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        for fd, old in zip((1, 2), saved):
+            os.dup2(old, fd)
+            os.close(old)
 
 
 def footage_frame(result, frame: int) -> np.ndarray:

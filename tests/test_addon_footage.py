@@ -1,0 +1,202 @@
+"""Real footage back in Blender: an uncalibrated video track over its video, every person as a rig."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from dualgait.cli import main
+
+TRACK = ["--particles", "30", "--algorithm", "alg1", "--quiet"]
+DILATE = 0.1  # of the person's pixel height: the silhouette grown by this, to hold the stick figure
+
+
+@pytest.fixture(scope="module")
+def demo1(tmp_path_factory, tracking_model, shared_data):
+    """demo1.mp4 (one walker, phone camera, no calibration) copied beside its result, tracked."""
+    root = tmp_path_factory.mktemp("demo1")
+    video = root / "footage" / "demo1.mp4"
+    video.parent.mkdir()
+    shutil.copy(shared_data / "real" / "video" / "demo1.mp4", video)
+    assert main(["track", str(tracking_model[1]), str(video), "--out", str(root / "footage" / "result"),
+                 *TRACK]) == 0
+    return root / "footage" / "result", video
+
+
+@pytest.fixture
+def blank(bpy):
+    from dualgait import blender_addon
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_addon.register()
+    return bpy
+
+
+def _arrays(result):
+    with np.load(result / "result.npz") as d:
+        return {k: d[k] for k in d.files}
+
+
+def _footage_masks(result, a):
+    """The silhouettes (F, H, W) where they lie in the footage, grown by DILATE of the person's height."""
+    width, height = json.loads(str(a["meta"]))["source"]["size"]
+    out = np.zeros((len(a["phase"]), height, width), bool)
+    grow = max(3, int(DILATE * np.nanmedian(a["image_height"]))) | 1
+    for f in range(len(out)):
+        m = cv2.imread(str(result / "silhouettes" / f"{f:05d}.png"), cv2.IMREAD_GRAYSCALE) > 127
+        x, y = np.round(a["image_offset"][f]).astype(int)
+        sy, sx = max(0, -y), max(0, -x)
+        ey, ex = min(m.shape[0], height - y), min(m.shape[1], width - x)
+        out[f, y + sy:y + ey, x + sx:x + ex] = m[sy:ey, sx:ex]
+        out[f] = cv2.dilate(out[f].astype(np.uint8), np.ones((grow, grow), np.uint8)) > 0
+    return out
+
+
+def _projected(bpy, armatures, frames):
+    """Per armature the canonical joints (T, 15, 2) in pixels through the scene camera, Blender frames."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from dualgait.blender_addon.layouts import CANONICAL_JOINTS
+    from dualgait.blender_addon.truth import joint_position
+    from mathutils import Vector
+
+    scene = bpy.context.scene
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    out = [[] for _ in armatures]
+    for t in frames:
+        scene.frame_set(int(t))
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        cam = scene.camera.evaluated_get(depsgraph)
+        for k, arm in enumerate(armatures):
+            ob = arm.evaluated_get(depsgraph)
+            pts = [world_to_camera_view(scene, cam, Vector(joint_position(ob, c))) for c in CANONICAL_JOINTS]
+            out[k].append([(v.x * w, (1 - v.y) * h) for v in pts])
+    return [np.array(o) for o in out]
+
+
+def _inside(masks, uv):
+    """Whether each point (F, J, 2) falls on its frame's mask (F, H, W)."""
+    p = np.floor(uv).astype(int)
+    f = np.broadcast_to(np.arange(len(uv))[:, None], p.shape[:2])
+    ok = (p[..., 0] >= 0) & (p[..., 1] >= 0) & (p[..., 0] < masks.shape[2]) & (p[..., 1] < masks.shape[1])
+    hit = np.zeros(p.shape[:2], bool)
+    hit[ok] = masks[f[ok], p[ok][:, 1], p[ok][:, 0]]
+    return hit
+
+
+def test_a_video_result_records_its_footage_and_a_fitted_camera(demo1):
+    result, video = demo1
+    a = _arrays(result)
+    meta = json.loads(str(a["meta"]))
+    assert "K" not in a and not meta["calibrated"]  # a fitted camera is not a calibration
+    assert meta["source"]["kind"] == "video" and meta["source"]["relative"] == "../demo1.mp4"
+    assert meta["source"]["size"] == [720, 1280] and meta["source"]["rotation_deg"] == 0
+    assert meta["placement"]["focal"] == "assumed"
+    frames = a["image_frames"]
+    assert np.array_equal(frames, frames[0] + np.arange(len(frames)))  # consecutive video frames
+    valid = a["valid"]
+    assert np.isfinite(a["image_box"][valid]).all() and np.isnan(a["image_height"][~valid]).all()
+    # one static camera, the walk on its ground: the feet near y = 0 where the person is measured
+    assert a["fit_K"].shape == (3, 3) and 0.5 < meta["placement"]["camera_height_m"] < 3.0
+    assert abs(np.min(a["fit_joints_world"][..., 1]) - 0.08) < 0.01  # ankles an ankle's height up
+
+
+def test_importing_a_video_result_puts_the_estimate_on_the_person_over_the_video(blank, demo1):
+    result, video = demo1
+    a = _arrays(result)
+    assert blank.ops.import_anim.dualgait_result(filepath=str(result), observation="BACKGROUND") == \
+        {"FINISHED"}
+    scene = blank.context.scene
+    bg = scene.camera.data.background_images[0]
+    assert bg.source == "MOVIE_CLIP" and bg.clip is not None
+    assert blank.path.abspath(bg.clip.filepath) == str(video.resolve())
+    # Blender frame s shows video frame s - frame_start + frame_offset: frame 1 is the result's first
+    assert (bg.clip.frame_start, bg.clip.frame_offset) == (1, int(a["image_frames"][0]))
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(float(a["fps"]), rel=1e-6)
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (720, 1280)
+    frames = np.flatnonzero(a["valid"])
+    (uv,) = _projected(blank, [scene.dualgait.estimate], frames + 1)
+    share = _inside(_footage_masks(result, a)[frames], uv).mean()
+    print(f"joints in the dilated silhouette: {share:.1%} of {uv.shape[0] * uv.shape[1]}")
+    assert share >= 0.9
+
+
+def test_a_moved_result_finds_its_video_beside_it(blank, demo1, tmp_path):
+    result, video = demo1
+    moved = tmp_path / "moved"
+    shutil.copytree(result.parent, moved)  # the result folder and its video beside it
+    from dualgait.blender_addon.results import read_result
+
+    assert read_result(moved / "result").footage == (moved / "demo1.mp4").resolve()
+    assert blank.ops.import_anim.dualgait_result(filepath=str(moved / "result")) == {"FINISHED"}
+    clip = blank.context.scene.camera.data.background_images[0].clip
+    assert blank.path.abspath(clip.filepath) == str((moved / "demo1.mp4").resolve())
+
+
+def test_addon_preview_draws_the_estimate_over_the_video_frame(bpy, demo1, tmp_path, capfd):
+    result, video = demo1
+    a = _arrays(result)
+    frame = int(np.flatnonzero(a["valid"])[len(np.flatnonzero(a["valid"])) // 2])
+    out = tmp_path / "frame.png"
+    assert main(["addon", "preview", str(result), "--out", str(out), "--frame", str(frame)]) == 0
+    printed = capfd.readouterr()
+    assert printed.err == "" and len(printed.out.strip().splitlines()) == 1  # its one line, no EGL chatter
+    assert "over the footage" in printed.out
+    image = cv2.imread(str(out)).astype(int)
+    capture = cv2.VideoCapture(str(video))
+    capture.set(cv2.CAP_PROP_POS_FRAMES, int(a["image_frames"][frame]))
+    footage = capture.read()[1].astype(int)
+    capture.release()
+    b, g, r = image[..., 0], image[..., 1], image[..., 2]
+    green = (g > 180) & (g > r + 60) & (g > b + 60)
+    assert green.sum() > 300
+    drawn = cv2.dilate(green.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    assert np.abs(image - footage)[~drawn].mean() < 2  # elsewhere the picture is the video frame
+    near = _footage_masks(result, a)[frame]
+    print(f"estimate pixels in the dilated silhouette: {near[green].mean():.1%}")
+    assert near[green].mean() >= 0.9
+
+
+@pytest.fixture(scope="module")
+def demo4(tmp_path_factory, tracking_model, shared_data):
+    """demo4.mp4 (two walkers, one after the other), every person tracked."""
+    out = tmp_path_factory.mktemp("demo4") / "people"
+    assert main(["track", str(tracking_model[1]), str(shared_data / "real" / "video" / "demo4.mp4"),
+                 "--out", str(out), "--all-people", *TRACK]) == 0
+    return out
+
+
+def test_two_people_import_as_two_rigs_following_their_own_people(blank, demo4):
+    people = json.loads((demo4 / "people.json").read_text())["people"]
+    assert len(people) == 2
+    assert blank.ops.import_anim.dualgait_result(filepath=str(demo4), observation="BACKGROUND") == \
+        {"FINISHED"}
+    arms = sorted((o for o in blank.data.objects if o.get("dg_role") == "estimate"), key=lambda o: o.name)
+    assert [o.name for o in arms] == ["person_1 estimate", "person_2 estimate"]
+    assert [o["dg_person"] for o in arms] == [1, 2]
+    assert len([o for o in blank.data.objects if o.type == "CAMERA"]) == 1  # one camera, one ground
+    colours = {tuple(m.diffuse_color) for o in blank.data.objects if o.name.endswith("sticks")
+               for m in o.data.materials}
+    assert len(colours) == 2
+    first = min(p["first_frame"] for p in people)  # Blender frame 1 is the earliest person's first
+    scene = blank.context.scene
+    assert scene.frame_end == max(p["last_frame"] for p in people) - first + 1
+    assert scene.camera.data.background_images[0].clip.frame_offset == first
+    for arm, person in zip(arms, people):
+        a = _arrays(demo4 / f"person_{person['id']}")
+        assert int(a["image_frames"][0]) == person["first_frame"]
+        boxes = np.array([f["box"] for f in person["frames"]])  # x, y, w, h per video frame
+        (uv,) = _projected(blank, [arm], np.array([f["frame"] for f in person["frames"]]) - first + 1)
+        hip = uv[:, 0]
+        inside = (hip[:, 0] >= boxes[:, 0]) & (hip[:, 0] <= boxes[:, 0] + boxes[:, 2]) & \
+            (hip[:, 1] >= boxes[:, 1]) & (hip[:, 1] <= boxes[:, 1] + boxes[:, 3])
+        print(f"person {person['id']}: hip in its box on {inside.mean():.1%} of {len(inside)} frames")
+        assert inside.mean() >= 0.95
+
+
+def test_the_report_shows_each_person_over_the_footage(demo4):
+    text = (demo4 / "report.html").read_text()
+    assert text.count("<h2>person ") == 2 and text.count("data:image/png;base64,") == 2
+    assert "camera fitted to it" in text
