@@ -182,7 +182,7 @@ def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):
     out = tmp_path / "all"
     assert main(["track", str(model_path), str(path), "--out", str(out), "--all-people",
                  "--particles", "20", "--algorithm", "alg1", "--quiet"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["people.json", "person_1", "person_2"]
+    assert sorted(p.name for p in out.iterdir()) == ["people.json", "person_1", "person_2", "report.html"]
     for pid in (1, 2):
         assert (out / f"person_{pid}" / "result.npz").is_file()
     assert "person_1" in capsys.readouterr().out
