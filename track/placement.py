@@ -18,18 +18,13 @@ the estimated view angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 from dualgait.render.silhouette import silhouette_extent
 from dualgait.track.observe import ImageSource
+from dualgait.track.result import ANKLE_HEIGHT_M, TrackResult, to_world
 from scipy.ndimage import gaussian_filter1d
-
-if TYPE_CHECKING:
-    from dualgait.track.result import TrackResult
-
-IMAGE_ARRAYS = ("image_frames", "image_offset", "image_box", "image_hip", "image_height")
-FIT_ARRAYS = ("fit_K", "fit_R", "fit_t", "fit_hip3d", "fit_heading", "fit_joints_world")
 
 
 @dataclass(frozen=True)
@@ -70,10 +65,8 @@ def image_measures(masks: np.ndarray, valid: np.ndarray, origin: ImageSource,
             "image_box": box, "image_hip": hip + offset, "image_height": height}
 
 
-def hip_height_m(result: "TrackResult") -> float:
+def hip_height_m(result: TrackResult) -> float:
     """The estimate's hip above the floor where it walks in place (as ``estimated.bvh`` has it)."""
-    from dualgait.track.result import ANKLE_HEIGHT_M
-
     return float(ANKLE_HEIGHT_M - np.min(result.joints[..., 1]))
 
 
@@ -111,12 +104,12 @@ class FittedCamera:
                 "size": list(self.size)}
 
 
-def _depths(result: "TrackResult", focal: float, hip_ratio: float) -> np.ndarray:
+def _depths(result: TrackResult, focal: float, hip_ratio: float) -> np.ndarray:
     """Per frame the depth (m) at which the estimate's box is as tall as the measured one."""
     return focal * hip_height_m(result) / hip_ratio / result.image["image_height"]
 
 
-def fit_camera(results: Sequence["TrackResult"], size: tuple[int, int], focal: float | None = None,
+def fit_camera(results: Sequence[TrackResult], size: tuple[int, int], focal: float | None = None,
                ground: tuple[float, float] | None = None,
                settings: PlacementSettings = PlacementSettings()) -> FittedCamera:
     """The static camera that stands every result's estimate on its person (see the module docstring).
@@ -186,11 +179,9 @@ def _onto_boxes(hip: np.ndarray, boxes: np.ndarray, camera: FittedCamera, inset:
     return out
 
 
-def place(result: "TrackResult", camera: FittedCamera,
+def place(result: TrackResult, camera: FittedCamera,
           settings: PlacementSettings = PlacementSettings()) -> None:
     """Set ``result.placement``: the estimate walking on the ground where the camera sees its person."""
-    from dualgait.track.result import to_world
-
     f, (cx, cy) = camera.K[0, 0], camera.K[:2, 2]
     z = _depths(result, f, float(result.meta["hip_ratio"]))
     sigma = max(settings.depth_smoothing_s * result.fps, 1.0)
@@ -213,7 +204,7 @@ def place(result: "TrackResult", camera: FittedCamera,
     result.meta["placement"] = camera.record()
 
 
-def place_results(results: Sequence["TrackResult"], focal: float | None = None,
+def place_results(results: Sequence[TrackResult], focal: float | None = None,
                   ground: tuple[float, float] | None = None,
                   settings: PlacementSettings = PlacementSettings()) -> FittedCamera | None:
     """One camera for the results of one footage (those with image measures), each placed by it;

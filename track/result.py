@@ -44,7 +44,6 @@ from dualgait.render.io import atomic_dir, atomic_imwrite, atomic_savez, atomic_
 from dualgait.render.motion.bvh import Skeleton, write_bvh
 from dualgait.render.motion.kinematics import motion_from_rotations
 from dualgait.render.motion.rotations import axis_rotation
-from dualgait.track.placement import FIT_ARRAYS, IMAGE_ARRAYS
 
 if TYPE_CHECKING:
     from dualgait.track.algorithm1 import PassTrace
@@ -54,6 +53,8 @@ RESULT_VERSION = 1
 ANKLE_HEIGHT_M = 0.08  # ankle joint above the floor, to stand an in-place estimate on the ground
 _ARRAYS = ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "shape_std", "gait_angle",
            "gait_std", "valid", "rotations", "joints", "hip3d", "heading")
+IMAGE_ARRAYS = ("image_frames", "image_offset", "image_box", "image_hip", "image_height")  # the footage
+FIT_ARRAYS = ("fit_K", "fit_R", "fit_t", "fit_hip3d", "fit_heading", "fit_joints_world")  # fitted camera
 
 
 def to_world(body: np.ndarray, hip: np.ndarray | None, heading: np.ndarray) -> np.ndarray:
