@@ -36,6 +36,9 @@ def _varies(values: np.ndarray) -> bool:
 
 
 def _image_size(result: Result) -> tuple[int, int]:
+    if result.placed:  # the footage's
+        w, h = (int(v) for v in result.meta["source"]["size"])
+        return w, h
     if "image_size" in result.arrays:
         w, h = (int(v) for v in result.arrays["image_size"])
         return w, h
@@ -58,7 +61,6 @@ def add_camera(context, result: Result, estimate, name: str):
         K, R, t = (a[k] for k in (("K", "R", "t") if result.calibrated else ("fit_K", "fit_R", "fit_t")))
         if not result.calibrated:  # one static camera
             K, R, t = (np.repeat(a[None], n, axis=0) for a in (K, R, t))
-            width, height = (int(v) for v in result.meta["source"]["size"])
         cams = blender_cameras(K, R, t, (width, height))
         matrices, lens, shift = cams.matrix_world, cams.lens, np.column_stack([cams.shift_x, cams.shift_y])
         hips = to_blender(a["hip3d"] if result.calibrated else a["fit_hip3d"])

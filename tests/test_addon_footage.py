@@ -200,3 +200,23 @@ def test_the_report_shows_each_person_over_the_footage(demo4):
     text = (demo4 / "report.html").read_text()
     assert text.count("<h2>person ") == 2 and text.count("data:image/png;base64,") == 2
     assert "camera fitted to it" in text
+
+
+def test_each_person_retargets_onto_their_own_rig(blank, demo4):
+    from dualgait.blender_addon.truth import joint_position
+
+    from tests.test_addon import REPO, _import_rig, _sample
+
+    assert blank.ops.import_anim.dualgait_result(filepath=str(demo4), observation="NONE") == {"FINISHED"}
+    for pid in (1, 2):
+        est = blank.data.objects[f"person_{pid} estimate"]
+        rig = _import_rig(blank, REPO / "assets" / "characters" / "male_average.glb")
+        assert blank.ops.dualgait.retarget(source=est.name, target=rig.name, bone_map="AUTO") == {"FINISHED"}
+        info = json.loads(rig["dg_retarget"])
+        canon, scale = info["canonical"], info["scale"]
+        frames = np.arange(1, 80, 7) + est["dg_start"]
+        ours, = _sample(blank, [est], joint_position, frames)
+        theirs, = _sample(blank, [rig], lambda ob, c: ob.matrix_world @ ob.pose.bones[canon[c]].head, frames)
+        mid = lambda p: (p[:, 9] + p[:, 12]) / 2  # noqa: E731
+        # the rig's thighs' midpoint walks the estimate's placed path on the video (scaled by the legs)
+        assert np.linalg.norm(mid(theirs) / scale - mid(ours), axis=1).max() < 1e-3

@@ -15,18 +15,21 @@ if TYPE_CHECKING:
 
 def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "alg3", seed: int = 0,
           camera: "CameraTrack | str | os.PathLike | None" = None, *, fps: float | None = None,
-          progress: bool = False, **params) -> "TrackResult":
+          focal: float | None = None, progress: bool = False, **params) -> "TrackResult":
     """Estimate the walk in ``source`` with ``model``: a :class:`TrackResult`.
 
     ``source`` is a video file, a folder of mask images, a sequence folder written by
     ``render sequence`` (its ``frames/``), or an (F, H, W) array of masks. ``camera`` is a
     calibration (a :class:`CameraTrack` or an .npz with K, R, t, such as a sequence's
-    ``truth.npz``); without one the crop is each silhouette's box. ``params`` go to
+    ``truth.npz``); without one the crop is each silhouette's box, and a camera with the focal
+    length ``focal`` (pixels; default assumed) is fitted to put the estimate on the person in
+    the footage (:mod:`track.placement`). ``params`` go to
     :class:`track.tracker.GaitTracker` (``n_particles``, ``settings``, ``init_phase``, ...).
     """
     from dualgait.model.dual import DualGaitModel, load_model
     from dualgait.track.globalmotion import CameraTrack, load_camera
     from dualgait.track.observe import Observation, from_arrays, load_observation
+    from dualgait.track.placement import place_results
     from dualgait.track.settings import DEFAULT_FPS
     from dualgait.track.tracker import GaitTracker
 
@@ -41,4 +44,7 @@ def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "
     if camera is not None and not isinstance(camera, CameraTrack):
         camera = load_camera(camera, len(obs.masks))
     tracker = GaitTracker(model, algorithm=algorithm, random_state=seed, progress=progress, **params)
-    return tracker.track(obs, camera=camera)
+    result = tracker.track(obs, camera=camera)
+    if camera is None:
+        place_results([result], focal)
+    return result
