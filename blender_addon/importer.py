@@ -70,6 +70,8 @@ def _load(context, filepath, truth_path, mode, add_sticks, report) -> list:
         scene_name = result.folder.parent.name if len(results) > 1 else result.name
         cam = observation.add_camera(context, result, est, f"{scene_name} camera")
         made.append(cam)
+        if len(results) > 1 and all(r.placed for r in results):
+            observation.beyond_everyone(cam, results)
         if footage:
             if mode in ("BACKGROUND", "BOTH"):
                 observation.add_footage_background(cam, result, first)

@@ -104,6 +104,14 @@ def add_camera(context, result: Result, estimate, name: str):
     return cam
 
 
+def beyond_everyone(camera, results: list[Result]) -> None:
+    """For several people through one static camera: the silhouette planes beyond the farthest."""
+    m = np.array(camera.matrix_world)
+    depth = max(float(np.nanmax((to_blender(r.arrays["fit_hip3d"]) - m[:3, 3]) @ -m[:3, 2])) for r in results)
+    camera["dg_plane_distance"] = depth + PLANE_BEYOND_M
+    camera.data.clip_end = float(camera["dg_plane_distance"] * 2 + 10.0)
+
+
 def _sequence_user(user, n_frames: int, start: int = 0) -> None:
     """Frame ``f + 1 + start`` shows ``NNNNN.png`` number ``f``."""
     user.frame_start = 1 + start
