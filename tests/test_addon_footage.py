@@ -220,3 +220,17 @@ def test_each_person_retargets_onto_their_own_rig(blank, demo4):
         mid = lambda p: (p[:, 9] + p[:, 12]) / 2  # noqa: E731
         # the rig's thighs' midpoint walks the estimate's placed path on the video (scaled by the legs)
         assert np.linalg.norm(mid(theirs) / scale - mid(ours), axis=1).max() < 1e-3
+
+
+def test_addon_preview_of_two_people_draws_both_over_the_video(bpy, demo4, tmp_path, capsys):
+    people = json.loads((demo4 / "people.json").read_text())["people"]
+    first = min(p["first_frame"] for p in people)
+    both = (max(p["first_frame"] for p in people) + min(p["last_frame"] for p in people)) // 2
+    out = tmp_path / "both.png"
+    assert main(["addon", "preview", str(demo4), "--out", str(out), "--frame", str(both - first),
+                 "--silhouettes"]) == 0
+    assert "2 people's estimates" in capsys.readouterr().out
+    b, g, r = cv2.imread(str(out)).astype(int).transpose(2, 0, 1)
+    green = (g > 180) & (g > r + 60) & (g > b + 60)  # person 1: (0.1, 0.85, 0.2) linear
+    blue = (b > 200) & (b > r + 80) & (g > r + 40)  # person 2: (0.1, 0.45, 1.0) linear
+    assert green.sum() > 100 and blue.sum() > 100

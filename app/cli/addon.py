@@ -27,7 +27,7 @@ from dualgait.render.errors import DualgaitInputError
 ADDON_MODULE = "dualgait.blender_addon"
 TOOL = "scripts/addons_core/bl_pkg/cli/blender_ext.py"
 TAGS = "scripts/modules/_bpy_internal/extensions/tags.py"
-SILHOUETTE_RGB = (90, 160, 255)  # the silhouettes over the footage, light blue ...
+SILHOUETTE_RGB = (255, 255, 255)  # the silhouettes over the footage, a white veil ...
 SILHOUETTE_ALPHA = 0.45  # ... and this opaque
 
 
@@ -180,11 +180,10 @@ def quiet_native():
             os.close(old)
 
 
-def footage_frame(result, frame: int) -> np.ndarray:
-    """Footage frame of result frame ``frame`` (BGR), read as the tracker read it."""
+def footage_frame(result, index: int) -> np.ndarray:
+    """Frame ``index`` of a result's footage (BGR), read as the tracker read it."""
     import cv2
 
-    index = int(result.arrays["image_frames"][frame])
     if result.footage_kind == "video":
         capture = cv2.VideoCapture(str(result.footage))
         try:
@@ -235,10 +234,10 @@ def composite(footage: np.ndarray, rgba: np.ndarray) -> np.ndarray:
 
 def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int | None = None,
                    truth: str | os.PathLike | None = None, engine: str = "auto",
-                   silhouettes: bool = False) -> tuple[Path, int, bool]:
+                   silhouettes: bool = False) -> tuple[Path, int, bool, int]:
     """Render result frame ``frame`` (default the middle one) to the PNG ``out``: over the footage
     (and its silhouettes if asked) when the result has it, else over the silhouette plane;
-    (out, frame, over the footage)."""
+    (out, frame, over the footage, how many people)."""
     _require_bpy()
     import bpy
     from dualgait.render.backends.blender import choose_engine
@@ -268,26 +267,30 @@ def render_preview(result: str | os.PathLike, out: str | os.PathLike, frame: int
         scene.frame_set(scene.frame_start + frame)
         if not over_footage:
             _operator(bpy.ops.dualgait.render_preview, filepath=os.path.abspath(out), engine=engine_id)
-            return Path(out), frame, False
+            return Path(out), frame, False, len(results)
         import cv2
         from dualgait.render.io import atomic_imwrite
 
-        image = footage_frame(first, frame)
+        index = min(int(r.arrays["image_frames"][0]) for r in results) + frame  # as the import has it
+        image = footage_frame(first, index)
         if silhouettes:
             for r in results:
-                image = overlay_silhouette(image, r, frame)
+                own = index - int(r.arrays["image_frames"][0])
+                if 0 <= own < r.n_frames:
+                    image = overlay_silhouette(image, r, own)
         with tempfile.TemporaryDirectory(prefix="dualgait-preview-") as tmp:
             render_png(scene, Path(tmp) / "render.png", engine_id, transparent=True)
             rgba = cv2.imread(str(Path(tmp) / "render.png"), cv2.IMREAD_UNCHANGED)
         atomic_imwrite(out, composite(image, rgba))
-    return Path(out), frame, True
+    return Path(out), frame, True, len(results)
 
 
 def run_preview(args: argparse.Namespace) -> int:
-    out, frame, over_footage = render_preview(args.result, args.out, args.frame, args.truth, args.engine,
-                                              args.silhouettes)
+    out, frame, over_footage, people = render_preview(args.result, args.out, args.frame, args.truth,
+                                                      args.engine, args.silhouettes)
+    drawn = "estimate (green)" if people == 1 else f"{people} people's estimates (green, blue, ...)"
     under = ("the footage" + (" and its silhouettes" if args.silhouettes else "")) if over_footage \
         else "the silhouette"
-    print(f"{out}: frame {frame} of {args.result}, estimate (green) over {under}"
+    print(f"{out}: frame {frame} of {args.result}, {drawn} over {under}"
           + (", truth (red)" if args.truth else ""))
     return 0
