@@ -234,3 +234,46 @@ def test_addon_preview_of_two_people_draws_both_over_the_video(bpy, demo4, tmp_p
     green = (g > 180) & (g > r + 60) & (g > b + 60)  # person 1: (0.1, 0.85, 0.2) linear
     blue = (b > 200) & (b > r + 80) & (g > r + 40)  # person 2: (0.1, 0.45, 1.0) linear
     assert green.sum() > 100 and blue.sum() > 100
+
+
+def _walker_seen(camera_height, pitch_deg, focal, size=(1280, 720), hip_ratio=0.5, n=60):
+    """A stand-in result: a walker crossing the view and coming nearer, measured through a known camera."""
+    from types import SimpleNamespace
+
+    from dualgait.track.placement import pitched_rotation
+
+    R = pitched_rotation(np.radians(pitch_deg))
+    centre = np.array([0.0, camera_height, 0.0])
+    joints = np.zeros((n, 15, 3))
+    joints[:, 11:15:3, 1] = -0.82  # ankles: the hip 0.9 m above the floor in place
+    hip_y = 0.08 + 0.82
+    s = np.linspace(0, 1, n)
+    hip = np.column_stack([-1.5 + 3 * s, np.full(n, hip_y), 9.0 - 4 * s])
+    cam = (hip - centre) @ R.T
+    uv = cam[:, :2] / cam[:, 2:] * focal + np.array(size) / 2
+    height = focal * hip_y / hip_ratio / cam[:, 2]
+    image = {"image_hip": uv, "image_height": height}
+    return SimpleNamespace(image=image, joints=joints, meta={"hip_ratio": hip_ratio}), hip
+
+
+def test_the_fitted_camera_is_the_one_that_saw_the_walker():
+    from dualgait.track.placement import fit_camera
+
+    for height, pitch in ((1.4, 15.0), (4.0, 35.0), (0.6, -5.0)):
+        walker, _ = _walker_seen(height, pitch, 900.0)
+        cam = fit_camera([walker], (1280, 720), focal=900.0)
+        assert cam.camera_height_m == pytest.approx(height, abs=0.02) and cam.focal_given
+        assert cam.pitch_deg == pytest.approx(pitch, abs=0.25)  # the search's step
+    walker, _ = _walker_seen(1.4, 15.0, 900.0)
+    with pytest.raises(ValueError, match="focal"):
+        fit_camera([walker], (1280, 720), focal=-1.0)
+
+
+def test_focal_is_the_given_one(demo1):
+    from dualgait.track.placement import place_results
+    from dualgait.track.result import load_result
+
+    result = load_result(demo1[0])
+    camera = place_results([result], focal=1500.0)
+    assert result.meta["placement"]["focal"] == "given" and result.placement["fit_K"][0, 0] == 1500.0
+    assert camera.K[0, 0] == 1500.0 and camera.K[1, 1] == 1500.0
