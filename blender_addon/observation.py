@@ -6,8 +6,12 @@ With a calibrated result the camera is the recorded one, frame by frame
 one image-sequence data-block, shown as the camera's background image
 (viewport only) and/or on a plane that fills the camera's view beyond the
 walker (rendered too), so scrubbing compares the estimate with the image.
-An uncalibrated result gets a camera that circles the walker at the
-estimated view angle; its silhouettes are only the camera's background.
+An uncalibrated result of known footage gets its fitted static camera, the
+footage (a movie clip, or the image folder as a sequence) as the camera's
+background, frame for frame, and its silhouettes on a plane where they lie in
+the footage; an older uncalibrated result gets a camera that circles the
+walker at the estimated view angle, its silhouettes only the camera's
+background.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from .axes import SENSOR_WIDTH_MM, blender_cameras, continuous_quaternions, look
 from .results import Result
 from .sticks import emission_material
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")  # as the tracker reads
 VIRTUAL_DISTANCE_M = 5.0
 VIRTUAL_HEIGHT_M = 1.2
 PLANE_BEYOND_M = 2.5  # the silhouette plane is this far beyond the walker's farthest hip depth
@@ -31,6 +36,9 @@ def _varies(values: np.ndarray) -> bool:
 
 
 def _image_size(result: Result) -> tuple[int, int]:
+    if result.placed:  # the footage's
+        w, h = (int(v) for v in result.meta["source"]["size"])
+        return w, h
     if "image_size" in result.arrays:
         w, h = (int(v) for v in result.arrays["image_size"])
         return w, h
@@ -48,11 +56,14 @@ def add_camera(context, result: Result, estimate, name: str):
     scene = context.scene
     n = result.n_frames
     width, height = _image_size(result)
-    if result.calibrated:
+    if result.calibrated or result.placed:
         a = result.arrays
-        cams = blender_cameras(a["K"], a["R"], a["t"], (width, height))
+        K, R, t = (a[k] for k in (("K", "R", "t") if result.calibrated else ("fit_K", "fit_R", "fit_t")))
+        if not result.calibrated:  # one static camera
+            K, R, t = (np.repeat(a[None], n, axis=0) for a in (K, R, t))
+        cams = blender_cameras(K, R, t, (width, height))
         matrices, lens, shift = cams.matrix_world, cams.lens, np.column_stack([cams.shift_x, cams.shift_y])
-        hips = to_blender(a["hip3d"])
+        hips = to_blender(a["hip3d"] if result.calibrated else a["fit_hip3d"])
     else:
         view = np.radians(result.arrays["view_deg"])
         hips = to_blender(result.world_joints()[:, 0]) + np.array(estimate.location)
@@ -93,9 +104,17 @@ def add_camera(context, result: Result, estimate, name: str):
     return cam
 
 
-def _sequence_user(user, n_frames: int) -> None:
-    """Frame ``f + 1`` shows ``NNNNN.png`` number ``f``."""
-    user.frame_start = 1
+def beyond_everyone(camera, results: list[Result]) -> None:
+    """For several people through one static camera: the silhouette planes beyond the farthest."""
+    m = np.array(camera.matrix_world)
+    depth = max(float(np.nanmax((to_blender(r.arrays["fit_hip3d"]) - m[:3, 3]) @ -m[:3, 2])) for r in results)
+    camera["dg_plane_distance"] = depth + PLANE_BEYOND_M
+    camera.data.clip_end = float(camera["dg_plane_distance"] * 2 + 10.0)
+
+
+def _sequence_user(user, n_frames: int, start: int = 0) -> None:
+    """Frame ``f + 1 + start`` shows ``NNNNN.png`` number ``f``."""
+    user.frame_start = 1 + start
     user.frame_offset = -1
     user.frame_duration = n_frames
     user.use_auto_refresh = True
@@ -107,6 +126,56 @@ def silhouette_image(result: Result, name: str):
     img.name = name
     img.source = "SEQUENCE"
     return img
+
+
+def add_footage_background(camera, result: Result, first: int) -> None:
+    """The footage behind the camera view, frame for frame: Blender frame ``s`` shows footage frame
+    ``first + s - 1`` (a result's frames are consecutive footage frames)."""
+    data = camera.data
+    data.show_background_images = True
+    bg = data.background_images.new()
+    if result.footage_kind == "video":
+        clip = bpy.data.movieclips.load(str(result.footage), check_existing=True)
+        clip.frame_start = 1  # Blender frame s shows video frame s - frame_start + frame_offset
+        clip.frame_offset = first
+        bg.source = "MOVIE_CLIP"
+        bg.clip = clip
+        bg.clip_user.use_render_undistorted = False
+    else:
+        files = sorted(f for f in result.footage.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        img = bpy.data.images.load(str(files[first]), check_existing=False)
+        img.source = "SEQUENCE"
+        bg.image = img
+        _sequence_user(bg.image_user, len(files))
+        bg.image_user.frame_offset = first - 1 + _first_number(files)
+    bg.alpha = 1.0
+    bg.display_depth = "BACK"
+    bg.frame_method = "STRETCH"
+    camera["dg_footage"] = str(result.footage)
+
+
+def _first_number(files: list) -> int:
+    """The frame number Blender reads from the first file's name (its last digits)."""
+    digits = "".join(c if c.isdigit() else " " for c in files[0].stem).split()
+    return int(digits[-1]) if digits else 0
+
+
+def add_overlay(context, result: Result, camera, image, name: str, start: int = 0):
+    """The silhouettes on a plane in the camera's view where they lie in the footage: the plane
+    spans one silhouette image at its ``image_offset``, keyed per frame (result frame ``f`` at
+    Blender frame ``f + 1 + start``)."""
+    distance = float(camera["dg_plane_distance"])
+    K = result.arrays["fit_K"]
+    at_origin = K.copy()
+    at_origin[:2, 2] = 0.0  # the plane's corners about the silhouette image's pixel (0, 0)
+    corners = plane_corners(at_origin, (int(image.size[0]), int(image.size[1])), distance)
+    plane = _textured_plane(context, result, camera, image, name, corners, start)
+    offset = result.arrays["image_offset"] - K[:2, 2]
+    location = np.column_stack([offset[:, 0] * distance / K[0, 0], -offset[:, 1] * distance / K[1, 1],
+                                np.zeros(len(offset))])
+    Keyer(plane, name=name).key("location", np.arange(1, result.n_frames + 1, dtype=float) + start,
+                                location, group="Object Transforms")
+    return plane
 
 
 def add_background(camera, image, n_frames: int, alpha: float = 0.6) -> None:
@@ -135,6 +204,12 @@ def add_plane(context, result: Result, camera, image, name: str):
     distance = float(camera["dg_plane_distance"])
     size = tuple(camera["dg_image_size"])
     corners = plane_corners(result.arrays["K"][0], size, distance)
+    return _textured_plane(context, result, camera, image, name, corners)
+
+
+def _textured_plane(context, result: Result, camera, image, name: str, corners: np.ndarray,
+                    start: int = 0):
+    """A quad with ``corners`` (4, 3) in camera space, showing the silhouette sequence ``image``."""
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata([tuple(c) for c in corners], [], [(0, 1, 2, 3)])
     uv = mesh.uv_layers.new(name="UVMap")
@@ -144,7 +219,7 @@ def add_plane(context, result: Result, camera, image, name: str):
     tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
     tex.image = image
     tex.interpolation = "Closest"
-    _sequence_user(tex.image_user, result.n_frames)
+    _sequence_user(tex.image_user, result.n_frames, start)
     mat.node_tree.links.new(tex.outputs["Color"], emit.inputs["Color"])
     mat.node_tree.nodes.active = tex  # Workbench's texture colour shows the active image node
     mesh.materials.append(mat)
