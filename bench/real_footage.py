@@ -622,8 +622,8 @@ def composite_report(rows: list[dict] | None) -> list[str]:
     video, clean = (np.array([r[k] for r in rows]) for k in ("err1_video", "err1_clean"))
     both = np.isfinite(video) & np.isfinite(clean)
     raw = np.array([r["raw_deg"] for r in rows])
-    lines += [f"{len(rows)} cases, tracked calibrated (the render's camera) from the video (`dualgait "
-              f"track`'s default person) and from the subject's clean silhouettes; "
+    lines += [f"{len(rows)} cases, tracked calibrated (the render's camera) from the video (the person "
+              f"dualgait track picks by default) and from the subject's clean silhouettes; "
               f"{int((~np.isfinite(video)).sum())} video and {int((~np.isfinite(clean)).sum())} clean "
               f"tracks refused (reason in the table). ERR-I video / clean: median "
               f"{_f(np.median(video[both] / clean[both]) if both.any() else np.nan, '{:.2f}')} over "

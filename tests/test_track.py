@@ -283,3 +283,23 @@ def test_truth_keeps_its_fractional_heel_strikes(tracking_sequence):
     truth = load_truth(tracking_sequence / "truth.npz")
     assert (stored % 1 != 0).any()
     np.testing.assert_array_equal(truth.cycles, stored)
+
+
+def test_result_kinematics_are_the_gait_posterior_mean_over_a_window(tracking_model):
+    """The kinematic gait coefficient of a frame is the mean over the gait samples of the frames
+    around it; a frame without samples counts its point estimate; a window of 1 is the point."""
+    from types import SimpleNamespace
+
+    from dualgait.track.tracker import smoothed_kinematic_gait
+
+    model, _ = tracking_model
+    trace = SimpleNamespace(gait=np.array([1.0, 1.5, 2.0, 2.5]),
+                            accepted=[np.array([0.9, 1.1]), np.array([1.4, 1.6, 1.5]), np.empty(0),
+                                      np.array([2.4])])
+    np.testing.assert_array_equal(smoothed_kinematic_gait(model, trace, 1), model.kappa_of_angle(trace.gait))
+    per_frame = np.stack([model.kappa_of_angle(np.array([0.9, 1.1])).mean(0),
+                          model.kappa_of_angle(np.array([1.4, 1.6, 1.5])).mean(0),
+                          model.kappa_of_angle(np.array([2.0]))[0], model.kappa_of_angle(np.array([2.4]))[0]])
+    got = smoothed_kinematic_gait(model, trace, 3)
+    np.testing.assert_allclose(got[1], per_frame[:3].mean(0), rtol=1e-12)
+    np.testing.assert_allclose(got[0], (2 * per_frame[0] + per_frame[1]) / 3, rtol=1e-12)  # edge repeats

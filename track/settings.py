@@ -65,6 +65,10 @@ class TrackerSettings:
     """Half-width (rad) of the window of the random-walk gait's estimate."""
     min_contact_gap: float = 1e-3
     """Floor of 1 - P_seg where the gait prior opens at the contact poses."""
+    gait_smoothing_s: float = 4.0
+    """The result's kinematics use the mean kinematic gait coefficient of the gait samples within
+    this centred window (s), rather than each frame's point estimate (an extension: the
+    posterior mean where the gait evidence is weak; 0 keeps the point estimates)."""
     mirror_hypotheses: bool = True
     """Without a calibrated view, keep the first frame's best view and its silhouette mirror
     (180 deg - view, half a cycle on) as two particle groups, each resampled on its own with its
@@ -89,6 +93,8 @@ class TrackerSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, not {value!r}")
+        if not (np.isfinite(self.gait_smoothing_s) and self.gait_smoothing_s >= 0):
+            raise ValueError(f"gait_smoothing_s must be a number >= 0, not {self.gait_smoothing_s!r}")
         if not 0.0 <= self.gait_memory <= 1.0:
             raise ValueError(f"gait_memory must be within [0, 1], not {self.gait_memory!r}")
         lo, hi = self.cycle_s

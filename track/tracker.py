@@ -32,10 +32,28 @@ from dualgait.track.placement import image_measures
 from dualgait.track.result import TrackResult
 from dualgait.track.settings import DEFAULT_FPS, DEFAULT_PARTICLES, HipFilterSettings, TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
+from scipy.ndimage import uniform_filter1d
 
 ALGORITHMS = ("alg1", "alg2", "alg3", "alg4")
 ONLINE_ALGORITHMS = ("alg1", "alg3")
 MIN_PARTICLES = 10
+
+
+def smoothed_kinematic_gait(model: DualGaitModel, trace: PassTrace, window: int) -> np.ndarray:
+    """Per frame the mean kinematic gait coefficient (F, k) of the gait samples of the frames
+    within ``window`` frames around it (centred; a frame without samples counts its point
+    estimate), the posterior mean of Eq. 10-11's coefficient rather than the coefficient of a
+    point estimate: where the gait evidence is weak the samples spread and the mean keeps the
+    kinematics near the gaits they share. ``window`` < 2 gives each frame's point estimate."""
+    point = model.kappa_of_angle(trace.gait)
+    if window < 2:
+        return point
+    samples = [np.atleast_1d(a) if len(a) else trace.gait[t:t + 1] for t, a in enumerate(trace.accepted)]
+    counts = np.array([len(a) for a in samples])
+    kappa = model.kappa_of_angle(np.concatenate(samples))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    per_frame = np.add.reduceat(kappa, starts, axis=0) / counts[:, None]
+    return uniform_filter1d(per_frame, size=window, axis=0, mode="nearest")
 
 
 def _mirror_meta(trace: PassTrace) -> dict | None:
@@ -195,7 +213,8 @@ class GaitTracker:
 
     def _result(self, observation: Observation, trace: PassTrace, frames: PreparedFrames) -> TrackResult:
         model = self.model
-        z = model.kinematics(trace.gait, trace.phase)
+        window = int(round(self.settings.gait_smoothing_s * observation.fps))
+        z = model.kggm.synthesize(smoothed_kinematic_gait(model, trace, window), trace.phase)
         rotations = model.space.decode(z)
         joints = model.space.joint_positions(rotations)[:, canonical_indices(model)]
         n, hip_track, camera = len(trace.phase), frames.hip_track, frames.camera
