@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import time
 from pathlib import Path
 
@@ -106,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     from dualgait.model.lowerbound import lower_bound
     from dualgait.model.plots import write_manifold_plots
     from dualgait.render.dataset import RenderConfig, load_training, render_training
+    from dualgait.render.io import atomic_write_bytes
     from dualgait.render.montage import write_training_montage
     from dualgait.render.sequence import SequenceCamera, render_sequence
     from dualgait.track.evaluate import load_truth, write_evaluation
@@ -166,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
         stages.run(f"track {alg}", [folder / "evaluation.json"], track, len(obs.masks),
                    seq_key + str(args.seed))
         reports[alg] = json.loads((folder / "evaluation.json").read_text())
-    shutil.copyfile(out / "result" / "estimated.bvh", out / "estimated.bvh")
+    atomic_write_bytes(out / "estimated.bvh", (out / "result" / "estimated.bvh").read_bytes())
     bound = lower_bound(model, test_motion)
     write_reports(out, stages.done, reports, bound, {
         "training": f"{len(train_motions)} gaits x {len(train_chars)} characters x {len(views)} views x "

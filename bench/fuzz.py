@@ -341,8 +341,8 @@ def _fixtures(work: Path) -> dict[str, Path]:
         model.save(paths["model"])
         render_sequence(default_motions()[5], default_characters()[1], paths["seq"],
                         SequenceCamera(view_deg=60), fps=6, progress=False)
-        result = GaitTracker("alg1", n_particles=20).track(model, from_folder(paths["seq"] / "frames"),
-                                                           np.random.default_rng(0), progress=False)
+        result = GaitTracker(model, algorithm="alg1", n_particles=20, random_state=0,
+                             progress=False).track(from_folder(paths["seq"] / "frames"))
         result.meta["model"] = str(paths["model"])
         save_result(result, paths["result"])
     paths["motion"].write_text(good_bvh_text(frames=10**6))  # the whole walk: cycles for render

@@ -19,7 +19,13 @@ On-disk format (``FORMAT``, version ``VERSION``), one folder:
 
 Appearances are the signed distance transforms of the masks
 (:func:`render.silhouette.signed_distance`), computed on load. Every file is
-written atomically, so an interrupted job resumes where it stopped.
+written atomically, so an interrupted job resumes where it stopped. A render
+first records what the folder is being made of (``config.json``, the
+in-progress marker) and removes ``manifest.json`` and any shard that is not
+part of it, before the first shard is written: a killed render leaves a
+folder that :func:`load_training` refuses and a re-run either completes, with
+the same settings, or refuses. :func:`load_training` reads only shards that
+the manifest lists, with its sha256 and its settings' key.
 """
 
 from __future__ import annotations
@@ -29,7 +35,6 @@ import json
 import os
 import platform
 import zipfile
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from multiprocessing import get_context
@@ -40,7 +45,7 @@ import numpy as np
 from dualgait.render.camera import DEFAULT_VIEWS, view_camera
 from dualgait.render.characters import Character, load_character
 from dualgait.render.errors import DualgaitInputError
-from dualgait.render.io import atomic_savez, atomic_write_text
+from dualgait.render.io import atomic_savez, atomic_write_text, load_npz, require_finite
 from dualgait.render.motion.bvh import Motion, Skeleton
 from dualgait.render.motion.cycles import GaitCycle
 from dualgait.render.motion.fk import canonical_positions
@@ -170,9 +175,11 @@ def local_runner(workers: int = 1) -> ShardRunner:
         raise ValueError(f"workers must be >= 1, not {workers}")
 
     def run(tasks: Sequence[ShardTask]) -> Iterator[tuple[ShardTask, str, None]]:
+        from dualgait.render.workers import process_pool
+
         if workers > 1 and len(tasks) > 1:
             ctx = get_context("spawn" if tasks[0].config.backend == "bpy" else "fork")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            with process_pool(workers, ctx) as pool:
                 for task, digest in zip(tasks, pool.map(render_shard_file, tasks, chunksize=1)):
                     yield task, digest, None
         else:
@@ -266,10 +273,15 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
             raise DualgaitInputError(out, "holds a dataset rendered with other settings or inputs "
                                      "(or the input files changed since); use another output "
                                      "folder, or force a fresh render")
-    atomic_write_text(cfg_path, json.dumps(cfg, indent=1))
+    atomic_write_text(cfg_path, json.dumps(cfg, indent=1))  # what the folder is being made of
+    (out / "manifest.json").unlink(missing_ok=True)  # unfinished from here until the end
     (out / "shards").mkdir(exist_ok=True)
     tasks = [ShardTask(g, s, m, c, bone_map, config, str(out / "shards" / shard_name(g, s)))
              for g, m in enumerate(motions) for s, c in enumerate(characters)]
+    names = {t.name for t in tasks}
+    for stale in (out / "shards").glob("*.npz"):  # an earlier, larger set's
+        if stale.name not in names:
+            stale.unlink()
     todo = [t for t in tasks if force or not _shard_ok(Path(t.path), config)]
     hashes, nodes = {}, set()
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
@@ -318,33 +330,120 @@ class TrainingSet:
 
 
 def load_training(path: str | os.PathLike) -> TrainingSet:
-    """Read a finished training set (refusing an unfinished or foreign folder)."""
+    """Read a finished training set, refusing an unfinished or foreign folder, shards the
+    manifest does not list (or whose sha256 or settings differ from it) and damaged files."""
     root = Path(path)
+    manifest = _read_manifest(root)
+    c, key = manifest["counts"], manifest["key"]
+    shape = tuple(manifest["config"]["shape"])
+    listed = set(manifest["shards"])
+    present = {p.name for p in (root / "shards").glob("*.npz")}
+    if present - listed:
+        raise DualgaitInputError(root / "shards" / sorted(present - listed)[0],
+                                 "shard not in the training set's manifest (a mix of two renders?); "
+                                 "render it again")
+    expect = (c["views"], c["poses"], shape[0], (shape[1] + 7) // 8)
+    masks = hip2d = None
+    for g in range(c["gaits"]):
+        for s in range(c["shapes"]):
+            name = shard_name(g, s)
+            current = root / "shards" / name
+            if name not in listed:
+                raise DualgaitInputError(root / "manifest.json", f"lists no shard {name}")
+            d = _read_member(current, manifest["shards"][name], ("masks", "hip2d", "config_key"))
+            if str(d["config_key"]) != key:
+                raise DualgaitInputError(current, "shard rendered with other settings than the "
+                                         "manifest's (a mix of two renders?); render it again")
+            if d["masks"].shape != expect or d["masks"].dtype != np.uint8 or \
+                    d["hip2d"].shape != expect[:2] + (2,):
+                raise DualgaitInputError(current, f"masks {d['masks'].shape} or hip2d "
+                                         f"{d['hip2d'].shape} do not fit the manifest's {expect}")
+            require_finite(current, d, "hip2d")
+            if masks is None:
+                masks = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"]) + shape, bool)
+                hip2d = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"], 2))
+            masks[g, s] = np.unpackbits(d["masks"], axis=-1, count=shape[1]).astype(bool)
+            hip2d[g, s] = d["hip2d"]
+    kin = _read_member(root / "kinematics.npz", manifest.get("kinematics_sha256"), None)
+    _check_kinematics(root / "kinematics.npz", kin, c)
+    return TrainingSet(masks, kin, manifest, hip2d)
+
+
+def _read_manifest(root: Path) -> dict:
+    """``manifest.json`` of a finished training set, its counts and settings checked."""
+    where = root / "manifest.json"
     try:
-        manifest = json.loads((root / "manifest.json").read_text())
-    except (OSError, ValueError):
-        raise DualgaitInputError(root, "not a finished training set (no manifest.json)") from None
+        manifest = json.loads(where.read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        marker = " (an unfinished render: run it again to finish it)" \
+            if (root / "config.json").is_file() else ""
+        raise DualgaitInputError(root, f"not a finished training set (no manifest.json){marker}") \
+            from None
+    if not isinstance(manifest, dict):
+        raise DualgaitInputError(where, "damaged manifest (not a JSON object)")
     if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
         raise DualgaitInputError(root, f"training set format {manifest.get('format')} "
                                  f"v{manifest.get('version')} is not {FORMAT} v{VERSION}")
-    c = manifest["counts"]
-    shape = tuple(manifest["config"]["shape"])
-    masks = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"]) + shape, dtype=bool)
-    hip2d = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"], 2))
-    current = None
+    c, cfg = manifest.get("counts"), manifest.get("config")
+    ok = isinstance(c, dict) and isinstance(cfg, dict) and isinstance(manifest.get("shards"), dict) \
+        and isinstance(manifest.get("key"), str) and all(
+            type(c.get(k)) is int and 1 <= c[k] <= 100_000 for k in ("gaits", "shapes", "views", "poses"))
+    shape = cfg.get("shape") if ok else None
+    if not ok or not (isinstance(shape, list) and len(shape) == 2 and
+                      all(type(n) is int and 1 <= n <= 4096 for n in shape)):
+        raise DualgaitInputError(where, "damaged manifest (counts, shape, key or shards missing or "
+                                 "out of range); render the training set again")
+    return manifest
+
+
+def _read_member(path: Path, sha256: str | None, keys: tuple[str, ...] | None) -> dict:
+    """One file of the set through :func:`load_npz`, after checking its sha256 against the manifest."""
     try:
-        for g in range(c["gaits"]):
-            for s in range(c["shapes"]):
-                current = root / "shards" / shard_name(g, s)
-                with np.load(current) as d:
-                    masks[g, s] = np.unpackbits(d["masks"], axis=-1, count=shape[1]).astype(bool)
-                    hip2d[g, s] = d["hip2d"]
-        current = root / "kinematics.npz"
-        with np.load(current) as d:
-            kin = {k: d[k] for k in d.files}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
-        raise DualgaitInputError(current, f"damaged training set file ({err}); render it again")
-    return TrainingSet(masks, kin, manifest, hip2d)
+        digest = sha256_of(path)
+    except OSError as err:
+        raise DualgaitInputError(path, f"cannot read training set file ({err.strerror or err}); "
+                                 "render it again") from None
+    if digest != sha256:
+        raise DualgaitInputError(path, "not the file the training set's manifest lists (sha256 "
+                                 "differs: changed, damaged or a mix of two renders); render it again")
+    return load_npz(path, keys, what="a training set file")
+
+
+_KINEMATICS = {  # array -> its shape from the counts (G gaits, N poses) and the others
+    "rotations": lambda k, g, n: (g, n, len(k["joint_names"]), 3, 3),
+    "channels": lambda k, g, n: (g, n) + k["channels"].shape[2:],
+    "offsets": lambda k, g, n: (g, len(k["joint_names"]), 3),
+    "joint_parents": lambda k, g, n: (len(k["joint_names"]),),
+    "joint_channels": lambda k, g, n: (len(k["joint_names"]),),
+    "end_site_offsets": lambda k, g, n: (g, len(k["end_site_parents"]), 3),
+    "positions": lambda k, g, n: (g, n, len(CANONICAL_JOINTS), 3),
+    "phases": lambda k, g, n: (n,),
+    "gait_names": lambda k, g, n: (g,),
+}
+
+
+def _check_kinematics(path: Path, kin: dict[str, np.ndarray], counts: dict) -> None:
+    """Shapes of ``kinematics.npz`` that follow from the counts, finite values, joint indices."""
+    try:
+        for name, expected in _KINEMATICS.items():
+            want = expected(kin, counts["gaits"], counts["poses"])
+            if kin[name].shape != want:
+                raise DualgaitInputError(path, f"damaged training set file: {name} has shape "
+                                         f"{kin[name].shape}, expected {want}")
+        n_joints = len(kin["joint_names"])
+        for name in ("joint_parents", "end_site_parents"):
+            idx = kin[name]
+            low = -1 if name == "joint_parents" else 0
+            if idx.dtype.kind not in "iu" or ((idx < low) | (idx >= n_joints)).any():
+                raise DualgaitInputError(path, f"damaged training set file: {name} holds "
+                                         "indices outside the joints")
+        parents = kin["joint_parents"]
+        if (parents >= np.arange(n_joints)).any():  # BVH order, so no cycle
+            raise DualgaitInputError(path, "damaged training set file: joint_parents is not a "
+                                     "hierarchy (each parent before its child)")
+    except KeyError as err:
+        raise DualgaitInputError(path, f"damaged training set file: missing {err}") from None
+    require_finite(path, kin, *[k for k in kin])
 
 
 def training_skeleton(kinematics: dict[str, np.ndarray], gait: int | None = None) -> Skeleton:

@@ -22,7 +22,7 @@ from dualgait.render.backends.raster import Fragments, render_fragments
 from dualgait.render.camera import Camera
 from dualgait.render.characters import Character
 from dualgait.render.errors import DualgaitInputError
-from dualgait.render.io import atomic_imwrite
+from dualgait.render.io import TEMP_SUFFIX, atomic_imwrite, temp_prefix
 from scipy import sparse
 
 PARTS = ("skin", "hair", "top", "sleeve", "bottom", "shoes")
@@ -255,9 +255,10 @@ class VideoWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise DualgaitInputError(self.path, f"cannot write: {err.strerror or err}") from None
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(self.path), suffix=TEMP_SUFFIX + ".mp4",
+                                   dir=self.path.parent)  # the suffix chooses the container
         os.close(fd)
-        self._tmp = tmp
+        self._tmp, self._frames = tmp, 0
         self._writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
         if not self._writer.isOpened():
             os.unlink(tmp)
@@ -265,10 +266,20 @@ class VideoWriter:
 
     def write(self, rgb: np.ndarray) -> None:
         self._writer.write(np.ascontiguousarray(rgb[:, :, ::-1]))
+        self._frames += 1
 
     def close(self, keep: bool = True) -> None:
+        """Finish the file; with ``keep``, check that it holds every frame (OpenCV reports no
+        failed write: a full disk shows as missing frames) and move it into place."""
         self._writer.release()
         if keep:
+            cap = cv2.VideoCapture(self._tmp)
+            held = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+            cap.release()
+            if held != self._frames:
+                os.unlink(self._tmp)
+                raise DualgaitInputError(self.path, f"cannot write: the video holds {held} of "
+                                         f"{self._frames} frames (disk full?)")
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode

@@ -1,9 +1,17 @@
-"""Atomic file writes: a temporary file beside the target, then ``os.replace``."""
+"""Atomic file writes: a temporary file beside the target, then ``os.replace``.
+
+Temporary names are ``.NAME.OWNER.RANDOM.dualgait-tmp`` (``OWNER`` is this
+host and process); the first write into a folder removes those a killed
+process left there (:func:`sweep_temps`).
+"""
 
 from __future__ import annotations
 
+import hashlib
 import os
+import re
 import shutil
+import socket
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,7 +27,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        _sweep_once(target.parent)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent)
     except OSError as err:
         raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
     os.close(fd)
@@ -44,14 +53,15 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+        _sweep_once(target.parent)
+        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent))
     except OSError as err:
         raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
     try:
         yield tmp
         tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
         if target.exists():
-            old = target.parent / f"{tmp.name}.old"
+            old = tmp.with_name(tmp.name[:-len(TEMP_SUFFIX)] + OLD_SUFFIX)
             target.rename(old)
             tmp.rename(target)
             shutil.rmtree(old)
@@ -62,6 +72,68 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+#: How a temporary file or folder of an atomic write ends; ``OLD_SUFFIX``: a replaced folder's.
+TEMP_SUFFIX = ".dualgait-tmp"
+OLD_SUFFIX = ".old" + TEMP_SUFFIX
+_TEMP_NAME = re.compile(r"^\.(?P<name>.+)\.(?P<host>[0-9a-f]{8})-(?P<pid>\d+)\.[^.]+"
+                        r"(?P<old>\.old)?\.dualgait-tmp(\.[A-Za-z0-9]+)?$")  # a suffix a writer needs
+_SWEPT: set[tuple[int, str]] = set()
+
+
+def _host() -> str:
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def temp_prefix(target: Path) -> str:
+    """``.NAME.OWNER.``: the start of a temporary name beside ``target`` (see :func:`sweep_temps`)."""
+    return f".{target.name}.{_host()}-{os.getpid()}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def sweep_temps(folder: str | os.PathLike) -> list[Path]:
+    """Remove what killed atomic writes left in ``folder``: temporaries of processes of this host
+    that are gone (a live one's, or another host's, are left alone). A replaced folder moved
+    aside whose replacement never came is moved back. Returns the paths removed or restored."""
+    root, host, done = Path(folder), _host(), []
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return done
+    for entry in entries:
+        m = _TEMP_NAME.match(entry.name)
+        if m is None or m["host"] != host or _alive(int(m["pid"])):
+            continue
+        path, target = Path(entry.path), root / m["name"]
+        try:
+            if m["old"] and not target.exists():
+                path.rename(target)
+            elif entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        done.append(path)
+    return done
+
+
+def _sweep_once(folder: Path) -> None:
+    """:func:`sweep_temps` the first time this process writes into ``folder``."""
+    key = (os.getpid(), os.path.abspath(folder))
+    if key not in _SWEPT:
+        _SWEPT.add(key)
+        sweep_temps(folder)
 
 
 def _raise_as_target(err: OSError, tmp: Path, target: Path, always: bool = False) -> None:

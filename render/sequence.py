@@ -24,25 +24,36 @@ its visible mask in pixel-edge coordinates, NaN when none). For every person,
 the subject first (``subject`` = 0) and then the distractors: ``people_joints``
 (P, F, 15, 3), ``people_box`` (P, F, 4), ``people_visible`` (P, F) and
 ``people_motion`` (P,) motion names.
+
+``sequence.json`` records what the folder is made of: written first with
+``"state": "rendering"`` and the settings and inputs (before the first frame,
+with any earlier ``truth.npz`` removed), and again at the end with
+``"state": "done"`` and the sha256 of every frame, mask and video; ``truth.npz``
+comes last. A killed render leaves a folder that :func:`check_sequence` (used by
+every reader of frames or truth) refuses until a re-run completes it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from dualgait.render.camera import Camera, body_view_deg, elevation_deg, intrinsics, look_at, static_eye
 from dualgait.render.characters import Character, load_character
 from dualgait.render.errors import DualgaitInputError
-from dualgait.render.io import atomic_imwrite, atomic_savez
+from dualgait.render.io import atomic_imwrite, atomic_savez, atomic_write_text
 from dualgait.render.motion.cycles import find_cycles
 from dualgait.render.motion.fk import canonical_positions
 from dualgait.render.motion.local import to_local, walking_heading
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 
 CHUNK = 30  # frames skinned and rendered at once
+SEQUENCE_FORMAT = "dualgait-sequence"
+SEQUENCE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -227,11 +238,15 @@ def _touches_edge(mask: np.ndarray) -> bool:
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
 
 
-def _prepare_dir(path: Path, n_frames: int) -> None:
+def _make_dir(path: Path) -> None:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DualgaitInputError(path, f"cannot write: {err.strerror or err}") from None
+
+
+def _prepare_dir(path: Path, n_frames: int) -> None:
+    _make_dir(path)
     for stale in path.glob("*.png"):  # a longer earlier run must not leave frames behind
         if not stale.stem.isdigit() or int(stale.stem) >= n_frames:
             stale.unlink()
@@ -245,6 +260,49 @@ def _remove_composite(out: Path) -> None:
             stale.unlink()
         if not any((out / "masks").iterdir()):
             (out / "masks").rmdir()
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _record(out: Path, record: dict) -> None:
+    atomic_write_text(out / "sequence.json", json.dumps(record, indent=1) + "\n")
+
+
+def _made_files(out: Path) -> dict[str, str]:
+    """sha256 of every frame, mask and video of the folder, by path relative to it."""
+    files = sorted(out.glob("frames/*.png")) + sorted(out.glob("masks/*.png")) + \
+        [f for f in (out / "video.mp4", out / "preview.png") if f.is_file()]
+    return {f.relative_to(out).as_posix(): _sha256(f) for f in files}
+
+
+def check_sequence(folder: str | os.PathLike) -> None:
+    """Refuse a ``render sequence`` folder that is unfinished or whose frames are not all those
+    its ``sequence.json`` lists (a folder without one, not made by ``render sequence``, passes)."""
+    root = Path(folder)
+    where = root / "sequence.json"
+    if not where.is_file():
+        return
+    try:
+        record = json.loads(where.read_text())
+        state, made = record["state"], record.get("files", {})
+        if not isinstance(made, dict):
+            raise TypeError(made)
+    except (OSError, ValueError, UnicodeDecodeError, KeyError, TypeError):
+        raise DualgaitInputError(where, "damaged sequence record; render the sequence again") from None
+    if state != "done":
+        raise DualgaitInputError(root, "an unfinished render sequence (killed?); render it again "
+                                 "to finish it")
+    present = {f.relative_to(root).as_posix() for f in root.glob("frames/*.png")}
+    if present != {k for k in made if k.startswith("frames/")}:
+        odd = sorted(present ^ {k for k in made if k.startswith("frames/")})[0]
+        raise DualgaitInputError(root / odd, "frame not in the sequence's record, or missing (a mix "
+                                 "of two renders?); render the sequence again")
+    for name in sorted(present):
+        if _sha256(root / name) != made[name]:
+            raise DualgaitInputError(root / name, "frame differs from the one the sequence "
+                                     "recorded; render the sequence again")
 
 
 def default_motions() -> list[Path]:
@@ -301,19 +359,28 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
     render = get_backend(backend)
     out = Path(out)
     frames_dir, masks_dir = out / "frames", out / "masks"
+    settings = {"motion": os.fspath(motion_path), "motion_sha256": _sha256(Path(motion_path)),
+                "character": os.fspath(character_path), "character_sha256": _sha256(Path(character_path)),
+                "camera": asdict(camera), "fps": fps, "backend": backend,
+                "bone_map": None if bone_map is None else os.fspath(bone_map), "scene": asdict(scene)}
+    record = {"format": SEQUENCE_FORMAT, "version": SEQUENCE_VERSION, "state": "rendering",
+              "frames": n, "settings": settings}
     compositor = _Compositor(out, people, scene, fps, cams[0], n, look_seed, noise_seed) \
         if scene.background is not None or len(people) > 1 else None
-    _prepare_dir(frames_dir, n)
-    if compositor is not None and compositor.video is not None:
-        _prepare_dir(masks_dir, n)
-    else:  # an earlier composite in this folder would no longer match its truth
-        _remove_composite(out)
     weights = [skin_matrix(p.character) for p in people]
     visible = np.zeros((len(people), n))
     boxes = np.full((len(people), n, 4), np.nan)
     in_image, cut = np.zeros(n, bool), np.zeros(n, bool)
     ok = False
     try:
+        _make_dir(out)
+        _record(out, record)  # what the folder is being made of, before any frame
+        (out / "truth.npz").unlink(missing_ok=True)
+        _prepare_dir(frames_dir, n)
+        if compositor is not None and compositor.video is not None:
+            _prepare_dir(masks_dir, n)
+        else:  # an earlier composite in this folder would no longer match its truth
+            _remove_composite(out)
         with tqdm(total=n, desc="render sequence", unit="frame", disable=not progress) as bar:
             for k in range(0, n, CHUNK):
                 sl = slice(k, min(k + CHUNK, n))
@@ -356,11 +423,12 @@ def render_sequence(motion_path: str | os.PathLike, character_path: str | os.Pat
              "people_box": boxes, "people_visible": visible,
              "people_motion": np.array([p.motion for p in people]),
              "people_character": np.array([p.character.name for p in people]), "seed": np.int64(scene.seed)}
-    atomic_savez(out / "truth.npz", **truth)
     if compositor is not None and compositor.video is not None:
         from dualgait.render.footage import write_footage_sheet
 
         write_footage_sheet(out, truth, out / "preview.png")
+    _record(out, {**record, "state": "done", "files": _made_files(out)})
+    atomic_savez(out / "truth.npz", **truth)  # last: a folder with truth.npz is finished
     return {"frames": n, "out": str(out), "cycles": len(cycles), "people": len(people),
             "video": compositor is not None and compositor.video is not None}
 

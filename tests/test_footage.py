@@ -323,7 +323,7 @@ def test_cli_renders_a_composite_and_refuses_bad_flags(tmp_path, background, cap
     assert truth["people_character"][1] in {p.name[:-len("_rig.npz")] for p in default_characters()}
     # rendered again without a background: no composite is left to contradict the new truth
     assert main(base + ["--static-view", "90", "--out", str(tmp_path / "seq")]) == 0
-    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frames", "truth.npz"]
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frames", "sequence.json", "truth.npz"]
     assert main(base + ["--camera-at", "0", "1.5", "8", "--look-at", "0", "1", "0",
                         "--out", str(tmp_path / "world")]) == 0
     world = np.load(tmp_path / "world" / "truth.npz")

@@ -61,8 +61,11 @@ class Truth:
 def load_truth(path: str | os.PathLike) -> Truth:
     """A sequence's ``truth.npz``; shapes and finite numbers checked, at least one true gait cycle."""
     from dualgait.render.io import load_npz, require_finite
+    from dualgait.render.sequence import check_sequence
 
     path = Path(path)
+    if path.name == "truth.npz":
+        check_sequence(path.parent)  # a render sequence's truth: only of a finished render
     d = load_npz(path, ("joint_names", "joints", "hip3d", "heading", "view_deg", "cycles", "fps"),
                  optional=("source_body",), max_bytes=1 << 30, what="a sequence truth file")
     names = tuple(str(n) for n in d["joint_names"].reshape(-1))

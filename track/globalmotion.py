@@ -59,8 +59,11 @@ def load_camera(path: str | os.PathLike, n_frames: int) -> CameraTrack:
     rotations, and one camera or one per frame.
     """
     from dualgait.render.io import load_npz, require_finite
+    from dualgait.render.sequence import check_sequence
 
     path = Path(path)
+    if path.name == "truth.npz":
+        check_sequence(path.parent)  # a render sequence's truth: only of a finished render
     d = load_npz(path, ("K", "R", "t"), optional=("image_size",), max_bytes=1 << 30,
                  what="a camera file with K, R and t")
     require_finite(path, d, "K", "R", "t", "image_size")

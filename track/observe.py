@@ -127,7 +127,11 @@ def from_arrays(masks: Iterable[np.ndarray], fps: float = 30.0, source: str | No
 
 def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
     """Silhouette images of a folder, in name order; pixels above 127 are foreground."""
+    from dualgait.render.sequence import check_sequence
+
     root = Path(path)
+    if root.name == "frames":
+        check_sequence(root.parent)  # a render sequence folder: finished, one render's frames
     files = sorted(f for f in root.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise DualgaitInputError(root, "folder holds no silhouette images")

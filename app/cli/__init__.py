@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import errno
 import os
+import signal
 import sys
+import threading
 from contextlib import contextmanager
 from importlib.metadata import PackageNotFoundError, version
 from typing import Iterator
@@ -78,21 +80,46 @@ def _get_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that writes and worker pools are cleaned up
+    (a BaseException, so that no ``except Exception`` of a batch takes it for a failed input)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``dualgait`` command; every expected failure is one line on stderr and status 2."""
     try:
         args = _get_parser().parse_args(argv)
-        with _frame_limit(args.max_frames):
+        with _frame_limit(args.max_frames), _terminate_cleanly():
             return int(args.run(args) or 0)
     except KeyboardInterrupt:
         print("dualgait: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("dualgait: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except BaseException as err:
         line = failure_line(err)
         if line is None:
             raise
         print(f"dualgait: error: {line}", file=sys.stderr)
         return 2
+
+
+@contextmanager
+def _terminate_cleanly() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` while the command runs (in the main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminated(signum, frame):
+        raise Terminated()
+
+    before = signal.signal(signal.SIGTERM, terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 @contextmanager
