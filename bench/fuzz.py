@@ -4,7 +4,7 @@
 
 Generates damaged, extreme and hostile files of every input kind (BVH, glTF/GLB
 and .npz characters, result, truth, camera and model .npz files, videos and
-image folders, flags): truncations at every section boundary, wrong counts,
+image folders, training sets, flags): truncations at every section boundary, wrong counts,
 NaN/inf/1e308 in numeric fields, cycles, out-of-range indices, hostile URIs,
 huge declared sizes and wrong encodings. Each goes through ``dualgait`` in a
 forked child (``dualgait.cli.main`` in-process, stderr captured at the file
@@ -50,7 +50,7 @@ MEMORY_LIMIT_B = 1 << 30
 RIG_KEYS = ("vertices_tpose", "faces", "joint_names", "joint_parents", "joint_heads_tpose",
             "joint_tails_tpose", "skin_joint_indices", "skin_weights")
 TRUTH_KEYS = ("joint_names", "joints", "hip3d", "heading", "view_deg", "cycles", "fps", "source_body")
-KINDS = ("bvh", "glb", "gltf", "rig", "result", "truth", "camera", "model", "video", "flags")
+KINDS = ("bvh", "glb", "gltf", "rig", "result", "truth", "camera", "model", "dataset", "video", "flags")
 
 
 @dataclass
@@ -486,6 +486,7 @@ def make_cases(work: Path) -> list[Case]:
         f.write_bytes(data)
         cases.append(Case("model", name, ["lowerbound", str(f), "--motion", str(fx["motion"])], f.name,
                           str(files)))
+    cases += dataset_cases(work / "fixtures" / "train", files, out_dir)
     import cv2
 
     frames = sorted((fx["seq"] / "frames").glob("*.png"))
@@ -549,6 +550,65 @@ def make_cases(work: Path) -> list[Case]:
     ]
     for k, (argv, flag) in enumerate(flag_cases):
         cases.append(Case("flags", f"{k:02d} {flag} {argv[-1]}", argv, flag, str(o)))
+    return cases
+
+
+def dataset_variants(train: Path) -> list[tuple[str, str, bytes | None, bool]]:
+    """(name, file in the set, its new bytes or None to delete it, whether the manifest is updated
+    to the new file's sha256 too, as a consistent but damaged set would be)."""
+    shard = sorted((train / "shards").glob("*.npz"))[0]
+    out: list[tuple[str, str, bytes | None, bool]] = []
+    for name, data in npz_variants(_load(train / "kinematics.npz"))[::3]:
+        out += [(f"kin_{name}", "kinematics.npz", data, False), (f"kin_{name}_rehashed", "kinematics.npz",
+                                                                  data, True)]
+    for name, data in npz_variants(_load(shard))[::2]:
+        out += [(f"shard_{name}", f"shards/{shard.name}", data, True)]
+    out.append(("shard_missing", f"shards/{shard.name}", None, False))
+    out.append(("shard_extra", "shards/g099_s00.npz", shard.read_bytes(), False))
+    other = dict(_load(shard), config_key=np.array("0123456789abcdef"))
+    out.append(("shard_other_config", f"shards/{shard.name}", npz_bytes(other, compress=True), True))
+    manifest = json.loads((train / "manifest.json").read_text())
+    text = json.dumps(manifest).encode()
+    out += [(f"manifest_cut{c}", "manifest.json", text[:c], False) for c in (0, 1, len(text) // 2)]
+    bad = []
+    for key, value in (("gaits", 10**9), ("views", -1), ("poses", "12"), ("shapes", 0)):
+        bad.append((f"manifest_{key}_{value}", {**manifest, "counts": {**manifest["counts"], key: value}}))
+    bad += [("manifest_version_str", {**manifest, "version": "1"}),
+            ("manifest_shape_huge", {**manifest, "config": {**manifest["config"], "shape": [10**6, 60]}}),
+            ("manifest_no_shards", {k: v for k, v in manifest.items() if k != "shards"}),
+            ("manifest_list", [manifest]),
+            ("manifest_shard_hash", {**manifest, "shards": {k: "0" * 64 for k in manifest["shards"]}})]
+    out += [(name, "manifest.json", json.dumps(m).encode(), False) for name, m in bad]
+    return out
+
+
+def dataset_cases(train: Path, files: Path, out_dir) -> list[Case]:
+    """A copy of the fixture training set per damage, through ``dualgait fit``."""
+    import hashlib
+    import shutil
+
+    cases = []
+    for name, member, data, rehash in dataset_variants(train):
+        folder = files / f"dataset_{name}"
+        if folder.exists():
+            shutil.rmtree(folder)
+        shutil.copytree(train, folder)
+        target = folder / member
+        if data is None:
+            target.unlink()
+        else:
+            target.write_bytes(data)
+        if rehash:
+            manifest = json.loads((folder / "manifest.json").read_text())
+            digest = hashlib.sha256(data).hexdigest()
+            if member == "kinematics.npz":
+                manifest["kinematics_sha256"] = digest
+            else:
+                manifest["shards"][Path(member).name] = digest
+            (folder / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        o = out_dir(f"dataset_{name}")
+        cases.append(Case("dataset", name, ["fit", str(folder), "--out", str(o / "m.npz"), "--kernels", "6",
+                                            "8", "--pixel-rank", "20"], folder.name, str(o)))
     return cases
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -213,25 +212,70 @@ def _check_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None
         raise DualgaitInputError(path, "corrupted model: names and arrays disagree")
 
 
+#: Largest magnitude of any number in a fitted model (appearances are signed distances in
+#: pixels; coefficients reach about 1e4): beyond it a file is refused as not a fitted model.
+MODEL_MAX_ABS = 1e12
+_INDICES = ("parents", "end_site_parents") + _ORDERS  # integer arrays; all others are numbers
+
+
 def load_model(path: str | os.PathLike) -> DualGaitModel:
-    """Read a model file: check format, version, shapes and values, and assemble (no refitting)."""
+    """Read a model file: check format, version, shapes and values, and assemble (no refitting).
+
+    Read through :func:`render.io.load_npz` (declared sizes checked against the
+    file before anything is allocated, no pickles), then every array's kind,
+    shape, finiteness and range, and the skeleton's hierarchy.
+    """
+    from dualgait.render.io import load_npz
+
     path = Path(path)
+    arrays = load_npz(path, what="a dualgait model file")
+    text = arrays.pop("meta", None)
     try:
-        with np.load(path, allow_pickle=False) as d:
-            arrays = {k: d[k] for k in d.files}
-        meta = json.loads(str(arrays.pop("meta")))
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
-        raise DualgaitInputError(path, f"not a dualgait model file ({err})") from None
+        meta = json.loads(str(text)) if text is not None and text.dtype.kind == "U" else None
+    except ValueError:
+        meta = None
     if not isinstance(meta, dict):
         raise DualgaitInputError(path, "not a dualgait model file (bad metadata)")
     _check_version(path, meta)
+    _check_kinds(path, arrays)
     try:
         _check_arrays(path, meta, arrays)
+        _check_skeleton(path, meta, arrays)
         return _assemble(meta, arrays)
     except DualgaitInputError:
         raise
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, IndexError) as err:
         raise DualgaitInputError(path, f"corrupted model: {err}") from None
+
+
+def _check_kinds(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Index arrays hold integers, every other array real numbers within :data:`MODEL_MAX_ABS`."""
+    for name, a in arrays.items():
+        kinds = "iu" if name in _INDICES else "fiu"
+        if a.dtype.kind not in kinds:
+            raise DualgaitInputError(path, f"corrupted model: {name} holds {a.dtype} values, not "
+                                     f"{'integers' if kinds == 'iu' else 'numbers'}")
+        if a.dtype.kind == "f" and a.size and np.isfinite(a).all() and np.abs(a).max() > MODEL_MAX_ABS:
+            raise DualgaitInputError(path, f"corrupted model: {name} holds values beyond "
+                                     f"{MODEL_MAX_ABS:g}")
+
+
+def _check_skeleton(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Parents before their children (so no cycle), end sites on joints, names for every joint."""
+    parents, sites = arrays["parents"], arrays["end_site_parents"]
+    n = len(arrays["offsets"])
+    if parents.shape != (n,) or (parents >= np.arange(n)).any() or (parents < -1).any():
+        raise DualgaitInputError(path, "corrupted model: parents is not a joint hierarchy (each "
+                                 "parent a joint before its child)")
+    if sites.ndim != 1 or ((sites < 0) | (sites >= n)).any() or \
+            arrays["end_site_offsets"].shape != (len(sites), 3):
+        raise DualgaitInputError(path, "corrupted model: end sites do not fit the joints")
+    if len(meta.get("joint_names", ())) != n or len(meta.get("joint_channels", ())) != n:
+        raise DualgaitInputError(path, "corrupted model: joint names or channels do not fit the joints")
+    phases = arrays["phases"]
+    if phases.ndim != 1 or not ((phases >= 0) & (phases <= 2 * np.pi)).all() or \
+            (np.diff(phases) <= 0).any():
+        raise DualgaitInputError(path, "corrupted model: phases are not increasing angles in [0, 2 pi]")
 
 
 def _part(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:

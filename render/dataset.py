@@ -350,15 +350,11 @@ def load_training(path: str | os.PathLike) -> TrainingSet:
             current = root / "shards" / name
             if name not in listed:
                 raise DualgaitInputError(root / "manifest.json", f"lists no shard {name}")
-            d = _read_member(current, manifest["shards"][name], ("masks", "hip2d", "config_key"))
+            d = _read_member(current, manifest["shards"][name], SHARD_ARRAYS)
             if str(d["config_key"]) != key:
                 raise DualgaitInputError(current, "shard rendered with other settings than the "
                                          "manifest's (a mix of two renders?); render it again")
-            if d["masks"].shape != expect or d["masks"].dtype != np.uint8 or \
-                    d["hip2d"].shape != expect[:2] + (2,):
-                raise DualgaitInputError(current, f"masks {d['masks'].shape} or hip2d "
-                                         f"{d['hip2d'].shape} do not fit the manifest's {expect}")
-            require_finite(current, d, "hip2d")
+            _check_shard(current, d, expect)
             if masks is None:
                 masks = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"]) + shape, bool)
                 hip2d = np.zeros((c["gaits"], c["shapes"], c["views"], c["poses"], 2))
@@ -409,6 +405,29 @@ def _read_member(path: Path, sha256: str | None, keys: tuple[str, ...] | None) -
     return load_npz(path, keys, what="a training set file")
 
 
+#: The arrays of a shard (see the module docstring) and the largest magnitude of their numbers.
+SHARD_ARRAYS = ("masks", "hip2d", "height_px", "K", "R", "t", "config_key")
+SHARD_MAX_ABS = 1e7
+
+
+def _check_shard(path: Path, d: dict[str, np.ndarray], expect: tuple[int, ...]) -> None:
+    """A shard's arrays: shapes from the manifest's counts (``expect`` is the packed masks'),
+    dtypes, finite numbers within :data:`SHARD_MAX_ABS`, rotations within one."""
+    vn = expect[:2]
+    shapes = {"masks": expect, "hip2d": vn + (2,), "height_px": vn, "K": vn + (3, 3),
+              "R": vn + (3, 3), "t": vn + (3,)}
+    for name, want in shapes.items():
+        a = d[name]
+        if a.shape != want or a.dtype.kind != ("u" if name == "masks" else "f"):
+            raise DualgaitInputError(path, f"damaged shard: {name} is {a.shape} {a.dtype}, expected "
+                                     f"{want} {'uint8' if name == 'masks' else 'float'} from the manifest")
+    require_finite(path, d, *[k for k in shapes if k != "masks"])
+    if any(np.abs(d[k]).max() > SHARD_MAX_ABS for k in ("hip2d", "height_px", "K", "t")) or \
+            np.abs(d["R"]).max() > 1 + 1e-6 or (d["height_px"] <= 0).any():
+        raise DualgaitInputError(path, f"damaged shard: cameras or heights beyond {SHARD_MAX_ABS:g} "
+                                 "px or m, rotations beyond 1, or heights not > 0")
+
+
 _KINEMATICS = {  # array -> its shape from the counts (G gaits, N poses) and the others
     "rotations": lambda k, g, n: (g, n, len(k["joint_names"]), 3, 3),
     "channels": lambda k, g, n: (g, n) + k["channels"].shape[2:],
@@ -419,6 +438,11 @@ _KINEMATICS = {  # array -> its shape from the counts (G gaits, N poses) and the
     "positions": lambda k, g, n: (g, n, len(CANONICAL_JOINTS), 3),
     "phases": lambda k, g, n: (n,),
     "gait_names": lambda k, g, n: (g,),
+    "stride_time_s": lambda k, g, n: (g,),
+    "speed_m_s": lambda k, g, n: (g,),
+    "unit_m": lambda k, g, n: (),
+    "canonical_joints": lambda k, g, n: (len(CANONICAL_JOINTS),),
+    "end_site_parents": lambda k, g, n: k["end_site_parents"].shape[:1],
 }
 
 
@@ -443,7 +467,19 @@ def _check_kinematics(path: Path, kin: dict[str, np.ndarray], counts: dict) -> N
                                      "hierarchy (each parent before its child)")
     except KeyError as err:
         raise DualgaitInputError(path, f"damaged training set file: missing {err}") from None
-    require_finite(path, kin, *[k for k in kin])
+    numbers = ("rotations", "channels", "offsets", "end_site_offsets", "positions", "phases",
+               "stride_time_s", "speed_m_s", "unit_m")
+    if any(kin[k].dtype.kind != "f" for k in numbers) or \
+            tuple(str(j) for j in kin["canonical_joints"]) != CANONICAL_JOINTS:
+        raise DualgaitInputError(path, "damaged training set file: kinematics that are not numbers, "
+                                 "or canonical joints that are not dualgait's")
+    require_finite(path, kin, *numbers)
+    phases = kin["phases"]
+    if not ((phases >= 0) & (phases <= 2 * np.pi)).all() or (np.diff(phases) <= 0).any() or \
+            not 0 < kin["unit_m"] < 1e3 or (kin["stride_time_s"] <= 0).any() or \
+            (np.abs(kin["stride_time_s"]) > 1e3).any() or (np.abs(kin["speed_m_s"]) > 1e3).any():
+        raise DualgaitInputError(path, "damaged training set file: phases, unit, stride times or "
+                                 "speeds out of range")
 
 
 def training_skeleton(kinematics: dict[str, np.ndarray], gait: int | None = None) -> Skeleton:
