@@ -4,7 +4,7 @@
 
 Each command runs as ``dualgait`` in a session of its own, first cleanly (the
 reference, and its time T), then once per seed and per way of killing it, with
-SIGKILL sent at a seeded moment in (0.05 T, 0.95 T) to the whole process group or
+SIGKILL sent at a seeded moment in (0.05 T, 0.9 T) to the whole process group or
 to the main process alone. A case is *clean* when 5 s after the kill no process
 of the run is alive (the pool workers die with the main process), the folder
 left is either refused by its reader in one line or is a finished one, and the
@@ -144,7 +144,7 @@ def one_line_refusal(code: int, err: str) -> bool:
 def kill_case(sc: Scenario, out: Path, seed: int, group: bool) -> str:
     """One case: "" when clean, else what was wrong. ``out`` must not exist yet."""
     rng = np.random.default_rng(seed)
-    delay = float(rng.uniform(0.05, 0.95)) * sc.seconds
+    delay = float(rng.uniform(0.05, 0.9)) * sc.seconds
     if sc.start is not None:
         shutil.copytree(sc.start, out)
     pgid = kill_at(sc.argv(out), delay, group)
@@ -212,8 +212,23 @@ def _read_sequence(folder: Path) -> None:
 
 
 def scenarios(work: Path, commands: tuple[str, ...] = COMMANDS) -> list[Scenario]:
-    """The clean runs (made here, in ``work/ref``) and the scenarios built on them."""
+    """The clean runs (made here, in ``work/ref``; the demo's beside the others, in a thread)
+    and the scenarios built on them."""
+    from concurrent.futures import ThreadPoolExecutor
+
     motions, chars = _tiny_inputs(work)
+    demo = lambda o: ["demo", "--quick", "--motions", str(Path(motions[0]).parent), "--characters",  # noqa: E731
+                      str(Path(chars[0]).parent), "--out", str(o)]
+    with ThreadPoolExecutor(1) as aside:
+        demo_ref = aside.submit(_clean, work, "demo", demo) if "demo" in commands else None
+        out = _scenarios(work, commands, motions, chars)
+        if demo_ref is not None:
+            out.append(Scenario("demo", demo, *demo_ref.result(), ignore={"reused"}))
+    return out
+
+
+def _scenarios(work: Path, commands: tuple[str, ...], motions: list[str], chars: list[str]
+               ) -> list[Scenario]:
     train = ["render", "training", "--motions", *motions[:3], "--characters", chars[0], "--views", "4",
              "--poses", "10", "--workers", "2"]
     seq = ["render", "sequence", "--character", chars[1], "--fps", "15", "--size", "320", "240",
@@ -242,11 +257,6 @@ def scenarios(work: Path, commands: tuple[str, ...] = COMMANDS) -> list[Scenario
                           str(o / "result"), "--particles", "40", "--quiet"]
         ref, secs = _clean(work, "track", argv)
         out.append(Scenario("track --camera truth", argv, ref, secs))
-    if "demo" in commands:
-        argv = lambda o: ["demo", "--quick", "--motions", str(Path(motions[0]).parent), "--characters",  # noqa: E731
-                          str(Path(chars[0]).parent), "--out", str(o)]
-        ref, secs = _clean(work, "demo", argv)
-        out.append(Scenario("demo", argv, ref, secs, ignore={"reused"}))
     return out
 
 

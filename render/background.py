@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import quiet_stderr
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
@@ -55,10 +56,12 @@ class Background:
     def _open(self) -> None:
         if self._capture is not None:
             self._capture.release()
-        self._capture = cv2.VideoCapture(str(self.path))
+        with quiet_stderr():  # a damaged file: OpenCV's and FFmpeg's own lines, before ours
+            self._capture = cv2.VideoCapture(str(self.path))
 
     def _read(self) -> np.ndarray | None:
-        ok, frame = self._capture.read() if self._capture.isOpened() else (False, None)
+        with quiet_stderr():
+            ok, frame = self._capture.read() if self._capture.isOpened() else (False, None)
         return self._fit(frame) if ok and frame is not None else None
 
     def next(self) -> np.ndarray:

@@ -58,6 +58,7 @@ VERSION = 1
 
 
 HIP_DECIMALS = 9  # camera targets in metres, rounded (see render_shard)
+KINEMATICS_DECIMALS = 9  # kinematics.npz's computed numbers, rounded (see kinematics_arrays)
 
 
 @dataclass(frozen=True)
@@ -199,27 +200,36 @@ def _shard_ok(path: Path, config: RenderConfig) -> bool:
 
 
 def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict[str, np.ndarray]:
-    """The ``kinematics.npz`` arrays for the training gaits (see the module docstring)."""
+    """The ``kinematics.npz`` arrays for the training gaits (see the module docstring).
+
+    Computed numbers are snapped to ``KINEMATICS_DECIMALS`` (a nanometre, 1e-9 of a
+    degree...): resampling and forward kinematics take alignment-dependent SIMD paths
+    whose last bit differs between processes, and the file must be the same bytes
+    whichever process writes it (a resumed render, the demo after a kill).
+    """
     from dualgait.render.motion.fk import motion_unit
+
+    def snap(a) -> np.ndarray:
+        return np.round(np.asarray(a, float), KINEMATICS_DECIMALS)
 
     sk = cycles[0].motion.skeleton
     if any(c.motion.skeleton.names != sk.names for c in cycles):
         raise DualgaitInputError(None, "the motions mix skeleton layouts; use one layout per "
                                  "training set")
-    return {"rotations": np.stack([c.motion.local_rotations() for c in cycles]).astype(np.float32),
-            "channels": np.stack([c.motion.values for c in cycles]),
+    return {"rotations": snap(np.stack([c.motion.local_rotations() for c in cycles])).astype(np.float32),
+            "channels": snap(np.stack([c.motion.values for c in cycles])),
             "offsets": np.stack([c.motion.skeleton.offsets for c in cycles]),
             "joint_names": np.array(sk.names), "joint_parents": sk.parents,
             "joint_channels": np.array([" ".join(c) for c in sk.channels]),
             "end_site_parents": np.array([p for p, _ in sk.end_sites], dtype=int),
             "end_site_offsets": np.stack([np.array([o for _, o in c.motion.skeleton.end_sites])
                                           .reshape(-1, 3) for c in cycles]),
-            "positions": np.stack([canonical_positions(c.motion) for c in cycles]),
+            "positions": snap(np.stack([canonical_positions(c.motion) for c in cycles])),
             "canonical_joints": np.array(CANONICAL_JOINTS),
             "unit_m": np.float64(motion_unit(cycles[0].motion)),
             "phases": cycles[0].phases, "gait_names": np.array(list(names)),
-            "stride_time_s": np.array([c.cycle.duration for c in cycles]),
-            "speed_m_s": np.array([c.speed for c in cycles])}
+            "stride_time_s": snap([c.cycle.duration for c in cycles]),
+            "speed_m_s": snap([c.speed for c in cycles])}
 
 
 def _versions(backend: str) -> dict[str, str]:

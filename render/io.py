@@ -319,6 +319,24 @@ def _why(err: BaseException) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
+@contextmanager
+def quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 to /dev/null for the block: C libraries (OpenCV's own AVI parser, FFmpeg)
+    print their own lines about a damaged file, before the one line dualgait gives about it."""
+    try:
+        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except OSError:  # no stderr to silence
+        yield
+        return
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
 def require_finite(path: str | os.PathLike, arrays: dict[str, np.ndarray], *names: str) -> None:
     """Refuse NaN or infinite values in the named arrays, naming the file and the array."""
     for name in names:

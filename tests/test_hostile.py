@@ -343,11 +343,23 @@ def test_images_are_encoded_then_checked(tmp_path):
     assert snapshot(tmp_path) == ["y.png"]
 
 
-def test_empty_video_prints_only_our_line(tmp_path):
+def _mjpeg_avi(path: Path, frames: int = 6) -> bytes:
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 6, (64, 48))
+    for k in range(frames):
+        writer.write(np.full((48, 64, 3), 40 * k, np.uint8))
+    writer.release()
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("name, cut", [("empty.mp4", 0), ("cut_head.avi", 200), ("cut_list.avi", 4000)])
+def test_damaged_video_prints_only_our_line(name, cut, tmp_path):
     """FFmpeg prints 'moov atom not found' on its own unless silenced (done when dualgait.cli is
-    imported); a fresh process shows it, as a user would."""
-    f = tmp_path / "empty.mp4"
-    f.write_bytes(b"")
+    imported), OpenCV's AVI parser 'Unexpected element' (silenced at the descriptor while a video is
+    opened or read); a fresh process shows them, as a user would."""
+    f = tmp_path / name
+    f.write_bytes(_mjpeg_avi(tmp_path / "good.avi")[:cut] if cut else b"")
     code = ("import sys; from dualgait.cli import main; from dualgait.track.observe import load_observation\n"
             "from dualgait.cli import failure_line\n"
             "try:\n    load_observation(sys.argv[1])\nexcept Exception as e:\n"

@@ -22,6 +22,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 from dualgait.render.errors import DualgaitInputError
+from dualgait.render.io import quiet_stderr
 
 
 @dataclass(frozen=True)
@@ -49,12 +50,13 @@ def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, t
     path = Path(path)
     if not path.is_file():
         raise DualgaitInputError(path, "no such video")
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
-    size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-    return capture, float(capture.get(cv2.CAP_PROP_FPS) or 0.0), \
-        int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0), size
+    with quiet_stderr():  # a damaged file: OpenCV's and FFmpeg's own lines, before ours
+        capture = cv2.VideoCapture(str(path))
+        if not capture.isOpened():
+            raise DualgaitInputError(path, "cannot open video (unknown format or corrupted)")
+        size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        return capture, float(capture.get(cv2.CAP_PROP_FPS) or 0.0), \
+            int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0), size
 
 
 def video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
@@ -62,7 +64,8 @@ def video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
     capture = open_video(path)[0]
     try:
         while True:
-            ok, frame = capture.read()
+            with quiet_stderr():
+                ok, frame = capture.read()
             if not ok:
                 return
             yield frame
