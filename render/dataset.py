@@ -294,15 +294,14 @@ def render_training(motions: Sequence[str | os.PathLike], characters: Sequence[s
             stale.unlink()
     todo = [t for t in tasks if force or not _shard_ok(Path(t.path), config)]
     hashes, nodes = {}, set()
-    bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
-               desc=f"render {len(motions)}x{len(characters)}x{len(config.views)}x{config.n_poses}")
-    for task, digest, node in (runner or local_runner(workers))(todo) if todo else ():
-        hashes[task.name] = digest
-        if node is not None:
-            nodes.add(node)
-            bar.set_postfix(nodes=len(nodes), refresh=False)
-        bar.update()
-    bar.close()
+    with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="shard", disable=not progress,
+              desc=f"render {len(motions)}x{len(characters)}x{len(config.views)}x{config.n_poses}") as bar:
+        for task, digest, node in (runner or local_runner(workers))(todo) if todo else ():
+            hashes[task.name] = digest
+            if node is not None:
+                nodes.add(node)
+                bar.set_postfix(nodes=len(nodes), refresh=False)
+            bar.update()  # closed on a failure too: the error line starts a line of its own
     for t in tasks:
         hashes.setdefault(t.name, sha256_of(t.path))
     names = [Path(m).stem for m in motions]

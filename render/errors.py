@@ -21,3 +21,7 @@ class DualgaitInputError(ValueError):
         if where is not None and line is not None:
             where = f"{where}:{line}"
         super().__init__(why if where is None else f"{where}: {why}")
+
+    def __reduce__(self):
+        """Rebuilt from its parts when it crosses processes (a pool worker's, a Ray task's)."""
+        return type(self), (self.source, self.why, self.line)

@@ -141,10 +141,11 @@ def _raise_as_target(err: OSError, tmp: Path, target: Path, always: bool = False
 
     An error about another file (one being read inside the block) is raised as it is.
     """
-    name = None if err.filename is None else Path(os.fspath(err.filename))
-    if name is not None and (name == tmp or tmp in name.parents):
-        where = target / name.relative_to(tmp) if name != tmp else target
-    elif name is None or always and name == target:
+    names = [Path(os.fspath(n)) for n in (err.filename, err.filename2) if n is not None]
+    ours = [n for n in names if n == tmp or tmp in n.parents]  # shutil names the source first
+    if ours:
+        where = target / ours[0].relative_to(tmp) if ours[0] != tmp else target
+    elif not names or always and names[0] == target:
         where = target
     else:
         raise err
