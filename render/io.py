@@ -164,10 +164,16 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """``np.savez_compressed`` to ``path`` (which should end in .npz), atomically."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    """``np.savez_compressed`` to ``path`` (which should end in .npz), atomically.
+
+    Compressed in memory first: a zip file that fails to write mid-way (a full disk)
+    is left open by numpy, and its finalizer prints a traceback of its own.
+    """
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getbuffer())
 
 
 def package_version() -> str:

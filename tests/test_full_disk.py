@@ -20,6 +20,8 @@ from dualgait.assets import default_motions
 from dualgait.cli import main
 from dualgait.render.characters import default_characters
 
+pytestmark = pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")  # a
+# finalizer's traceback (an open zip file's, on a full disk) is one more stderr line, in a process
 TMPFS_BYTES = 4 << 20
 PROGRESS = re.compile(r"^[^:]*: +\d+%\|")  # a progress bar's line (tqdm), not a message
 MOTIONS = [str(p) for p in default_motions()[:3]]
