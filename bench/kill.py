@@ -1,19 +1,22 @@
 """Kill dualgait commands at random moments; what a re-run makes of the remains.
 
     python bench/kill.py [--seeds N] [--commands training,sequence,fit,track,demo] [--work DIR]
+                         [--base REV]
 
 Each command runs as ``dualgait`` in a session of its own, first cleanly (the
 reference, and its time T), then once per seed and per way of killing it, with
 SIGKILL sent at a seeded moment in (0.05 T, 0.9 T) to the whole process group or
 to the main process alone. A case is *clean* when 5 s after the kill no process
 of the run is alive (the pool workers die with the main process), the folder
-left is either refused by its reader in one line or is a finished one, and the
+left is either refused by its reader in one line or read as exactly the folder
+it was before the kill or the reference (never a mixture of the two), and the
 same command run again (without ``--force``) either finishes with the reference's files (array for
 array, frame for frame, no temporaries left) or refuses in one
 ``dualgait: error:`` line with status 2. ``render training`` and ``render
 sequence`` are killed over a finished folder of other settings (another
 elevation, another motion), as in the issue; the others into a fresh folder.
-``tests/test_kill.py`` runs a few of these cases.
+``--base REV`` runs the same cases with that revision's code (unpacked as bench/fuzz.py
+does), for a before/after count. ``tests/test_kill.py`` runs a few of these cases.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ class Scenario:
     reference: Path
     seconds: float  # the clean run's time
     start: Path | None = None
-    reader: Callable[[Path], None] | None = None  # reads the killed folder: refuses or accepts
+    reader: Callable[[Path], str] | None = None  # reads a folder: a digest of what it read
     ignore: set[str] = field(default_factory=set)  # JSON keys that differ between runs
     rerun: Callable[[Path], list[str]] | None = None  # the command run again (default: argv)
 
@@ -154,12 +157,16 @@ def kill_case(sc: Scenario, out: Path, seed: int, group: bool) -> str:
         return f"processes {left} alive {ORPHAN_WAIT_S:.0f} s after the kill at {delay:.2f} s"
     if sc.reader is not None and out.exists():
         try:
-            sc.reader(out)
+            read = sc.reader(out)
         except ValueError as err:  # DualgaitInputError: refused, in a line naming the folder
             if "\n" in str(err) or str(out) not in str(err):
                 return f"reader's refusal is not one line naming the folder: {err}"
         except Exception as err:  # noqa: BLE001 -- a crash of the reader is the finding
             return f"reader crashed on the killed folder: {type(err).__name__}: {err}"
+        else:
+            if read not in {sc.reader(sc.reference), sc.reader(sc.start or sc.reference)}:
+                return f"reader accepted a folder killed at {delay:.2f} s that is neither the one " \
+                       "before nor a finished one (a mixture)"
     code, err, _ = run_cli((sc.rerun or sc.argv)(out))
     if code != 0:
         return "" if one_line_refusal(code, err) else f"re-run: status {code}: {err.strip()[-300:]}"
@@ -197,18 +204,31 @@ def _clean(work: Path, name: str, argv: Callable[[Path], list[str]]) -> tuple[Pa
     return out, secs
 
 
-def _read_training(folder: Path) -> None:
+def _digest(*arrays: np.ndarray) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _read_training(folder: Path) -> str:
+    """What ``fit`` reads of a training set."""
     from dualgait.render.dataset import load_training
 
-    load_training(folder)
+    data = load_training(folder)
+    return _digest(data.masks, data.hip2d, data.kinematics["positions"])
 
 
-def _read_sequence(folder: Path) -> None:
+def _read_sequence(folder: Path) -> str:
+    """What ``track --camera truth`` reads of a sequence folder."""
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import load_observation
 
     obs = load_observation(folder)
-    load_camera(folder / "truth.npz", len(obs.masks))
+    cam = load_camera(folder / "truth.npz", len(obs.masks))
+    return _digest(obs.masks, cam.K, cam.R, cam.t)
 
 
 def scenarios(work: Path, commands: tuple[str, ...] = COMMANDS) -> list[Scenario]:
@@ -265,9 +285,18 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=5, help="kill moments per command and way (default 5)")
     ap.add_argument("--commands", default=",".join(COMMANDS))
     ap.add_argument("--work", default=None, help="work folder (default: a temporary one)")
+    ap.add_argument("--base", default=None, help="run with this revision's code instead")
     args = ap.parse_args()
     work = Path(args.work or tempfile.mkdtemp(prefix="dualgait-kill-"))
     work.mkdir(parents=True, exist_ok=True)
+    if args.base:  # this process's readers and every command it starts
+        spec = importlib.util.spec_from_file_location("dualgait_fuzz", REPO / "bench" / "fuzz.py")
+        fuzz = importlib.util.module_from_spec(spec)
+        sys.modules["dualgait_fuzz"] = fuzz
+        spec.loader.exec_module(fuzz)
+        source = str(fuzz.base_source(args.base, work / f"base-{args.base[:10]}"))
+        sys.path.insert(0, source)
+        os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [source, os.environ.get("PYTHONPATH")]))
     rows = ["| command | cases | clean |", "|---|---:|---:|"]
     for k, sc in enumerate(scenarios(work, tuple(args.commands.split(",")))):
         clean = 0
