@@ -254,25 +254,32 @@ def _scenarios(work: Path, commands: tuple[str, ...], motions: list[str], chars:
     seq = ["render", "sequence", "--character", chars[1], "--fps", "15", "--size", "320", "240",
            "--distance", "7", "--orbit", "30:20"]
     out: list[Scenario] = []
-    base, _ = _clean(work, "train0", lambda o: [*train, "--out", str(o)])
-    if "training" in commands:
+    wanted = set(commands)
+    if not wanted & {"training", "sequence", "fit", "track"}:
+        return out
+    base, _ = _clean(work, "train0", lambda o: [*train, "--out", str(o)]) \
+        if wanted & {"training", "fit", "track"} else (None, 0.0)
+    if "training" in wanted:
         again = lambda o: [*train, "--elevation", "30", "--out", str(o)]  # noqa: E731
         ref, secs = _clean(work, "train30", again)
         out.append(Scenario("render training --force --elevation 30 over another",
                             lambda o: [*again(o), "--force"], ref, secs, start=base,
                             reader=_read_training, rerun=again))
-    seq0, _ = _clean(work, "seq0", lambda o: [*seq, "--motion", motions[0], "--out", str(o)])
-    if "sequence" in commands:
+    seq0, _ = _clean(work, "seq0", lambda o: [*seq, "--motion", motions[0], "--out", str(o)]) \
+        if wanted & {"sequence", "track"} else (None, 0.0)
+    if "sequence" in wanted:
         argv = lambda o: [*seq, "--motion", motions[3], "--out", str(o)]  # noqa: E731
         ref, secs = _clean(work, "seq3", argv)
         out.append(Scenario("render sequence of another motion over another", argv, ref, secs,
                             start=seq0, reader=_read_sequence))
+    if not wanted & {"fit", "track"}:
+        return out
     fit = lambda o: ["fit", str(base), "--out", str(o / "model.npz"), "--plots", str(o / "plots"),  # noqa: E731
                      "--kernels", "6", "8", "--pixel-rank", "50"]
     model, secs = _clean(work, "fit", fit)
-    if "fit" in commands:
+    if "fit" in wanted:
         out.append(Scenario("fit", fit, model, secs))
-    if "track" in commands:
+    if "track" in wanted:
         argv = lambda o: ["track", str(model / "model.npz"), str(seq0), "--camera", "truth", "--out",  # noqa: E731
                           str(o / "result"), "--particles", "40", "--quiet"]
         ref, secs = _clean(work, "track", argv)

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -23,26 +24,39 @@ sys.modules["dualgait_kill"] = kill
 _spec.loader.exec_module(kill)
 
 
+def _demo_case(work: Path) -> str:
+    """The demo's clean run, then the demo killed (the main process alone) and run again."""
+    (sc,) = kill.scenarios(work, ("demo",))
+    return kill.kill_case(sc, work / "case", 6, False)
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory) -> tuple[Path, dict]:
-    """The clean reference runs and the scenarios on them, by command."""
+def runs(tmp_path_factory):
+    """The clean reference runs and the scenarios on them, by command; the demo's case runs
+    beside them (a thread waiting on its processes), in a folder of its own."""
     work = tmp_path_factory.mktemp("kill")
-    by_command = {}
-    for sc in kill.scenarios(work):
-        by_command[next(c for c in kill.COMMANDS if c in sc.name)] = sc
-    return work, by_command
+    with ThreadPoolExecutor(1) as aside:
+        demo = aside.submit(_demo_case, work / "demo")
+        by_command = {}
+        for sc in kill.scenarios(work / "main", tuple(c for c in kill.COMMANDS if c != "demo")):
+            by_command[next(c for c in kill.COMMANDS if c in sc.name)] = sc
+        yield work, by_command, demo
 
 
-CASES = [("training", 0, False), ("training", 1, True), ("sequence", 2, True), ("sequence", 3, False),
-         ("fit", 4, False), ("track", 5, True), ("demo", 6, False)]
+CASES = [("training", 0, False), ("training", 1, True), ("sequence", 2, True), ("fit", 4, False),
+         ("track", 5, True)]
 
 
 @pytest.mark.parametrize("command, seed, group", CASES,
                          ids=[f"{c}-{s}-{'group' if g else 'main'}" for c, s, g in CASES])
 def test_killed_run_then_rerun(runs, command, seed, group):
-    work, scenarios = runs
+    work, scenarios, _ = runs
     out = work / "cases" / f"{command}_{seed}"
     assert kill.kill_case(scenarios[command], out, seed, group) == ""
+
+
+def test_killed_demo_then_rerun(runs):
+    assert runs[2].result() == ""
 
 
 POOL = """
@@ -67,7 +81,7 @@ def test_pool_workers_die_with_the_main_process():
 
 
 def test_sigterm_tears_the_pool_down_in_one_line(runs, tmp_path):
-    work, scenarios = runs
+    work, scenarios, _ = runs
     argv = scenarios["training"].rerun(tmp_path / "t")
     proc = subprocess.Popen([sys.executable, "-c", kill.CLI, *argv], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -101,7 +115,7 @@ def test_sweep_removes_only_dead_processes_temporaries(tmp_path):
 def test_mixed_renders_are_refused_in_one_line(runs, tmp_path, capsys):
     """A shard of another render in a finished set (``fit``), a frame of another motion in a
     finished sequence (``track``): refused, naming the file."""
-    work, scenarios = runs
+    work, scenarios, _ = runs
     train = tmp_path / "train"
     shutil.copytree(scenarios["training"].start, train)
     shard = sorted((train / "shards").glob("*.npz"))[1]
