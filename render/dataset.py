@@ -34,7 +34,6 @@ import hashlib
 import json
 import os
 import platform
-import zipfile
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from multiprocessing import get_context
@@ -191,12 +190,15 @@ def local_runner(workers: int = 1) -> ShardRunner:
 
 
 def _shard_ok(path: Path, config: RenderConfig) -> bool:
-    try:
-        with np.load(path) as d:
-            return str(d["config_key"]) == config.key() and d["masks"].shape[:2] == (
-                len(config.views), config.n_poses)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+    """Whether a finished shard of these settings is at ``path`` (a resumed render keeps it)."""
+    if not path.is_file():
         return False
+    try:
+        d = load_npz(path, SHARD_ARRAYS)
+    except DualgaitInputError:
+        return False
+    return str(d["config_key"]) == config.key() and d["masks"].shape[:2] == (len(config.views),
+                                                                             config.n_poses)
 
 
 def kinematics_arrays(cycles: Sequence[GaitCycle], names: Sequence[str]) -> dict[str, np.ndarray]:
