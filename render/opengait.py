@@ -47,16 +47,26 @@ def export_training(dataset: str | os.PathLike, out: str | os.PathLike) -> int:
 
 def export_sequence(sequence: str | os.PathLike, out: str | os.PathLike) -> int:
     """Write a rendered sequence's frames as one subject (its folder name), type ``seq``."""
+    from dualgait.render.io import load_npz, require_finite
+    from dualgait.render.sequence import check_sequence
+
     root = Path(sequence)
+    check_sequence(root)  # finished, and its frames all one render's
     files = sorted((root / "frames").glob("*.png"))
     if not files:
         raise DualgaitInputError(root, "no frames/*.png: not a rendered sequence")
-    frames = np.stack([opengait_silhouette(cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127)
-                       for f in files])
+    images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
+    for f, image in zip(files, images):
+        if image is None or image.shape != images[0].shape:
+            raise DualgaitInputError(f, "not a silhouette image (unreadable, or another size)")
+    frames = np.stack([opengait_silhouette(image > 127) for image in images])
     view = "000"
     truth = root / "truth.npz"
     if truth.exists():
-        with np.load(truth) as t:
-            view = f"{int(round(float(np.median(t['view_deg'])) / 30.0) * 30) % 360:03d}"
+        t = load_npz(truth, ("view_deg",), max_bytes=1 << 30, what="a sequence truth file")
+        require_finite(truth, t, "view_deg")
+        if t["view_deg"].dtype.kind not in "iuf" or t["view_deg"].size == 0:
+            raise DualgaitInputError(truth, "view_deg holds no view angles")
+        view = f"{int(round(float(np.median(t['view_deg'])) / 30.0) * 30) % 360:03d}"
     _write(Path(out) / root.name / "seq" / view / f"{view}.pkl", frames)
     return 1

@@ -114,7 +114,7 @@ def test_sweep_removes_only_dead_processes_temporaries(tmp_path):
 
 def test_mixed_renders_are_refused_in_one_line(runs, tmp_path, capsys):
     """A shard of another render in a finished set (``fit``), a frame of another motion in a
-    finished sequence (``track``): refused, naming the file."""
+    finished sequence (``track``, ``render opengait``): refused, naming the file."""
     work, scenarios, _ = runs
     train = tmp_path / "train"
     shutil.copytree(scenarios["training"].start, train)
@@ -128,7 +128,9 @@ def test_mixed_renders_are_refused_in_one_line(runs, tmp_path, capsys):
     frame = sorted((seq / "frames").glob("*.png"))[3]
     shutil.copy(scenarios["sequence"].reference / "frames" / frame.name, frame)
     model = scenarios["fit"].reference / "model.npz"
-    assert main(["track", str(model), str(seq), "--out", str(tmp_path / "r"), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("dualgait: error: ") and frame.name in err and "\n" not in err
-    assert not (tmp_path / "m.npz").exists() and not (tmp_path / "r").exists()
+    for argv in (["track", str(model), str(seq), "--out", str(tmp_path / "r"), "--quiet"],
+                 ["render", "opengait", str(seq), "--out", str(tmp_path / "og")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("dualgait: error: ") and frame.name in err and "\n" not in err
+    assert not [p for p in tmp_path.iterdir() if p.name not in ("train", "seq")]
