@@ -184,3 +184,19 @@ def test_a_rerun_with_space_completes_the_training_set(disk, inputs, capsys):
     manifest = json.loads((disk / "train" / "manifest.json").read_text())
     assert set(manifest["shards"]) == {p.name for p in (disk / "train" / "shards").iterdir()}
     assert np.isfinite(got.hip2d).all()
+
+
+def test_a_video_cut_short_by_a_full_disk_is_refused(disk):
+    """OpenCV's writer reports no failed write: the video is checked for every frame on close."""
+    from dualgait.render.errors import DualgaitInputError
+    from dualgait.render.footage import VideoWriter
+
+    clear(disk)
+    fill(disk, 32 << 10)
+    writer = VideoWriter(disk / "video.mp4", 10, 320, 240)
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # noise: about 30 kB a frame
+        writer.write(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8))
+    with pytest.raises(DualgaitInputError, match="video.mp4: cannot write: the video holds"):
+        writer.close()
+    assert _snapshot(disk) == []
