@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Sequence
 
-from dualgait.render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
 
 SUMMARY_FIELDS = ("input", "status", "folder", "frames", "used", "seconds", "node", "error")
 
@@ -89,9 +89,12 @@ def track_input(job: TrackJob) -> dict:
 
 
 def track_or_report(job: TrackJob) -> dict:
-    """:func:`track_input`, with a failure (bad input, or a bug) turned into a ``failed`` row."""
+    """:func:`track_input`, with a failure (bad input, or a bug) turned into a ``failed`` row; a
+    failed write (a full or read-only disk) stops the batch: every next input would fail too."""
     try:
         return track_input(job)
+    except DualgaitWriteError:
+        raise
     except Exception as err:  # one input's failure must not stop the batch: it is reported
         return {"input": job.input, "name": Path(job.out).name, "status": "failed", "folder": "",
                 "error": _one_line(err)}
@@ -168,7 +171,7 @@ def track_batch(jobs: Sequence[TrackJob], out: str | os.PathLike, runner: Runner
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise DualgaitInputError(out, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(out, f"cannot write: {err.strerror or err}") from None
     rows = run_jobs(jobs, runner, "track", progress)
     atomic_write_text(out / "summary.csv", summary_csv(rows))
     return rows
@@ -206,6 +209,8 @@ def render_sequence_or_report(job: SequenceJob) -> dict:
     try:
         info = render_sequence(job.motion, job.character, job.out, job.camera, job.fps, job.backend,
                                progress=False, bone_map=job.bone_map)
+    except DualgaitWriteError:
+        raise
     except Exception as err:  # one pair's failure must not stop the batch: it is reported
         return {"input": name, "name": Path(job.out).name, "status": "failed", "folder": "",
                 "error": _one_line(err)}

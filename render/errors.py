@@ -25,3 +25,8 @@ class DualgaitInputError(ValueError):
     def __reduce__(self):
         """Rebuilt from its parts when it crosses processes (a pool worker's, a Ray task's)."""
         return type(self), (self.source, self.why, self.line)
+
+
+class DualgaitWriteError(DualgaitInputError):
+    """A write that failed for the machine's reason (a full or read-only disk, no permission),
+    named by the file it was writing: a batch stops at it, since the next input would fail too."""

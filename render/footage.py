@@ -21,7 +21,7 @@ import numpy as np
 from dualgait.render.backends.raster import Fragments, render_fragments
 from dualgait.render.camera import Camera
 from dualgait.render.characters import Character
-from dualgait.render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
 from dualgait.render.io import TEMP_SUFFIX, atomic_imwrite, temp_prefix
 from scipy import sparse
 
@@ -254,7 +254,7 @@ class VideoWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise DualgaitInputError(self.path, f"cannot write: {err.strerror or err}") from None
+            raise DualgaitWriteError(self.path, f"cannot write: {err.strerror or err}") from None
         fd, tmp = tempfile.mkstemp(prefix=temp_prefix(self.path), suffix=TEMP_SUFFIX + ".mp4",
                                    dir=self.path.parent)  # the suffix chooses the container
         os.close(fd)
@@ -278,7 +278,7 @@ class VideoWriter:
             cap.release()
             if held != self._frames:
                 os.unlink(self._tmp)
-                raise DualgaitInputError(self.path, f"cannot write: the video holds {held} of "
+                raise DualgaitWriteError(self.path, f"cannot write: the video holds {held} of "
                                          f"{self._frames} frames (disk full?)")
             umask = os.umask(0)
             os.umask(umask)

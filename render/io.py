@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-from dualgait.render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
 
 
 @contextmanager
@@ -30,7 +30,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         _sweep_once(target.parent)
         fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent)
     except OSError as err:
-        raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(target, f"cannot write: {err.strerror or err}") from None
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
     try:
@@ -56,7 +56,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         _sweep_once(target.parent)
         tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent))
     except OSError as err:
-        raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(target, f"cannot write: {err.strerror or err}") from None
     try:
         yield tmp
         tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
@@ -149,7 +149,7 @@ def _raise_as_target(err: OSError, tmp: Path, target: Path, always: bool = False
         where = target
     else:
         raise err
-    raise DualgaitInputError(where, f"cannot write: {err.strerror or err}") from None
+    raise DualgaitWriteError(where, f"cannot write: {err.strerror or err}") from None
 
 
 def _umask() -> int:

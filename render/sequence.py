@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 from dualgait.render.camera import Camera, body_view_deg, elevation_deg, intrinsics, look_at, static_eye
 from dualgait.render.characters import Character, load_character
-from dualgait.render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
 from dualgait.render.io import atomic_imwrite, atomic_savez, atomic_write_text
 from dualgait.render.motion.cycles import find_cycles
 from dualgait.render.motion.fk import canonical_positions
@@ -242,7 +242,7 @@ def _make_dir(path: Path) -> None:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise DualgaitInputError(path, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(path, f"cannot write: {err.strerror or err}") from None
 
 
 def _prepare_dir(path: Path, n_frames: int) -> None:
