@@ -23,5 +23,10 @@ class DualgaitInputError(ValueError):
         super().__init__(why if where is None else f"{where}: {why}")
 
     def __reduce__(self):
-        """Pickled with its own arguments, so a worker process's error reaches the parent whole."""
+        """Rebuilt from its parts when it crosses processes (a pool worker's, a Ray task's)."""
         return type(self), (self.source, self.why, self.line)
+
+
+class DualgaitWriteError(DualgaitInputError):
+    """A write that failed for the machine's reason (a full or read-only disk, no permission),
+    named by the file it was writing: a batch stops at it, since the next input would fail too."""

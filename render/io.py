@@ -1,16 +1,24 @@
-"""Atomic file writes: a temporary file beside the target, then ``os.replace``."""
+"""Atomic file writes: a temporary file beside the target, then ``os.replace``.
+
+Temporary names are ``.NAME.OWNER.RANDOM.dualgait-tmp`` (``OWNER`` is this
+host and process); the first write into a folder removes those a killed
+process left there (:func:`sweep_temps`).
+"""
 
 from __future__ import annotations
 
+import hashlib
 import os
+import re
 import shutil
+import socket
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-from dualgait.render.errors import DualgaitInputError
+from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
 
 
 @contextmanager
@@ -19,9 +27,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        _sweep_once(target.parent)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent)
     except OSError as err:
-        raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(target, f"cannot write: {err.strerror or err}") from None
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
     try:
@@ -44,14 +53,15 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+        _sweep_once(target.parent)
+        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=target.parent))
     except OSError as err:
-        raise DualgaitInputError(target, f"cannot write: {err.strerror or err}") from None
+        raise DualgaitWriteError(target, f"cannot write: {err.strerror or err}") from None
     try:
         yield tmp
         tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
         if target.exists():
-            old = target.parent / f"{tmp.name}.old"
+            old = tmp.with_name(tmp.name[:-len(TEMP_SUFFIX)] + OLD_SUFFIX)
             target.rename(old)
             tmp.rename(target)
             shutil.rmtree(old)
@@ -64,19 +74,82 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: How a temporary file or folder of an atomic write ends; ``OLD_SUFFIX``: a replaced folder's.
+TEMP_SUFFIX = ".dualgait-tmp"
+OLD_SUFFIX = ".old" + TEMP_SUFFIX
+_TEMP_NAME = re.compile(r"^\.(?P<name>.+)\.(?P<host>[0-9a-f]{8})-(?P<pid>\d+)\.[^.]+"
+                        r"(?P<old>\.old)?\.dualgait-tmp(\.[A-Za-z0-9]+)?$")  # a suffix a writer needs
+_SWEPT: set[tuple[int, str]] = set()
+
+
+def _host() -> str:
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def temp_prefix(target: Path) -> str:
+    """``.NAME.OWNER.``: the start of a temporary name beside ``target`` (see :func:`sweep_temps`)."""
+    return f".{target.name}.{_host()}-{os.getpid()}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def sweep_temps(folder: str | os.PathLike) -> list[Path]:
+    """Remove what killed atomic writes left in ``folder``: temporaries of processes of this host
+    that are gone (a live one's, or another host's, are left alone). A replaced folder moved
+    aside whose replacement never came is moved back. Returns the paths removed or restored."""
+    root, host, done = Path(folder), _host(), []
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return done
+    for entry in entries:
+        m = _TEMP_NAME.match(entry.name)
+        if m is None or m["host"] != host or _alive(int(m["pid"])):
+            continue
+        path, target = Path(entry.path), root / m["name"]
+        try:
+            if m["old"] and not target.exists():
+                path.rename(target)
+            elif entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        done.append(path)
+    return done
+
+
+def _sweep_once(folder: Path) -> None:
+    """:func:`sweep_temps` the first time this process writes into ``folder``."""
+    key = (os.getpid(), os.path.abspath(folder))
+    if key not in _SWEPT:
+        _SWEPT.add(key)
+        sweep_temps(folder)
+
+
 def _raise_as_target(err: OSError, tmp: Path, target: Path, always: bool = False) -> None:
     """A write into ``tmp`` failed: name the file it was going to be (``target``...), not ``tmp``.
 
     An error about another file (one being read inside the block) is raised as it is.
     """
-    name = None if err.filename is None else Path(os.fspath(err.filename))
-    if name is not None and (name == tmp or tmp in name.parents):
-        where = target / name.relative_to(tmp) if name != tmp else target
-    elif name is None or always and name == target:
+    names = [Path(os.fspath(n)) for n in (err.filename, err.filename2) if n is not None]
+    ours = [n for n in names if n == tmp or tmp in n.parents]  # shutil names the source first
+    if ours:
+        where = target / ours[0].relative_to(tmp) if ours[0] != tmp else target
+    elif not names or always and names[0] == target:
         where = target
     else:
         raise err
-    raise DualgaitInputError(where, f"cannot write: {err.strerror or err}") from None
+    raise DualgaitWriteError(where, f"cannot write: {err.strerror or err}") from None
 
 
 def _umask() -> int:
@@ -91,10 +164,16 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """``np.savez_compressed`` to ``path`` (which should end in .npz), atomically."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    """``np.savez_compressed`` to ``path`` (which should end in .npz), atomically.
+
+    Compressed in memory first: a zip file that fails to write mid-way (a full disk)
+    is left open by numpy, and its finalizer prints a traceback of its own.
+    """
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getbuffer())
 
 
 def package_version() -> str:
@@ -245,6 +324,24 @@ def _npy_header(fh) -> tuple[tuple[int, ...], bool, np.dtype, int]:
 
 def _why(err: BaseException) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+@contextmanager
+def quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 to /dev/null for the block: C libraries (OpenCV's own AVI parser, FFmpeg)
+    print their own lines about a damaged file, before the one line dualgait gives about it."""
+    try:
+        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except OSError:  # no stderr to silence
+        yield
+        return
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 def require_finite(path: str | os.PathLike, arrays: dict[str, np.ndarray], *names: str) -> None:
