@@ -22,7 +22,7 @@ from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 from dualgait.track.algorithm1 import FilterContext, FilterPass, FrameEstimate, PassTrace
 from dualgait.track.appearance import AppearanceModel
-from dualgait.track.circular import circular_mean
+from dualgait.track.circular import TAU, circular_mean
 from dualgait.track.dynamics import DynamicsNoise
 from dualgait.track.frames import FramePreparer, PreparedFrames, prepare_frames
 from dualgait.track.gait import FixedGait, GaitStrategy, RandomWalkGait, SegmentalGait
@@ -39,6 +39,9 @@ ONLINE_ALGORITHMS = ("alg1", "alg3")
 MIN_PARTICLES = 10
 
 
+GAIT_SAMPLE_BIN = TAU / 1440  # gait samples are mapped to kinematics at 0.25 deg steps
+
+
 def smoothed_kinematic_gait(model: DualGaitModel, trace: PassTrace, window: int) -> np.ndarray:
     """Per frame the mean kinematic gait coefficient (F, k) of the gait samples of the frames
     within ``window`` frames around it (centred; a frame without samples counts its point
@@ -50,7 +53,10 @@ def smoothed_kinematic_gait(model: DualGaitModel, trace: PassTrace, window: int)
         return point
     samples = [np.atleast_1d(a) if len(a) else trace.gait[t:t + 1] for t, a in enumerate(trace.accepted)]
     counts = np.array([len(a) for a in samples])
-    kappa = model.kappa_of_angle(np.concatenate(samples))
+    n_bins = round(TAU / GAIT_SAMPLE_BIN)
+    bins, inverse = np.unique(np.round(np.concatenate(samples) / GAIT_SAMPLE_BIN) % n_bins,
+                              return_inverse=True)  # Eq. 11's projection once per distinct bin
+    kappa = model.kappa_of_angle(bins * GAIT_SAMPLE_BIN)[inverse]
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     per_frame = np.add.reduceat(kappa, starts, axis=0) / counts[:, None]
     return uniform_filter1d(per_frame, size=window, axis=0, mode="nearest")
