@@ -136,27 +136,32 @@ def test_a_moved_result_finds_its_video_beside_it(blank, demo1, tmp_path):
 
 
 def test_addon_preview_draws_the_estimate_over_the_video_frame(bpy, demo1, tmp_path, capfd):
+    """Three frames of the walk (its quartiles): each picture is the video frame with the estimate
+    drawn over it, and the drawn estimate lies in the dilated silhouette (pooled over the frames)."""
     result, video = demo1
     a = _arrays(result)
-    frame = int(np.flatnonzero(a["valid"])[len(np.flatnonzero(a["valid"])) // 2])
-    out = tmp_path / "frame.png"
-    assert main(["addon", "preview", str(result), "--out", str(out), "--frame", str(frame)]) == 0
-    printed = capfd.readouterr()
-    assert printed.err == "" and len(printed.out.strip().splitlines()) == 1  # its one line, no EGL chatter
-    assert "over the footage" in printed.out
-    image = cv2.imread(str(out)).astype(int)
-    capture = cv2.VideoCapture(str(video))
-    capture.set(cv2.CAP_PROP_POS_FRAMES, int(a["image_frames"][frame]))
-    footage = capture.read()[1].astype(int)
-    capture.release()
-    b, g, r = image[..., 0], image[..., 1], image[..., 2]
-    green = (g > 180) & (g > r + 60) & (g > b + 60)
-    assert green.sum() > 300
-    drawn = cv2.dilate(green.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
-    assert np.abs(image - footage)[~drawn].mean() < 2  # elsewhere the picture is the video frame
-    near = _footage_masks(result, a)[frame]
-    print(f"estimate pixels in the dilated silhouette: {near[green].mean():.1%}")
-    assert near[green].mean() >= 0.9
+    used = np.flatnonzero(a["valid"])
+    inside, drawn_px = 0, 0
+    for frame in used[[len(used) // 4, len(used) // 2, 3 * len(used) // 4]]:
+        out = tmp_path / f"frame{frame}.png"
+        assert main(["addon", "preview", str(result), "--out", str(out), "--frame", str(frame)]) == 0
+        printed = capfd.readouterr()
+        assert printed.err == "" and len(printed.out.strip().splitlines()) == 1  # one line, no EGL chatter
+        assert "over the footage" in printed.out
+        image = cv2.imread(str(out)).astype(int)
+        capture = cv2.VideoCapture(str(video))
+        capture.set(cv2.CAP_PROP_POS_FRAMES, int(a["image_frames"][frame]))
+        footage = capture.read()[1].astype(int)
+        capture.release()
+        b, g, r = image[..., 0], image[..., 1], image[..., 2]
+        green = (g > 180) & (g > r + 60) & (g > b + 60)
+        assert green.sum() > 300
+        drawn = cv2.dilate(green.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+        assert np.abs(image - footage)[~drawn].mean() < 2  # elsewhere the picture is the video frame
+        inside += int(_footage_masks(result, a)[frame][green].sum())
+        drawn_px += int(green.sum())
+    print(f"estimate pixels in the dilated silhouette: {inside / drawn_px:.1%} over 3 frames")
+    assert inside / drawn_px >= 0.9
 
 
 @pytest.fixture(scope="module")

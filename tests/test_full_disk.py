@@ -7,7 +7,6 @@ nothing; ``data cmu`` downloads (tests/test_cmu_download.py serves it on loopbac
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 import shutil
@@ -141,10 +140,10 @@ CASES = {
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_full_disk(name, disk, inputs, capsys):
+def test_full_disk(name, disk, inputs, capsys, request):
     argv, free, stays = CASES[name]
-    if name == "addon build" and importlib.util.find_spec("bpy") is None:
-        pytest.skip("addon build needs bpy (pip install 'dualgait[blender]')")
+    if name == "addon build":
+        request.getfixturevalue("bpy")  # skipped without Blender, but not in CI
     clear(disk)
     if name == "evaluate":  # writes into the result folder it reads
         shutil.copytree(inputs["result"], disk / "result")
