@@ -292,34 +292,43 @@ def _walk(app, view, n, speed=TAU / 30):
     return [app.observe(app.synthesize(TRUE_PHASE + k * speed, view, weights, TRUE_NU)) for k in range(n)]
 
 
-def test_mirror_groups_start_as_mirror_images_and_resample_apart(app, truth):
-    from dualgait.track.algorithm1 import mirror_view
+def test_pose_hypotheses_start_as_images_of_each_other_and_resample_apart(app, truth):
+    from dualgait.track.algorithm1 import HYPOTHESES, mirror_view
 
     ctx = dataclasses.replace(_ctx(app, seed=3), init_phase=None, init_view_deg=None)
     state, _, _ = initial_state(ctx, truth[0], None)
-    n, m = len(state.phase), len(state.phase) // 2
-    assert state.side.sum() == m
-    np.testing.assert_allclose(state.view[n - m:], mirror_view(state.view[:m]))
-    np.testing.assert_allclose(angle_diff(state.phase[n - m:], state.phase[:m]), -np.pi, atol=1e-12)
+    k = len(HYPOTHESES)
+    groups = [np.flatnonzero(state.group == g) for g in range(k)]
+    assert [len(g) for g in groups] == [len(state.phase) // k] * k  # 200 particles, 4 groups of 50
+    base = groups[0]
+    for g, (_, mirrored, shift) in enumerate(HYPOTHESES):
+        view = mirror_view(state.view[base]) if mirrored else state.view[base]
+        np.testing.assert_allclose(state.view[groups[g]], view)
+        np.testing.assert_allclose(np.abs(angle_diff(state.phase[groups[g]], state.phase[base] + shift)), 0,
+                                   atol=1e-9)
     table = likelihood_table(ctx, truth[0], app.given_shape_gait(app.shape_coef(truth[1]),
                                                                  app.gait_coef(TRUE_NU)), None)
     update_pose_view(state, ctx, table, refine=False)
-    assert state.side.sum() == m  # every group keeps its size
-    assert np.isfinite(state.side_evidence).all() and state.side_evidence[0] != state.side_evidence[1]
-    calibrated, _, _ = initial_state(ctx, truth[0], 60.0)
-    assert calibrated.side is None  # a calibrated view needs no mirror
+    assert [int((state.group == g).sum()) for g in range(k)] == [len(g) for g in groups]  # sizes kept
+    assert np.isfinite(state.evidence).all() and len(set(state.evidence.tolist())) == k
+    calibrated, _, _ = initial_state(ctx, truth[0], 60.0)  # a calibrated view: no mirrors, legs swapped
+    assert set(calibrated.group.tolist()) == {0, 1} and np.isinf(calibrated.evidence[2:]).all()
 
 
 @pytest.mark.parametrize("view", [60.0, 120.0])
-def test_the_evidence_picks_the_true_side_of_the_mirror(sharp, view):
-    """Walks synthesized at 60 and at its mirror 120 deg, uncalibrated: the group of the true
-    view wins, the other is dropped once the evidence separates them, and the posterior of the
-    dropped one is tiny."""
-    ctx = dataclasses.replace(_ctx(sharp, seed=4, mirror_min_s=0.3), init_phase=None, init_view_deg=None)
+def test_the_evidence_picks_the_true_hypothesis(sharp, view):
+    """Walks synthesized at 60 and at its mirror 120 deg, uncalibrated: the group of the true pose
+    and view wins, the others are left once the evidence separates them, and their posterior is
+    tiny."""
+    ctx = dataclasses.replace(_ctx(sharp, seed=4, hypothesis_min_s=0.3), init_phase=None,
+                              init_view_deg=None)
     fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
-    estimates = [fpass.step(obs) for obs in _walk(sharp, view, 30)]
+    walk = _walk(sharp, view, 30)
+    estimates = [fpass.step(obs) for obs in walk]
     trace = fpass.finish()
     assert abs(angle_diff(estimates[-1].view_deg, view, 360.0)) < 15
-    assert trace.mirror_decided is not None and trace.mirror_decided >= 8  # the 9th frame: 0.3 s
-    assert fpass.state.side is None and trace.mirror_prob[-1] < np.exp(-ctx.settings.mirror_decide_nats)
-    assert (trace.mirror_prob[:trace.mirror_decided] >= trace.mirror_prob[-1]).all()
+    truth_phase = TRUE_PHASE + 29 * TAU / 30
+    assert abs(angle_diff(estimates[-1].phase, truth_phase)) < 0.5  # not the legs swapped
+    assert trace.decided is not None and trace.decided >= 8  # the 9th frame: 0.3 s
+    assert fpass.state.group is None and trace.hypotheses[-1].max() == 1.0
+    assert ((trace.hypotheses[:trace.decided] > 0).sum(axis=1) > 1).all()  # others open until decided

@@ -301,5 +301,7 @@ def test_result_kinematics_are_the_gait_posterior_mean_over_a_window(tracking_mo
                           model.kappa_of_angle(np.array([1.4, 1.6, 1.5])).mean(0),
                           model.kappa_of_angle(np.array([2.0]))[0], model.kappa_of_angle(np.array([2.4]))[0]])
     got = smoothed_kinematic_gait(model, trace, 3)
-    np.testing.assert_allclose(got[1], per_frame[:3].mean(0), rtol=1e-3)  # samples binned at 0.25 deg
-    np.testing.assert_allclose(got[0], (2 * per_frame[0] + per_frame[1]) / 3, rtol=1e-3)  # edge repeats
+    scale = np.abs(per_frame).max()  # samples binned at 0.25 deg: equal to a small share of the scale
+    np.testing.assert_allclose(got[1], per_frame[:3].mean(0), rtol=0, atol=1e-3 * scale)
+    edge = (2 * per_frame[0] + per_frame[1]) / 3  # the first frame repeated at the edge
+    np.testing.assert_allclose(got[0], edge, rtol=0, atol=1e-3 * scale)

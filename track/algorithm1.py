@@ -83,10 +83,10 @@ class FilterState:
     pred_logits: np.ndarray
     pv_loglik: np.ndarray | None = None
     shape_loglik: np.ndarray | None = None
-    side: np.ndarray | None = None  # (n,) bool, the mirror hypothesis's particles (None: one group)
-    side_evidence: np.ndarray = field(default_factory=lambda: np.zeros(2))  # log evidence per group
+    group: np.ndarray | None = None  # (n,) each particle's pose hypothesis (None: one group)
+    evidence: np.ndarray = field(default_factory=lambda: np.zeros(len(HYPOTHESES)))  # log, per group
     observed: int = 0  # observed frames so far
-    mirror_decided: int | None = None  # the observed frame at which one group was dropped
+    decided: int | None = None  # the observed frame at which one hypothesis was left
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ class FrameEstimate:
     gait_std: float
     modes: np.ndarray | None = None
     gait_step: GaitStep | None = None
-    mirror_prob: float = float("nan")  # posterior of the silhouette-mirror hypothesis not reported
+    hypotheses: np.ndarray | None = None  # (len(HYPOTHESES),) posterior of each pose hypothesis
 
 
 @dataclass
@@ -128,8 +128,8 @@ class PassTrace:
     modes: np.ndarray  # (F, R, 2) mean and spread of each gait mode, NaN without SJD
     proposed: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(b)
     accepted: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(c)
-    mirror_prob: np.ndarray | None = None  # (F,) posterior of the mirror hypothesis not reported
-    mirror_decided: int | None = None  # the frame at which the evidence decided it
+    hypotheses: np.ndarray | None = None  # (F, len(HYPOTHESES)) posterior of each pose hypothesis
+    decided: int | None = None  # the frame at which the evidence left one hypothesis
 
 
 # -- the likelihood tables -------------------------------------------------------------------------
@@ -179,82 +179,105 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
         nu0, table = float(candidates[best]), tables[best]
         top = np.argsort(table.ravel())[-max(s.init_top_min, table.size // s.init_top_divisor):]
         nv, nph = table.shape
-        mirrored = s.mirror_hypotheses and view_prior_deg is None
-        if mirrored:  # the best view's side; the other group starts at the mirror images
-            top_view = (top // nph) * 360.0 / nv
-            top = top[np.abs(angle_diff(top_view, top_view[-1], 360.0))
-                      <= np.abs(angle_diff(top_view, mirror_view(top_view[-1]), 360.0))]
+        if s.pose_hypotheses:  # the best cell's side of each ambiguity: the other sides are groups
+            top_phase = (top % nph) * TAU / nph
+            top = top[np.abs(angle_diff(top_phase, top_phase[-1])) <= np.pi / 2]
+            if view_prior_deg is None:
+                top_view = (top // nph) * 360.0 / nv
+                top = top[np.abs(angle_diff(top_view, top_view[-1], 360.0))
+                          <= np.abs(angle_diff(top_view, mirror_view(top_view[-1]), 360.0))]
         cells = rng.choice(top, n)  # table values sit at the grid points: jitter half a cell each way
         view = wrap((cells // nph + rng.random(n) - 0.5) * 360.0 / nv, 360.0)
         phase = wrap((cells % nph + rng.random(n) - 0.5) * TAU / nph)
     # drawn whatever the gait strategy, so one seed gives the same stream for every algorithm
     gait_particles = wrap(rng.normal(nu0, s.init_gait_spread, s.n_gait))
     state = FilterState(phase, speed, view, logits, phase.copy(), view.copy(), logits.copy())
-    if ctx.init_phase is None or ctx.init_view_deg is None:
-        if s.mirror_hypotheses and view_prior_deg is None:
-            split_mirror(state)
+    k = min(len(HYPOTHESES) if view_prior_deg is None else 2, n // s.hypothesis_min_particles)
+    if s.pose_hypotheses and k >= 2 and (ctx.init_phase is None or ctx.init_view_deg is None):
+        split_hypotheses(state, k)
     return state, nu0, gait_particles
 
 
-# -- the silhouette mirror (an extension of Algorithm 1) ---------------------------------------------
+# -- pose hypotheses: the legs swapped, the silhouette mirror (an extension of Algorithm 1) ----------
+HYPOTHESES = (("as seen", False, 0.0), ("legs swapped", False, np.pi), ("mirror", True, np.pi),
+              ("mirror, legs swapped", True, 0.0))
+"""The pose hypotheses a silhouette leaves open: (name, view mirrored, pose shift). A walk and its
+legs swapped (half a cycle on) differ only in which leg is in front, and the mirror (180 deg -
+view, half a cycle on) casts nearly the same silhouette; the fourth is the mirror of the swap."""
+
+
 def mirror_view(view_deg: np.ndarray | float) -> np.ndarray:
     """The view whose silhouettes mirror those of ``view_deg`` (front and back swapped): 180 - view."""
     return wrap(180.0 - np.asarray(view_deg), 360.0)
 
 
-def split_mirror(state: FilterState) -> None:
-    """Make the second half of the particles the mirror images of the first half's: view
-    180 - view and pose half a cycle on, the pose and view a silhouette cannot tell from them."""
+def split_hypotheses(state: FilterState, k: int) -> None:
+    """Make the particles groups of equal size, one per pose hypothesis, the first ``k`` of
+    :data:`HYPOTHESES` (2: no mirrors, e.g. with a calibrated view): the first group's particles as
+    they are, each other group's their image under its hypothesis."""
     n = len(state.phase)
-    m = n // 2
-    state.view[n - m:] = mirror_view(state.view[:m])
-    state.phase[n - m:] = wrap(state.phase[:m] + np.pi)
+    group = np.arange(n) * k // n
+    base = np.flatnonzero(group == 0)
+    for g in range(1, k):
+        slots = np.flatnonzero(group == g)
+        src = base[np.arange(len(slots)) % len(base)]
+        _, mirrored, shift = HYPOTHESES[g]
+        state.view[slots] = mirror_view(state.view[src]) if mirrored else state.view[src]
+        state.phase[slots] = wrap(state.phase[src] + shift)
+        state.speed[slots] = state.speed[src]
     state.pred_view, state.pred_phase = state.view.copy(), state.phase.copy()
-    state.side = np.arange(n) >= n - m
+    state.group = group
+    state.evidence[k:] = -np.inf
 
 
 def resample(state: FilterState, logw: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Systematic resampling by log weights; with two mirror groups, within each group, whose
-    log evidence grows by the log mean of its weights (the particle filter's marginal likelihood)."""
-    if state.side is None:
+    """Systematic resampling by log weights; with pose hypotheses, within each group, whose log
+    evidence grows by the log mean of its weights (the particle filter's marginal likelihood)."""
+    if state.group is None:
         return systematic_resample(normalized(logw), rng)
     idx = np.empty(len(logw), dtype=np.int64)
-    for g, members in enumerate((np.flatnonzero(~state.side), np.flatnonzero(state.side))):
+    for g in np.flatnonzero(np.isfinite(state.evidence)):
+        members = np.flatnonzero(state.group == g)
         w = logw[members]
         top = w.max()
-        state.side_evidence[g] += top + np.log(np.mean(np.exp(w - top)))
+        state.evidence[g] += top + np.log(np.mean(np.exp(w - top)))
         idx[members] = members[systematic_resample(normalized(w), rng)]
     return idx
 
 
-def leading_side(state: FilterState) -> bool:
-    """Whether the mirror group holds more evidence."""
-    return bool(state.side_evidence[1] > state.side_evidence[0])
+def leading_group(state: FilterState) -> int:
+    """The pose hypothesis with the most evidence."""
+    return int(np.argmax(state.evidence))
 
 
-def mirror_probability(state: FilterState) -> float:
-    """The posterior of the mirror hypothesis that is not the estimate (even prior odds; NaN
-    when there were never two groups, e.g. with a calibrated view)."""
-    if state.side is None and state.mirror_decided is None:
-        return float("nan")
-    gap = abs(state.side_evidence[1] - state.side_evidence[0])
-    return float(np.exp(-gap - np.logaddexp(0.0, -gap)))
+def hypothesis_posterior(state: FilterState) -> np.ndarray | None:
+    """The posterior of each pose hypothesis (even prior odds; 0 for those left), or None when
+    there were never several."""
+    if state.group is None and state.decided is None:
+        return None
+    return normalized(state.evidence) if np.isfinite(state.evidence).any() else None
 
 
-def decide_mirror(state: FilterState, ctx: FilterContext) -> None:
-    """Drop the weaker group once the log evidence ratio reaches ``mirror_decide_nats`` after
-    ``mirror_min_s`` of the walk: its particles become copies of the winner's, spread evenly."""
+def decide_hypotheses(state: FilterState, ctx: FilterContext) -> None:
+    """After ``hypothesis_min_s`` of the walk, leave every hypothesis whose log evidence is
+    ``hypothesis_decide_nats`` below the best: its particles become copies of the best group's,
+    spread evenly. One left, the particles are one group again."""
     s = ctx.settings
-    if state.side is None or state.observed < s.mirror_min_s * ctx.fps:
+    if state.group is None or state.observed < s.hypothesis_min_s * ctx.fps:
         return
-    if abs(state.side_evidence[1] - state.side_evidence[0]) < s.mirror_decide_nats:
+    best = leading_group(state)
+    weak = np.flatnonzero(state.evidence < state.evidence[best] - s.hypothesis_decide_nats)
+    if not len(weak):
         return
-    keep = np.flatnonzero(state.side == leading_side(state))
-    n = len(state.phase)
-    idx = keep[np.arange(n) * len(keep) // n]
+    keep = np.flatnonzero(state.group == best)
+    slots = np.flatnonzero(np.isin(state.group, weak))
+    src = keep[np.arange(len(slots)) * len(keep) // len(slots)]
     for name in ("phase", "speed", "view", "pred_phase", "pred_view", "pv_loglik"):
-        setattr(state, name, getattr(state, name)[idx])
-    state.side, state.mirror_decided = None, state.observed
+        getattr(state, name)[slots] = getattr(state, name)[src]
+    state.group[slots] = best
+    state.evidence[weak] = -np.inf
+    if np.isfinite(state.evidence).sum() == 1:
+        state.group, state.decided = None, state.observed
 
 
 # -- the steps of Algorithm 1 ----------------------------------------------------------------------
@@ -350,8 +373,8 @@ def pose_view_estimate(state: FilterState, settings: TrackerSettings
     particles that holds the most particles: counting particles, not picking the single
     best one, keeps the estimate on one mode when two nearly tie, e.g. poses half a cycle apart.
     """
-    members = np.arange(len(state.phase)) if state.side is None else \
-        np.flatnonzero(state.side == leading_side(state))  # the leading mirror group's particles
+    members = np.arange(len(state.phase)) if state.group is None else \
+        np.flatnonzero(state.group == leading_group(state))  # the leading hypothesis's particles
     phase, view = state.phase[members], state.view[members]
     step = max(1, len(members) // settings.mode_candidates)
     dp = np.abs(angle_diff(phase[:, None], phase[None, ::step]))
@@ -393,7 +416,7 @@ def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appe
     step = estimate_gait(ctx, gait, obs, view, shape, psi, phase)  # line 6
     refine(state, ctx, gait, obs, view_prior_deg)  # lines 7-9
     state.observed += 1
-    decide_mirror(state, ctx)
+    decide_hypotheses(state, ctx)
     return step
 
 
@@ -411,7 +434,7 @@ def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSett
     modes = None if gait.modes is None else np.stack([gait.modes.mu, gait.modes.delta], axis=1)
     return FrameEstimate(frame, observed, p, circular_std(state.phase[near]), v,
                          circular_std(state.view[near], period=360.0), w.mean(axis=0), w.std(axis=0),
-                         gait.nu, gait.spread, modes, step, mirror_probability(state))
+                         gait.nu, gait.spread, modes, step, hypothesis_posterior(state))
 
 
 class FilterPass:
@@ -463,10 +486,12 @@ class FilterPass:
         F, S = len(self.estimates), len(first_est.shape_weights)
         R = 1 if first_est.modes is None else len(first_est.modes)
         trace = PassTrace(*(np.zeros(F) for _ in range(4)), np.zeros((F, S)), np.zeros((F, S)),
-                          np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan), mirror_prob=np.zeros(F))
-        decided = self.state.mirror_decided  # an observed-frame count: find its frame
+                          np.zeros(F), np.zeros(F), np.full((F, R, 2), np.nan))
+        if first_est.hypotheses is not None:
+            trace.hypotheses = np.zeros((F, len(HYPOTHESES)))
+        decided = self.state.decided  # an observed-frame count: find its frame
         observed = np.cumsum([e is not None and e.observed for e in self.estimates])
-        trace.mirror_decided = None if decided is None else int(np.searchsorted(observed, decided))
+        trace.decided = None if decided is None else int(np.searchsorted(observed, decided))
         for t, e in enumerate(self.estimates):
             pending = e is None
             e = first_est if pending else e
@@ -474,7 +499,8 @@ class FilterPass:
                 e.phase, e.phase_std, e.view_deg, e.view_std
             trace.shape[t], trace.shape_std[t] = e.shape_weights, e.shape_std
             trace.gait[t], trace.gait_std[t] = e.gait_angle, e.gait_std
-            trace.mirror_prob[t] = e.mirror_prob
+            if trace.hypotheses is not None:
+                trace.hypotheses[t] = e.hypotheses
             if e.modes is not None:
                 trace.modes[t] = self.initial_modes if pending else e.modes
             step = None if pending else e.gait_step

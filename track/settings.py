@@ -69,19 +69,23 @@ class TrackerSettings:
     """The result's kinematics use the mean kinematic gait coefficient of the gait samples within
     this centred window (s), rather than each frame's point estimate (an extension: the
     posterior mean where the gait evidence is weak; 0 keeps the point estimates)."""
-    mirror_hypotheses: bool = True
-    """Without a calibrated view, keep the first frame's best view and its silhouette mirror
-    (180 deg - view, half a cycle on) as two particle groups, each resampled on its own with its
-    own evidence, until the evidence decides (an extension of Algorithm 1)."""
-    mirror_decide_nats: float = 12.0
-    """The log evidence ratio between the groups at which the weaker one is dropped..."""
-    mirror_min_s: float = 1.0
+    pose_hypotheses: bool = True
+    """Keep the first frame's best pose with its legs swapped (half a cycle on) and, without a
+    calibrated view, the silhouette mirrors of both (180 deg - view) as particle groups, each
+    resampled on its own with its own evidence, until the evidence decides (an extension of
+    Algorithm 1; :data:`track.algorithm1.HYPOTHESES`)."""
+    hypothesis_min_particles: int = 50
+    """Each hypothesis gets at least this many pose-and-view particles: with fewer particles, fewer
+    hypotheses (the mirrors go first), and with fewer than twice this many, none."""
+    hypothesis_decide_nats: float = 12.0
+    """A hypothesis whose log evidence falls this far below the best one's is left..."""
+    hypothesis_min_s: float = 1.0
     """...but not before this much of the walk (s) has been seen."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
         positive = ("sigma", "gait_prior", "view_prior_deg", "slowest_cycle_s", "init_shape_logit",
-                    "mirror_decide_nats", "mirror_min_s",
+                    "hypothesis_decide_nats", "hypothesis_min_s",
                     "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
                     "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap")
         for name in positive:
@@ -89,7 +93,8 @@ class TrackerSettings:
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, not {value!r}")
         for name, low in (("n_shape", 2), ("n_gait", 2), ("mcmc_steps", 0), ("n_modes", 1),
-                          ("init_top_min", 1), ("init_top_divisor", 1), ("mode_candidates", 1)):
+                          ("init_top_min", 1), ("init_top_divisor", 1), ("mode_candidates", 1),
+                          ("hypothesis_min_particles", 1)):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, not {value!r}")

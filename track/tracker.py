@@ -20,7 +20,7 @@ import numpy as np
 from dualgait.model.dual import DualGaitModel, canonical_indices
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
-from dualgait.track.algorithm1 import FilterContext, FilterPass, FrameEstimate, PassTrace
+from dualgait.track.algorithm1 import HYPOTHESES, FilterContext, FilterPass, FrameEstimate, PassTrace
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, circular_mean
 from dualgait.track.dynamics import DynamicsNoise
@@ -62,13 +62,13 @@ def smoothed_kinematic_gait(model: DualGaitModel, trace: PassTrace, window: int)
     return uniform_filter1d(per_frame, size=window, axis=0, mode="nearest")
 
 
-def _mirror_meta(trace: PassTrace) -> dict | None:
-    """The silhouette-mirror hypotheses in the result: the posterior of the one not reported, per
-    frame and at the end, and the frame the evidence decided at (None: kept to the end)."""
-    if trace.mirror_prob is None or not np.isfinite(trace.mirror_prob).any():
+def _hypotheses_meta(trace: PassTrace) -> dict | None:
+    """The pose hypotheses in the result: their names, the posterior of each per frame, the frame
+    the evidence left one of them at (None: several kept to the end)."""
+    if trace.hypotheses is None:
         return None
-    return {"posterior": float(trace.mirror_prob[-1]), "decided_frame": trace.mirror_decided,
-            "per_frame": [round(float(p), 6) for p in trace.mirror_prob]}
+    return {"names": [h[0] for h in HYPOTHESES], "decided_frame": trace.decided,
+            "posterior": np.round(trace.hypotheses, 6).tolist()}
 
 
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
@@ -234,7 +234,7 @@ class GaitTracker:
                 "stature_m": hip_track.stature if hip_track is not None else None,
                 "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
                 if self.algorithm in ("alg3", "alg4") else None,
-                "mirror": _mirror_meta(trace)}
+                "hypotheses": _hypotheses_meta(trace)}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
         image = None
