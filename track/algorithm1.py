@@ -169,7 +169,9 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
     by_gait = app.given_shape(mean_shape)  # one core read for every candidate
     tables = [likelihood_table(ctx, obs, app.fix_gait(by_gait, app.gait_coef(nu)), view_prior_deg)
               for nu in candidates]
-    if ctx.init_phase is not None and ctx.init_view_deg is not None:  # around the rough guess
+    guessed = ctx.init_phase is not None and ctx.init_view_deg is not None
+    k = hypothesis_count(s, n, calibrated=view_prior_deg is not None) if not guessed else 1
+    if guessed:  # around the rough guess
         phase = wrap(rng.normal(ctx.init_phase, s.init_phase_spread, n))
         view = wrap(rng.normal(ctx.init_view_deg, s.init_view_spread_deg, n), 360.0)
         at = [lookup(t, np.array(ctx.init_view_deg), np.array(ctx.init_phase)) for t in tables]
@@ -179,10 +181,10 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
         nu0, table = float(candidates[best]), tables[best]
         top = np.argsort(table.ravel())[-max(s.init_top_min, table.size // s.init_top_divisor):]
         nv, nph = table.shape
-        if s.pose_hypotheses:  # the best cell's side of each ambiguity: the other sides are groups
+        if k >= 2:  # the best cell's side of each ambiguity: the other sides are groups
             top_phase = (top % nph) * TAU / nph
             top = top[np.abs(angle_diff(top_phase, top_phase[-1])) <= np.pi / 2]
-            if view_prior_deg is None:
+            if k > 2:
                 top_view = (top // nph) * 360.0 / nv
                 top = top[np.abs(angle_diff(top_view, top_view[-1], 360.0))
                           <= np.abs(angle_diff(top_view, mirror_view(top_view[-1]), 360.0))]
@@ -192,8 +194,7 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
     # drawn whatever the gait strategy, so one seed gives the same stream for every algorithm
     gait_particles = wrap(rng.normal(nu0, s.init_gait_spread, s.n_gait))
     state = FilterState(phase, speed, view, logits, phase.copy(), view.copy(), logits.copy())
-    k = min(len(HYPOTHESES) if view_prior_deg is None else 2, n // s.hypothesis_min_particles)
-    if s.pose_hypotheses and k >= 2 and (ctx.init_phase is None or ctx.init_view_deg is None):
+    if k >= 2:
         split_hypotheses(state, k)
     return state, nu0, gait_particles
 
@@ -209,6 +210,14 @@ view, half a cycle on) casts nearly the same silhouette; the fourth is the mirro
 def mirror_view(view_deg: np.ndarray | float) -> np.ndarray:
     """The view whose silhouettes mirror those of ``view_deg`` (front and back swapped): 180 - view."""
     return wrap(180.0 - np.asarray(view_deg), 360.0)
+
+
+def hypothesis_count(settings: TrackerSettings, n_particles: int, calibrated: bool) -> int:
+    """How many of :data:`HYPOTHESES` the particles start as (1: none kept apart): the legs
+    swapped always, the mirrors without a calibrated view, each with ``hypothesis_min_particles``."""
+    if not settings.pose_hypotheses:
+        return 1
+    return max(1, min(2 if calibrated else len(HYPOTHESES), n_particles // settings.hypothesis_min_particles))
 
 
 def split_hypotheses(state: FilterState, k: int) -> None:
