@@ -136,6 +136,10 @@ CASES = {
                2 << 10, ("people", None)),
     "demo": (lambda i, d: ["demo", "--quick", "--out", str(d / "demo")], 16 << 10, ("demo", None)),
     "addon build": (lambda i, d: ["addon", "build", "--out", str(d / "dualgait.zip")], 8 << 10, None),
+    "motions synth": (lambda i, d: ["motions", "synth", "--out", str(d / "synth"), "--count", "6"],
+                      16 << 10, ("synth", None)),
+    "motions joints": (lambda i, d: ["motions", "joints", MOTIONS[0], "--out", str(d / "joints.npz")],
+                       4 << 10, None),
 }
 
 
