@@ -20,7 +20,6 @@ from dualgait.model.tensor import multi_mode_dot
 from dualgait.render.silhouette import WINDOW
 from dualgait.track.circular import TAU
 from dualgait.track.settings import TrackerSettings
-from scipy.linalg.blas import dsyrk
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,8 +216,8 @@ class AppearanceModel:
         """
         rv, L, rd = m.shape
         h = self.view_table @ (m @ obs.y_basis)  # (n_view, L)
-        upper = dsyrk(1.0, m.reshape(rv * L, rd).T, trans=1)  # m_v m_w^T, upper triangle (no copy)
-        gram = upper + np.triu(upper, 1).T
+        flat = m.reshape(rv * L, rd)
+        gram = flat @ flat.T  # m_v m_w^T (numpy's BLAS: scipy's own would start a second thread pool)
         pairs = gram.reshape(rv, L, rv, L).transpose(0, 2, 1, 3).reshape(rv * rv, L * L)
         norm2 = self._view_pairs @ (pairs @ self._psi_outer.T)  # psi_p^T A_t A_t^T psi_p
         sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
