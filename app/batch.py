@@ -34,6 +34,7 @@ class TrackSettings:
     subtractor: str = "mog2"
     init: tuple[float, float] | None = None  # phase and view, degrees
     focal: float | None = None  # pixels, of the fitted camera without a calibration (default: assumed)
+    static_camera: bool = False  # a folder's masks come from a camera that does not move
 
     def check(self) -> None:
         if self.particles < 10:
@@ -67,7 +68,7 @@ def track_input(job: TrackJob) -> dict:
     out = Path(job.out)
     if out.exists() and not out.is_dir():
         raise DualgaitInputError(out, "--out exists and is not a folder")
-    obs = load_observation(job.input, s.fps, s.subtractor)  # bad input fails before the model loads
+    obs = load_observation(job.input, s.fps, s.subtractor, s.static_camera)  # bad input fails first
     camera_path = camera_file(s.camera, job.input)
     if camera_path is not None and obs.precropped:
         raise DualgaitInputError(job.input, "pre-cropped silhouettes keep no image position: "

@@ -13,11 +13,9 @@ for >= 30 frames/s of people detection on vtest.avi on 2 cores.
 
 With ``--all-people`` every listed person is tracked and, per person, the
 cadence (steps/min, from the phase's rate: a gait cycle is two steps), the
-median estimated view and the view their image motion suggests are printed.
-The view from image motion assumes view 90 = the walker crossing right to
-left, 270 = left to right, 0 = walking toward the camera, and a focal length
-of about the image width (to turn growth into speed toward the camera); it
-is a sanity check, not ground truth. Without ``--model`` a small model is
+median estimated view and the view their image motion suggests
+(:mod:`track.imagemotion`, which the tracker also uses as a view prior) are printed:
+a check of consistency, not ground truth. Without ``--model`` a small model is
 fitted as tests/conftest.py does (8 default gaits x 3 characters).
 """
 
@@ -34,7 +32,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dualgait.track.circular import angle_diff  # noqa: E402
+from dualgait.track.circular import angle_diff, circular_mean  # noqa: E402
+from dualgait.track.imagemotion import motion_view  # noqa: E402
 from dualgait.track.people import find_people, select_people  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
 
@@ -61,11 +60,14 @@ def cadence_steps_min(result) -> float:
     return float(abs(rate) / (2 * np.pi) * 2 * 60)
 
 
-def view_from_image_motion(motion: dict, pixel_height: float, width: int) -> float:
-    """The view (deg) a walker's image motion suggests: lateral from the column, approach from growth."""
-    lateral = -motion["speed_px_s"][0] / pixel_height  # heights/s, positive right to left
-    approach = motion["height_change_per_s"] * width / pixel_height  # heights/s toward the camera
-    return float(np.degrees(np.arctan2(lateral, approach)) % 360)
+def view_from_image_motion(person, fps: float, size: tuple[int, int]) -> float:
+    """The view (deg) a walker's image motion suggests (:func:`track.imagemotion.motion_view` on
+    their boxes, as the tracker's prior): its circular mean over their frames, NaN if none."""
+    centres = np.column_stack([person.boxes[:, 0] + person.boxes[:, 2] / 2,
+                               person.boxes[:, 1] + person.boxes[:, 3] / 2])
+    view, _ = motion_view(centres, person.boxes[:, 3], person.usable, fps, size)
+    ok = np.isfinite(view)
+    return circular_mean(view[ok], period=360.0) if ok.any() else float("nan")
 
 
 def main() -> None:
@@ -106,7 +108,7 @@ def main() -> None:
         motion = person.image_motion(people.fps)
         view = float(np.degrees(np.angle(np.exp(1j * np.radians(result.view_deg[result.valid]))
                                          .mean())) % 360)
-        expected = view_from_image_motion(motion, person.pixel_height, people.size[0])
+        expected = view_from_image_motion(person, people.fps, people.size)
         rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result), view, expected,
                      motion["direction"]))
     tracker_fps = float(np.mean(rates))

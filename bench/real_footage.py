@@ -453,20 +453,61 @@ def _video_frames(path: Path) -> list[np.ndarray]:
     return frames
 
 
+def subject_roi(people_box: np.ndarray, visible: np.ndarray, cut: np.ndarray) -> tuple[int, tuple]:
+    """The frame and region (x, y, w, h) a user would point at: the subject's box in its first
+    frame seen whole (or its most visible frame), as ``track --roi --roi-frame`` take them."""
+    seen = np.isfinite(people_box[0]).all(axis=1)
+    whole = np.flatnonzero(seen & (visible >= 0.95) & ~cut)
+    f = int(whole[0]) if len(whole) else int(np.argmax(np.where(seen, visible, -1)))
+    x0, y0, x1, y1 = people_box[0, f]
+    return f, (float(x0), float(y0), float(x1 - x0), float(y1 - y0))
+
+
+def box_iou(box: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """IoU of one (x, y, w, h) box with (P, 4) x0 y0 x1 y1 boxes (NaN rows: 0)."""
+    ix = np.minimum(box[0] + box[2], boxes[:, 2]) - np.maximum(box[0], boxes[:, 0])
+    iy = np.minimum(box[1] + box[3], boxes[:, 3]) - np.maximum(box[1], boxes[:, 1])
+    inter = np.clip(np.nan_to_num(ix), 0, None) * np.clip(np.nan_to_num(iy), 0, None)
+    union = box[2] * box[3] + np.nan_to_num((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])) - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
+
+
+def identity_labels(person, people_box: np.ndarray, min_iou: float = 0.3) -> np.ndarray:
+    """Per usable frame of a followed person, which true person its box is (0 the subject, k a
+    distractor, -1 nobody in the truth: a real pedestrian of the background or a stray region)."""
+    labels = []
+    for i in np.flatnonzero(person.usable):
+        iou = box_iou(person.boxes[i], people_box[:, person.frames[i]])
+        labels.append(int(np.argmax(iou)) if iou.max() >= min_iou else -1)
+    return np.array(labels, int)
+
+
+def identity_switches(labels: np.ndarray) -> int:
+    """How often the followed identity changes hands between consecutive usable frames."""
+    return int((np.diff(labels) != 0).sum()) if len(labels) > 1 else 0
+
+
 def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path, data: Path,
                   settings: BenchSettings, sheets: Path) -> dict:
-    """Render a case, track its video and its clean masks with the case's camera; score both.
+    """Render a case; track the subject in its video as a user would and its clean masks; score.
 
-    ERR-I is the subject's (the truth's ``joints``); a frame's silhouette is
-    wrong where its IoU with the subject's visible true mask (``masks/``) is
-    below 0.7, counted over the frames the subject is visible in.
+    The video goes through ``dualgait people``'s path (:func:`track.people.find_people`) and the
+    subject is chosen as ``track --roi --roi-frame`` does, by its box in the first frame it is
+    seen whole;
+    the clean masks (``frames/``, straight from the renderer) are tracked as a folder. Both are
+    uncalibrated; the clean masks also calibrated (the render's camera), for reference. ERR-I is
+    the subject's (the truth's ``joints``, on the frames the person covers); a frame's silhouette
+    is wrong where its IoU with the subject's visible true mask (``masks/``) is below 0.7, counted
+    over the frames the subject is visible in; identity switches are changes of the true person
+    under the followed box.
     """
     import cv2
     from dualgait.cli import main
     from dualgait.render.errors import DualgaitInputError
-    from dualgait.track.evaluate import evaluate, load_truth
+    from dualgait.track.evaluate import aligned_truth, evaluate, load_truth
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder
+    from dualgait.track.people import find_people
 
     name = f"{case['walk']}_{Path(case['background']).stem}_e{case['elevation']:g}_d{case['distractors']}"
     seq = cache / "composites" / f"{name}-s{case['seed']}"
@@ -477,38 +518,59 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
                 raise RuntimeError(f"dualgait {' '.join(argv)} failed")
     truth = load_truth(seq / "truth.npz")
     with np.load(seq / "truth.npz") as t:
-        visible = np.asarray(t["visible"], bool)
+        visible, cut, people_box = (np.asarray(t[k], float) for k in ("visible", "cut", "people_box"))
+    cut = cut.astype(bool)
+    size = tuple(case["size"])
     clean = from_folder(seq / "frames", float(truth.fps))
     camera = load_camera(seq / "truth.npz", len(clean.masks))
-    scores, extracted = {}, np.zeros_like(clean.masks)
-    for label in ("video", "clean"):
+    extracted = np.zeros((len(visible), size[1], size[0]), bool)
+    scores, person, switches, subject_share = {}, None, np.nan, np.nan
+    roi_frame, roi = subject_roi(people_box, visible, cut)
+    for label in ("video", "clean", "clean_cal"):
         tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
                               random_state=settings.seed)
         try:
-            obs = load_observation(seq / "video.mp4") if label == "video" else clean
             if label == "video":
-                extracted = obs.masks
-            result = tracker.track(obs, camera=camera)
+                people = find_people(seq / "video.mp4", progress=False)
+                person = people.person_in(roi, roi_frame)
+                for i, f in enumerate(person.frames):
+                    extracted[f] = person.frame_mask(i, size)
+                labels = identity_labels(person, people_box)
+                switches, subject_share = identity_switches(labels), float(np.mean(labels == 0))
+                result = tracker.track(people.observation(person.id))
+            else:
+                result = tracker.track(clean, camera=camera if label == "clean_cal" else None)
         except DualgaitInputError as err:  # a case the tracker refuses is a result, not a crash
             scores[label] = {"err1": np.nan, "used": 0, "raw": np.nan, "mirror": np.nan, "failed": err.why}
             continue
         ev = evaluate(result, truth)
         ok = result.valid
-        raw, mirror = view_errors(result.view_deg[ok], truth.view_deg[ok])
-        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror}
+        raw, mirror = view_errors(result.view_deg[ok], aligned_truth(result, truth).view_deg[ok])
+        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror,
+                         "frames": result.n_frames}
     true_masks = np.stack([cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127
                            for f in sorted((seq / "masks").glob("*.png"))])
-    ious = np.array([_iou(a, b) for a, b in zip(extracted, true_masks)])
-    n = min(len(ious), len(visible))
+    n = min(len(true_masks), len(visible))
+    ious = np.array([_iou(a, b) for a, b in zip(extracted[:n], true_masks[:n])])
+    seen = visible[:n] > 0
+    unoccluded = (visible >= 0.95) & ~cut
+    used_unoccluded = 0
+    if person is not None and "failed" not in scores["video"]:
+        ok_frames = person.frames[person.usable]
+        used_unoccluded = int(unoccluded[ok_frames[ok_frames < len(unoccluded)]].sum())
     contact_sheet([("frames", [_video_frames(seq / "video.mp4")]), ("extracted", [list(extracted)]),
                    ("true mask", [list(true_masks)])], sheets / f"composite_{name}.png", tile=(96, 128),
                   titles=(f"{name}, seed {case['seed']}",))
     return {"case": name, "seed": case["seed"], "command": "dualgait " + " ".join(argv),
+            "roi": [round(v) for v in roi], "roi_frame": roi_frame,
             "err1_video": scores["video"]["err1"], "err1_clean": scores["clean"]["err1"],
+            "err1_clean_cal": scores["clean_cal"]["err1"],
             "used": scores["video"]["used"], "used_clean": scores["clean"]["used"],
-            "frames": len(clean.masks),
-            "bad_iou": int(((ious[:n] < 0.7) & visible[:n]).sum()), "visible": int(visible.sum()),
+            "frames": len(clean.masks), "unoccluded": int(unoccluded.sum()),
+            "used_unoccluded": used_unoccluded, "switches": switches, "subject_share": subject_share,
+            "bad_iou": int(((ious < 0.7) & seen).sum()), "visible": int(seen.sum()),
             "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"],
+            "raw_clean": scores["clean"]["raw"],
             "failed": "; ".join(f"{k}: {v['failed']}" for k, v in scores.items() if "failed" in v)}
 
 
@@ -620,24 +682,45 @@ def composite_report(rows: list[dict] | None) -> list[str]:
                         "footage, not on this branch yet); the cases, their commands and the scoring are "
                         "written against that interface.", ""]
     video, clean = (np.array([r[k] for r in rows]) for k in ("err1_video", "err1_clean"))
-    both = np.isfinite(video) & np.isfinite(clean)
-    raw = np.array([r["raw_deg"] for r in rows])
-    lines += [f"{len(rows)} cases, tracked calibrated (the render's camera) from the video (the person "
-              f"dualgait track picks by default) and from the subject's clean silhouettes; "
+    ratio = np.where(np.isfinite(video) & np.isfinite(clean), video / clean, np.inf)  # refused: fails
+    raw = np.nan_to_num(np.array([r["raw_deg"] for r in rows], float), nan=180.0)
+    used = np.array([r["used_unoccluded"] / max(r["unoccluded"], 1) for r in rows])
+    switches = np.nan_to_num(np.array([r["switches"] for r in rows], float), nan=1.0)
+    crowd = np.array(["_d0" not in r["case"] for r in rows])
+
+    def row(label: str, per_case: np.ndarray, summary, target: str) -> str:
+        return f"| {label} | {summary(per_case)} | {summary(per_case[crowd])} | {target} |"
+
+    def count(ok: np.ndarray) -> str:
+        return f"{int(ok.sum())} of {len(ok)}"
+
+    lines += [f"{len(rows)} cases. The subject is followed in the video as `dualgait people` finds its "
+              "people, chosen as `track --roi --roi-frame` does (its true box in the first "
+              "frame it is seen whole, column roi); its clean silhouettes are the renderer's masks. "
+              "All tracks uncalibrated; ERR-I clean cal is the clean masks with the render's camera, "
+              "for reference. "
               f"{int((~np.isfinite(video)).sum())} video and {int((~np.isfinite(clean)).sum())} clean "
-              f"tracks refused (reason in the table). ERR-I video / clean: median "
-              f"{_f(np.median(video[both] / clean[both]) if both.any() else np.nan, '{:.2f}')} over "
-              f"{int(both.sum())} cases; view error raw <= 15 deg in "
-              f"{int((raw <= 15).sum())} of {len(rows)}. A tracked person other than the subject shows "
-              "as IoU < 0.7 on most visible frames.", ""]
-    lines += ["| case | seed | ERR-I video (mm) | ERR-I clean (mm) | frames used (clean) | "
-              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | refused | command |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "tracks refused (reason in the table; a refused case fails every target).", "",
+              "| measure | all cases | 3 distractors | issue 13's target |", "|---|---|---|---|",
+              row("ERR-I video / clean, median", ratio, lambda v: _f(np.median(v), "{:.2f}"), "<= 1.15"),
+              row("ERR-I video <= 1.15 x clean", ratio <= 1.15, count, "every case"),
+              row("unoccluded frames used, median share", used, lambda v: f"{np.median(v):.0%}", ">= 90 %"),
+              row("no identity switch", switches == 0, count, "every case"),
+              row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"), ""]
+    lines += ["| case | seed | roi (frame: x y w h) | ERR-I video (mm) | ERR-I clean (mm) | "
+              "ERR-I clean cal (mm) | frames used (clean) | unoccluded used | switches (subject share) | "
+              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | view raw clean | refused | "
+              "command |", "|" + "---|" * 15]
     for r in rows:
-        lines.append(f"| {r['case']} | {r['seed']} | {_f(r['err1_video'], '{:.0f}')} | "
-                     f"{_f(r['err1_clean'], '{:.0f}')} | {r['used']}/{r['frames']} ({r['used_clean']}) | "
+        roi = f"{r['roi_frame']}: {' '.join(str(v) for v in r['roi'])}"
+        lines.append(f"| {r['case']} | {r['seed']} | {roi} | {_f(r['err1_video'], '{:.0f}')} | "
+                     f"{_f(r['err1_clean'], '{:.0f}')} | {_f(r['err1_clean_cal'], '{:.0f}')} | "
+                     f"{r['used']}/{r['frames']} ({r['used_clean']}) | "
+                     f"{r['used_unoccluded']}/{r['unoccluded']} | "
+                     f"{_f(r['switches'], '{:.0f}')} ({_f(r['subject_share'], '{:.0%}')}) | "
                      f"{r['bad_iou']}/{r['visible']:.0f} | {_f(r['raw_deg'], '{:.0f}')} | "
-                     f"{_f(r['mirror_deg'], '{:.0f}')} | {r.get('failed') or ''} | `{r['command']}` |")
+                     f"{_f(r['mirror_deg'], '{:.0f}')} | {_f(r['raw_clean'], '{:.0f}')} | "
+                     f"{r.get('failed') or ''} | `{r['command']}` |")
     return lines + [""]
 
 

@@ -277,13 +277,14 @@ def _made_files(out: Path) -> dict[str, str]:
     return {f.relative_to(out).as_posix(): _sha256(f) for f in files}
 
 
-def check_sequence(folder: str | os.PathLike) -> None:
+def check_sequence(folder: str | os.PathLike) -> dict | None:
     """Refuse a ``render sequence`` folder that is unfinished or whose frames are not all those
-    its ``sequence.json`` lists (a folder without one, not made by ``render sequence``, passes)."""
+    its ``sequence.json`` lists (a folder without one, not made by ``render sequence``, passes).
+    Returns the record (None for such a folder)."""
     root = Path(folder)
     where = root / "sequence.json"
     if not where.is_file():
-        return
+        return None
     try:
         record = json.loads(where.read_text())
         state, made = record["state"], record.get("files", {})
@@ -303,6 +304,13 @@ def check_sequence(folder: str | os.PathLike) -> None:
         if _sha256(root / name) != made[name]:
             raise DualgaitInputError(root / name, "frame differs from the one the sequence "
                                      "recorded; render the sequence again")
+    return record
+
+
+def static_camera(record: dict | None) -> bool:
+    """Whether a sequence record's camera stays put (``--camera-at`` or ``--static-view``)."""
+    camera = ((record or {}).get("settings") or {}).get("camera") or {}
+    return camera.get("camera_at") is not None or camera.get("static_view_deg") is not None
 
 
 def default_motions() -> list[Path]:

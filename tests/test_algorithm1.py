@@ -23,7 +23,7 @@ from dualgait.track.algorithm1 import (
 )
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, wrapped_normal_logpdf
-from dualgait.track.dynamics import DynamicsNoise, log_posterior, log_prior
+from dualgait.track.dynamics import DynamicsNoise, ViewPrior, log_posterior, log_prior
 from dualgait.track.gait import FixedGait, RandomWalkGait, SegmentalGait
 from dualgait.track.settings import TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
@@ -311,8 +311,21 @@ def test_pose_hypotheses_start_as_images_of_each_other_and_resample_apart(app, t
     update_pose_view(state, ctx, table, refine=False)
     assert [int((state.group == g).sum()) for g in range(k)] == [len(g) for g in groups]  # sizes kept
     assert np.isfinite(state.evidence).all() and len(set(state.evidence.tolist())) == k
-    calibrated, _, _ = initial_state(ctx, truth[0], 60.0)  # a calibrated view: no mirrors, legs swapped
+    calibrated, _, _ = initial_state(ctx, truth[0], ViewPrior(60.0))  # calibrated: no mirrors, legs swapped
     assert set(calibrated.group.tolist()) == {0, 1} and np.isinf(calibrated.evidence[2:]).all()
+    moving, _, _ = initial_state(ctx, truth[0], ViewPrior(60.0, 25.0))  # image motion: all four stay
+    assert set(moving.group.tolist()) == set(range(k)) and np.isfinite(moving.evidence).all()
+
+
+def test_a_view_prior_is_a_normal_of_its_own_spread_on_the_table(app, truth):
+    """The calibrated prior's spread is the setting's; the image motion's its own."""
+    ctx = _ctx(app, seed=3)
+    m = app.given_shape_gait(app.shape_coef(truth[1]), app.gait_coef(TRUE_NU))
+    plain = likelihood_table(ctx, truth[0], m, None)
+    for prior, sigma in ((ViewPrior(60.0), ctx.settings.view_prior_deg), (ViewPrior(60.0, 25.0), 25.0)):
+        dv = angle_diff(app.view_grid, 60.0, 360.0)
+        np.testing.assert_allclose(likelihood_table(ctx, truth[0], m, prior),
+                                   plain - 0.5 * (dv / sigma)[:, None] ** 2)
 
 
 @pytest.mark.parametrize("view", [60.0, 120.0])

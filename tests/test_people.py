@@ -109,6 +109,34 @@ def test_whom_to_track(crossing):
         select_people(people, person_id=7)
     with pytest.raises(DualgaitInputError, match="no person in the region"):
         people.person_in((0, 0, 20, 20))
+    # a region drawn on one frame picks whoever is there then, even where the two cross later
+    for p in people.people:
+        f = int(p.frames[len(p.frames) // 4])
+        i = int(np.flatnonzero(p.frames == f)[0])
+        bx, by, bw, bh = p.boxes[i]
+        assert select_people(people, roi=(bx, by, bw, bh), roi_frame=f)[0].id == p.id
+        with pytest.raises(DualgaitInputError, match=f"at frame {f + 200}"):
+            people.person_in((bx, by, bw, bh), f + 200)  # nobody there seconds after the video
+
+
+def test_a_region_picks_a_track_not_taken_for_a_person():
+    """A region is the user's word: a followed track the checks left out (``others``) is found
+    there, while the default choice and --all-people only take listed people."""
+    import dataclasses
+
+    from dualgait.track.people import People, Person
+
+    def person(pid, x):
+        n = 40
+        boxes = np.column_stack([np.full(n, x), np.full(n, 50.0), np.full(n, 30.0), np.full(n, 90.0)])
+        return Person(pid, np.arange(n), boxes, np.zeros((n, 2)), [[] for _ in range(n)], 0.0)
+
+    people = People("v.avi", 20.0, (320, 240), 40, 1.0, [person(1, 20.0)], [], (90.0, 0.0))
+    people = dataclasses.replace(people, others=[person(2, 200.0)])
+    assert people.person_in((195, 45, 40, 100)).id == 2
+    assert people.person_in((195, 45, 40, 100), frame=10).id == 2
+    assert [p.id for p in select_people(people, all_people=True)] == [1]
+    assert select_people(people)[0].id == 1
 
 
 def test_people_command_writes_json_and_contact_sheet(crossing, tmp_path, capsys):
@@ -174,6 +202,11 @@ def test_video_without_people_says_so(tmp_path, capsys, tracking_model):
     _, model_path = tracking_model
     assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "t"), "--quiet"]) == 2
     assert "no person found" in capsys.readouterr().err
+    assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "t"), "--quiet",
+                 "--roi-frame", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "--roi-frame goes with --roi" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "t").exists()
 
 
 def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):

@@ -63,7 +63,8 @@ def test_quick_benchmark_on_casiab(bench, shared_data, tmp_path, capsys):
     assert ((cadence >= 70) & (cadence <= 150)).all()  # a human walking range
     assert "see the walker's **left** side" in text or "see the walker's **right** side" in text
     if bench.composites_supported():
-        assert "| case | seed | ERR-I video (mm)" in text
+        assert "| case | seed | roi (frame: x y w h) | ERR-I video (mm)" in text
+        assert "| measure | all cases | 3 distractors | issue 13's target |" in text
     else:
         assert "composites: needs render sequence --background" in text
     sheets = sorted((tmp_path / "sheets").glob("casiab_*.png"))
@@ -104,7 +105,13 @@ def _composite_layout(seq, tracking_sequence, n=60):
     truth["K"] = truth["K"].copy()
     truth["K"][:, 0, 2] += shift
     assert len(truth["cycles"])
-    truth["visible"] = np.array([m.any() for m in masks])
+    truth["visible"] = np.array([m.any() for m in masks], float)
+    truth["cut"] = np.array([m[:, 0].any() or m[:, -1].any() for m in masks])
+    boxes = np.full((1, n, 4), np.nan)
+    for i, m in enumerate(masks):
+        ys, xs = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        boxes[0, i] = xs[0], ys[0], xs[-1] + 1, ys[-1] + 1
+    truth["people_box"] = boxes
     np.savez(seq / "truth.npz", **truth)
 
 
@@ -125,4 +132,6 @@ def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_
     assert 0 < row["err1_clean"] < 150 and 0 < row["err1_video"] < 150
     assert abs(row["err1_video"] - row["err1_clean"]) < 30  # nearly the same silhouettes
     assert 0 <= row["mirror_deg"] <= row["raw_deg"]
+    assert row["switches"] == 0 and row["subject_share"] == 1.0  # one walker, followed throughout
+    assert row["used_unoccluded"] >= 0.8 * row["unoccluded"] > 0
     assert (tmp_path / "sheets" / "composite_07_03_scene_e20_d0.png").is_file()

@@ -30,6 +30,7 @@ from dualgait.track.circular import (
 )
 from dualgait.track.dynamics import (
     DynamicsNoise,
+    ViewPrior,
     log_posterior,
     log_prior,
     predict_pose,
@@ -134,14 +135,16 @@ class PassTrace:
 
 # -- the likelihood tables -------------------------------------------------------------------------
 def likelihood_table(ctx: FilterContext, obs: Appearance, m: np.ndarray,
-                     view_prior_deg: float | None) -> np.ndarray:
-    """Eq. 13 on the (view, phase) grid for a fixed shape and gait, plus the calibrated view
-    prior (a normal of ``settings.view_prior_deg`` around ``view_prior_deg``) where there is one."""
+                     view_prior: ViewPrior | None) -> np.ndarray:
+    """Eq. 13 on the (view, phase) grid for a fixed shape and gait, plus the frame's view prior
+    where there is one: a normal around the calibrated geometric view (spread
+    ``settings.view_prior_deg``) or around the view of the image motion (its own spread)."""
     table = ctx.app.pose_view_table(obs, m)
-    if view_prior_deg is None:
+    if view_prior is None:
         return table
-    dv = angle_diff(ctx.app.view_grid, view_prior_deg, 360.0)
-    return table - 0.5 * (dv / ctx.settings.view_prior_deg)[:, None] ** 2
+    sigma = ctx.settings.view_prior_deg if view_prior.calibrated else view_prior.sigma_deg
+    dv = angle_diff(ctx.app.view_grid, view_prior.deg, 360.0)
+    return table - 0.5 * (dv / sigma)[:, None] ** 2
 
 
 def lookup(table: np.ndarray, view: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -151,7 +154,7 @@ def lookup(table: np.ndarray, view: np.ndarray, phase: np.ndarray) -> np.ndarray
 
 
 # -- initialization ----------------------------------------------------------------------------------
-def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | None
+def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | None
                   ) -> tuple[FilterState, float, np.ndarray]:
     """Particles for the first usable frame, the initial gait and the initial gait particles.
 
@@ -167,10 +170,11 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior_deg: float | N
     model = app.model
     candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
     by_gait = app.given_shape(mean_shape)  # one core read for every candidate
-    tables = [likelihood_table(ctx, obs, app.fix_gait(by_gait, app.gait_coef(nu)), view_prior_deg)
+    tables = [likelihood_table(ctx, obs, app.fix_gait(by_gait, app.gait_coef(nu)), view_prior)
               for nu in candidates]
     guessed = ctx.init_phase is not None and ctx.init_view_deg is not None
-    k = hypothesis_count(s, n, calibrated=view_prior_deg is not None) if not guessed else 1
+    k = hypothesis_count(s, n, calibrated=view_prior is not None and view_prior.calibrated) \
+        if not guessed else 1
     if guessed:  # around the rough guess
         phase = wrap(rng.normal(ctx.init_phase, s.init_phase_spread, n))
         view = wrap(rng.normal(ctx.init_view_deg, s.init_view_spread_deg, n), 360.0)
@@ -400,7 +404,7 @@ def shape_estimate(state: FilterState) -> np.ndarray:
 
 
 def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-                     view_prior_deg: float | None, refine: bool
+                     view_prior: ViewPrior | None, refine: bool
                      ) -> tuple[float, np.ndarray, np.ndarray]:
     """Pose and view given shape and gait, then shape given them: lines 3-5, or 7-9 when refining.
 
@@ -410,7 +414,7 @@ def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy,
     app = ctx.app
     gait_map = app.given_gait(app.gait_coef(gait.nu))
     m = app.fix_shape(gait_map, app.shape_coef(shape_estimate(state)))
-    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior_deg), refine=refine)
+    update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior), refine=refine)
     phase, view_deg, _ = pose_view_estimate(state, ctx.settings)
     view, psi = app.view_coef(view_deg), app.pose_features(phase)
     update_shape(state, ctx, obs, app.fix_view_pose(gait_map, view, psi), refine=refine)
@@ -418,21 +422,21 @@ def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy,
 
 
 def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-           view_prior_deg: float | None) -> GaitStep:
+           view_prior: ViewPrior | None) -> GaitStep:
     """Algorithm 1, lines 3-9, for one observed frame."""
-    phase, psi, view = _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=False)  # lines 3-5
+    phase, psi, view = _pose_view_shape(state, ctx, gait, obs, view_prior, refine=False)  # lines 3-5
     shape = ctx.app.shape_coef(shape_estimate(state))
     step = estimate_gait(ctx, gait, obs, view, shape, psi, phase)  # line 6
-    refine(state, ctx, gait, obs, view_prior_deg)  # lines 7-9
+    refine(state, ctx, gait, obs, view_prior)  # lines 7-9
     state.observed += 1
     decide_hypotheses(state, ctx)
     return step
 
 
 def refine(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-           view_prior_deg: float | None) -> None:
+           view_prior: ViewPrior | None) -> None:
     """Algorithm 1, lines 7-9: pose, view and shape again, given the estimated gait."""
-    _pose_view_shape(state, ctx, gait, obs, view_prior_deg, refine=True)
+    _pose_view_shape(state, ctx, gait, obs, view_prior, refine=True)
 
 
 def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSettings, frame: int,
@@ -460,7 +464,7 @@ class FilterPass:
         self.first: int | None = None
         self.initial_modes: np.ndarray | None = None  # the modes the frames before the first one keep
 
-    def step(self, obs: Appearance | None, view_prior_deg: float | None = None) -> FrameEstimate | None:
+    def step(self, obs: Appearance | None, view_prior: ViewPrior | None = None) -> FrameEstimate | None:
         """Filter one frame (``obs`` None: no usable silhouette, bridged by prediction).
 
         Returns the frame's estimate, or None while no usable frame has been seen.
@@ -470,7 +474,7 @@ class FilterPass:
             if obs is None:
                 self.estimates.append(None)
                 return None
-            self.state, nu0, particles = initial_state(self.ctx, obs, view_prior_deg)
+            self.state, nu0, particles = initial_state(self.ctx, obs, view_prior)
             self.gait.start(nu0, particles)
             self.first = t
             if self.gait.modes is not None:
@@ -480,7 +484,7 @@ class FilterPass:
             self.gait.predict(self.ctx.rng)
         step = None
         if obs is not None:
-            step = update(self.state, self.ctx, self.gait, obs, view_prior_deg)
+            step = update(self.state, self.ctx, self.gait, obs, view_prior)
         else:
             self.gait.bridge()
         est = frame_estimate(self.state, self.gait, self.ctx.settings, t, obs is not None, step)

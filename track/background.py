@@ -24,6 +24,8 @@ import numpy as np
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.io import quiet_stderr
 
+_K3 = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+
 
 @dataclass(frozen=True)
 class BackgroundSettings:
@@ -43,6 +45,8 @@ class BackgroundSettings:
     lighting_foreground: float = 0.25  # foreground share of the image that is not people but light
     relearn_frames: int = 5  # frames of fast learning after a lighting change
     relearn_rate: float = 0.2
+    weak_sigmas: float = 5.0  # weak foreground: a colour this many noise sigmas off the background
+    weak_floor: float = 16.0  # ... and at least this many levels (block noise of compressed video)
 
 
 def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
@@ -169,20 +173,53 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     return Prepass(max(n, announced), float(rate), size, scale, background)
 
 
+def relit(reference: np.ndarray, frame: np.ndarray, step: int = 4) -> np.ndarray:
+    """``reference`` under ``frame``'s light: per channel ``gain * reference + offset`` matching
+    the two images' quartiles (on every ``step``-th pixel), so a global change of light, a cloud
+    or the camera's exposure, is no difference, while the few pixels of people do not move it."""
+    ref = reference.reshape(reference.shape[0], reference.shape[1], -1)
+    cur = frame.reshape(ref.shape).astype(np.float32)
+    r = np.percentile(ref[::step, ::step].reshape(-1, ref.shape[2]), (25, 50, 75), axis=0)
+    f = np.percentile(cur[::step, ::step].reshape(-1, ref.shape[2]), (25, 50, 75), axis=0)
+    gain = np.where(r[2] - r[0] > 1.0, (f[2] - f[0]) / np.maximum(r[2] - r[0], 1.0), 1.0)
+    out = gain * ref + (f[1] - gain * r[1])
+    return out.reshape(reference.shape).astype(np.float32)
+
+
 class BackgroundModel:
     """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag."""
 
     def __init__(self, background: np.ndarray, fps: float,
                  settings: BackgroundSettings = BackgroundSettings()):
         self.settings = settings
+        history = max(50, round(settings.history_s * fps))
         self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
-            history=max(50, round(settings.history_s * fps)), varThreshold=settings.var_threshold,
-            detectShadows=True)
+            history=history, varThreshold=settings.var_threshold, detectShadows=True)
+        self.reference_ = background.astype(np.float32)  # for weak(), under the frame's light
         self.subtractor_.setShadowThreshold(settings.shadow_threshold)
         for _ in range(30):
             self.subtractor_.apply(background, learningRate=-1)
         self.brightness_ = float(background[::4, ::4].mean()) + 1.0
         self.relearn_left_ = 0
+
+    def weak(self, frame: np.ndarray) -> np.ndarray:
+        """Weak foreground of a working-size frame, to grow people from their foreground by
+        (:func:`track.people.candidates`): shadows and clothing the colour of the scene pass.
+
+        A pixel is weak foreground where a colour channel is off the background (the seed
+        image under the frame's light: per channel a gain and offset fitted to the frame's
+        quartiles, robust to the people in it; a model that re-learns would hold the ghosts of
+        people who just passed) by ``weak_sigmas`` times
+        the frame's noise (from the median difference: most pixels are background) or by
+        ``weak_floor`` levels, whichever is more, and not only in a thin line (the ringing of
+        compression around a sharp edge).
+        """
+        s = self.settings
+        diff = cv2.absdiff(frame.astype(np.float32), relit(self.reference_, frame))
+        diff = diff.max(axis=2) if diff.ndim == 3 else diff
+        noise = 1.4826 * float(np.median(diff[::4, ::4]))
+        weak = (diff > max(s.weak_floor, s.weak_sigmas * noise)).astype(np.uint8)
+        return cv2.morphologyEx(weak, cv2.MORPH_OPEN, _K3).astype(bool)
 
     def apply(self, frame: np.ndarray) -> tuple[np.ndarray, bool]:
         """Foreground (shadows removed) of a working-size frame, and whether the light changed."""

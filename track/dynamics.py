@@ -25,6 +25,20 @@ class DynamicsNoise:
     gait: float = 0.05  # rad, random-walk gait of alg1/alg2
 
 
+@dataclass(frozen=True)
+class ViewPrior:
+    """A frame's normal prior on the view (deg), beside the dynamics: a calibrated camera's
+    geometric view (``sigma_deg`` None: :attr:`TrackerSettings.view_prior_deg`), or the view a
+    static camera's image motion implies, with its own spread (:mod:`track.imagemotion`)."""
+
+    deg: float
+    sigma_deg: float | None = None
+
+    @property
+    def calibrated(self) -> bool:
+        return self.sigma_deg is None
+
+
 def predict_pose(phase: np.ndarray, speed: np.ndarray, noise: DynamicsNoise,
                  rng: np.random.Generator, min_speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Constant speed along the pose circle; the speed is kept above ``min_speed`` (walking forward)."""

@@ -57,6 +57,19 @@ class Truth:
         """World joints (F, 15, 3): :attr:`body` at the true hip and heading."""
         return to_world(self.body, self.hip3d, self.heading)
 
+    def frames(self, start: int, stop: int) -> "Truth":
+        """The truth of video frames [start, stop), frame ``start`` first: a person followed in a
+        video is tracked from their first to their last frame. True gait cycles wholly inside
+        are kept (re-counted from ``start``)."""
+        n = len(self.joints)
+        if not 0 <= start < stop <= n:
+            raise ValueError(f"frames [{start}, {stop}) are not within the truth's {n}")
+        inside = (self.cycles[:, 0] >= start) & (self.cycles[:, 1] <= stop)
+        cut = slice(start, stop)
+        return Truth(self.joints[cut], self.hip3d[cut], self.heading[cut], self.view_deg[cut],
+                     self.cycles[inside] - start, self.fps,
+                     None if self.source_body is None else self.source_body[cut])
+
 
 def load_truth(path: str | os.PathLike) -> Truth:
     """A sequence's ``truth.npz``; shapes and finite numbers checked, at least one true gait cycle."""
@@ -93,6 +106,20 @@ def load_truth(path: str | os.PathLike) -> Truth:
     return Truth(d["joints"].astype(float), d["hip3d"].astype(float), d["heading"].astype(float),
                  d["view_deg"].astype(float), cycles.astype(float), fps,  # fractional frames
                  d["source_body"].astype(float) if "source_body" in d else None)
+
+
+def aligned_truth(result: TrackResult, truth: Truth, truth_path: str | os.PathLike | None = None) -> Truth:
+    """``truth`` cut to the video frames a result covers, where the result says which (a person
+    followed from their first to their last frame); unchanged otherwise."""
+    image = result.image or {}
+    if "image_frames" not in image or len(truth.joints) == result.n_frames:
+        return truth
+    frames = np.asarray(image["image_frames"], np.int64)
+    if len(frames) != result.n_frames or (np.diff(frames) != 1).any() or frames[0] < 0 or \
+            frames[-1] >= len(truth.joints):
+        raise DualgaitInputError(truth_path, f"the result covers video frames {frames[0]}-{frames[-1]}, "
+                                 f"the truth {len(truth.joints)} frames")
+    return truth.frames(int(frames[0]), int(frames[-1]) + 1)
 
 
 def to_body_frame(joints: np.ndarray, hip: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -173,7 +200,13 @@ def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: 
 
 def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None,
              truth_path: str | os.PathLike | None = None) -> dict:
-    """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error."""
+    """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error.
+
+    A result of one person in a video (its ``image_frames`` name the video frames it covers)
+    is scored against the truth of those frames; the model's measures need a whole true gait
+    cycle among them.
+    """
+    truth = aligned_truth(result, truth, truth_path)
     if truth.joints.shape[0] != result.n_frames:
         raise DualgaitInputError(truth_path, f"the truth has {truth.joints.shape[0]} frames, the result "
                                  f"{result.n_frames}")
@@ -198,7 +231,7 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
         out["hip_error_mm"] = float(np.linalg.norm(result.hip3d - truth.hip3d, axis=-1).mean() * 1000)
         out["heading_error_deg"] = float(np.degrees(np.abs(angle_diff(result.heading, truth.heading))).mean())
         per_frame["err2_mm"] = err2
-    if model is not None:
+    if model is not None and len(truth.cycles):  # the true phase needs a whole true cycle
         lb = sequence_lower_bound(model, tb, lengths)
         phase = true_phase(truth.cycles, result.n_frames)
         mean_kappa = np.broadcast_to(model.kggm.gait_coefs_.mean(axis=0), (len(phase),
@@ -224,6 +257,7 @@ def write_evaluation(result: TrackResult, truth: Truth, model: DualGaitModel | N
     from dualgait.render.io import atomic_write_text
     from dualgait.track.plots import plot_errors, plot_latents, plot_skeletons
 
+    truth = aligned_truth(result, truth, truth_path)
     report = evaluate(result, truth, model, truth_path)
     if truth_path is not None:
         report["truth"] = str(truth_path)

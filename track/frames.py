@@ -18,6 +18,7 @@ from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.silhouette import normalize_silhouette, signed_distance
 from dualgait.track.appearance import Appearance, AppearanceModel
+from dualgait.track.dynamics import ViewPrior
 from dualgait.track.globalmotion import (
     CameraTrack,
     HipFilter,
@@ -29,6 +30,7 @@ from dualgait.track.globalmotion import (
     measure,
     measure_one,
 )
+from dualgait.track.imagemotion import MotionViewSettings, motion_view
 from dualgait.track.observe import Observation, check_silhouette
 from dualgait.track.settings import HipFilterSettings
 
@@ -43,10 +45,11 @@ class PreparedFrames:
 
     appearances: list[Appearance | Future | None]
     valid: np.ndarray
-    view_prior: np.ndarray | None = None  # (F,) deg, with a calibrated camera
+    view_prior: np.ndarray | None = None  # (F,) deg: the calibrated camera's, or the image motion's
     hip_track: HipTrack | None = None
     camera: CameraTrack | None = None
     hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
+    view_prior_sigma: np.ndarray | None = None  # (F,) deg, the image motion's (None: calibrated)
 
     @property
     def n_frames(self) -> int:
@@ -59,8 +62,26 @@ class PreparedFrames:
             a = self.appearances[t] = a.result()
         return a
 
-    def view_prior_at(self, t: int) -> float | None:
-        return None if self.view_prior is None else float(self.view_prior[t])
+    def view_prior_at(self, t: int) -> ViewPrior | None:
+        """Frame ``t``'s view prior, if any."""
+        if self.view_prior is None or not np.isfinite(self.view_prior[t]):
+            return None
+        if self.view_prior_sigma is None:
+            return ViewPrior(float(self.view_prior[t]))
+        return ViewPrior(float(self.view_prior[t]), float(self.view_prior_sigma[t]))
+
+
+def motion_view_prior(observation: Observation, centres: np.ndarray, heights: np.ndarray,
+                      valid: np.ndarray, settings: MotionViewSettings
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The uncalibrated view prior of a static camera's image motion (:mod:`track.imagemotion`):
+    per frame its view and spread (deg), or None when the footage's camera is not known static."""
+    origin = observation.origin
+    if origin is None or not origin.static_camera or observation.precropped:
+        return None, None
+    offsets = np.asarray(origin.offsets, float).reshape(len(centres), 2)
+    return motion_view(centres + offsets, heights, valid, observation.fps, tuple(origin.size),
+                       settings=settings)
 
 
 def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, height: float) -> Appearance:
@@ -71,8 +92,12 @@ def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, he
 
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                    rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings(),
-                   pool: Executor | None = None) -> PreparedFrames:
+                   pool: Executor | None = None, motion: MotionViewSettings | None = None
+                   ) -> PreparedFrames:
     """Crop and project every usable frame; with ``camera`` localize the hip first (two passes).
+
+    Without one, and with ``motion``, footage from a static camera gets the view prior of the
+    walker's image motion (:func:`motion_view_prior`).
 
     With ``pool`` the crops and projections are left to it, frame by frame in order, so the
     filter can start on the first frames while the later ones are prepared.
@@ -80,7 +105,7 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
     geo = app.geometry()
-    hip_track = view_prior = None
+    hip_track = view_prior = view_sigma = None
     if camera is not None:  # the hip filter twice: the second with the view's hip offset and the stature
         if len(camera.K) not in (1, len(masks)):
             raise DualgaitInputError(observation.source, f"{len(masks)} frames but {len(camera.K)} cameras")
@@ -94,6 +119,8 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
         view_prior = geometric_view_deg(hip_track, camera)
     else:
         centres, heights = extent_crops(masks, valid, geo.hip_ratio, geo.height_ratio)
+        if motion is not None:
+            view_prior, view_sigma = motion_view_prior(observation, centres, heights, valid, motion)
     valid &= np.isfinite(heights)
     if not valid.any():
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
@@ -103,7 +130,7 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     else:
         appearances = [pool.submit(appearance_of, app, m, c, h) if ok else None
                        for m, c, h, ok in zip(masks, centres, heights, valid)]
-    return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio)
+    return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma)
 
 
 class FramePreparer:
@@ -135,8 +162,8 @@ class FramePreparer:
             raise ValueError(f"frame {t} but the camera has {n} calibrations")
         return t
 
-    def prepare(self, mask: np.ndarray) -> tuple[Appearance | None, float | None]:
-        """The next frame's appearance (None if not usable) and its view prior (deg) if calibrated."""
+    def prepare(self, mask: np.ndarray) -> tuple[Appearance | None, ViewPrior | None]:
+        """The next frame's appearance (None if not usable) and its view prior if calibrated."""
         t = len(self.valid)
         why = check_silhouette(mask)
         if why is not None:
@@ -150,7 +177,7 @@ class FramePreparer:
         return self._prepare_calibrated(t, mask, why is None)
 
     def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
-                            ) -> tuple[Appearance | None, float | None]:
+                            ) -> tuple[Appearance | None, ViewPrior | None]:
         i = self._camera_index(t)
         got = measure_one(mask, self.geo.hip_ratio, self.settings) if usable else None
         hip2d, foot2d, h = got if got is not None else (np.full(2, np.nan), np.full(2, np.nan), np.nan)
@@ -169,7 +196,7 @@ class FramePreparer:
         if got is not None:
             self.statures.append(h * z[0, 0] / cam.K[0, 0, 0] / self.geo.height_ratio)
         eye = -cam.R[0].T @ cam.t[0]
-        view_prior = float(body_view_deg(hip[None], np.array([direction]), eye[None])[0])
+        view_prior = ViewPrior(float(body_view_deg(hip[None], np.array([direction]), eye[None])[0]))
         ok = got is not None and bool(self.statures)
         self.valid.append(ok)
         if not ok:

@@ -44,7 +44,8 @@ class ImageSource:
     ``frames[f]``, and its pixel (0, 0) is source pixel ``offsets[f]`` (x, y).
     ``boxes`` (F, 4) x0 y0 x1 y1, where known, is the person's box as a people
     tracker followed it (predicted when occluded, the visible part when cut by
-    the image edge).
+    the image edge). ``static_camera``: the footage is known to come from a
+    camera that does not move, so the walker's image motion is their own.
     """
 
     path: str
@@ -54,6 +55,7 @@ class ImageSource:
     offsets: np.ndarray  # (F, 2) pixels
     rotation_deg: int = 0
     boxes: np.ndarray | None = None
+    static_camera: bool = False  # a video (its camera checked not to move), or a folder said to be
 
     def record(self) -> dict:
         """The JSON-able description stored in a result's meta."""
@@ -167,13 +169,19 @@ def from_arrays(masks: Iterable[np.ndarray], fps: float = 30.0, source: str | No
     return _checked(stack, fps, source)
 
 
-def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
-    """Silhouette images of a folder, in name order; pixels above 127 are foreground."""
+def from_folder(path: str | os.PathLike, fps: float = 30.0, static_camera: bool = False) -> Observation:
+    """Silhouette images of a folder, in name order; pixels above 127 are foreground.
+
+    ``static_camera``: the images come from a camera that does not move (a mask folder may come
+    from any segmenter, of any footage, so this is the caller's word, or a ``render sequence``
+    folder's record of its camera).
+    """
     from dualgait.render.sequence import check_sequence
+    from dualgait.render.sequence import static_camera as rendered_static
 
     root = Path(path)
-    if root.name == "frames":
-        check_sequence(root.parent)  # a render sequence folder: finished, one render's frames
+    if root.name == "frames":  # a render sequence folder: finished, one render's frames
+        static_camera = rendered_static(check_sequence(root.parent)) or static_camera
     files = sorted(f for f in root.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise DualgaitInputError(root, "folder holds no silhouette images")
@@ -195,7 +203,7 @@ def from_folder(path: str | os.PathLike, fps: float = 30.0) -> Observation:
     obs = _checked(stack, fps, str(root), flags, height_normalized(stack))
     if not obs.precropped:
         obs.origin = ImageSource(str(root), "images", (shape[1], shape[0]), np.arange(len(stack)),
-                                 np.zeros((len(stack), 2)))
+                                 np.zeros((len(stack), 2)), static_camera=static_camera)
     return obs
 
 
@@ -247,7 +255,7 @@ def from_video(path: str | os.PathLike, method: str = "mog2", history: int = 200
         flags[i] = "missing (the video is truncated here)"
     obs = _checked(np.stack(masks), float(rate), str(path), flags)
     obs.origin = ImageSource(str(path), "video", masks[0].shape[::-1], np.arange(len(masks)),
-                             np.zeros((len(masks), 2)), video_rotation_deg(path))
+                             np.zeros((len(masks), 2)), video_rotation_deg(path), static_camera=True)
     return obs
 
 
@@ -276,12 +284,13 @@ def sequence_input(path: str | os.PathLike) -> Path:
 
 
 def load_observation(path: str | os.PathLike, fps: float | None = None,
-                     subtractor: str = "mog2") -> Observation:
+                     subtractor: str = "mog2", static_camera: bool = False) -> Observation:
     """Silhouettes by what ``path`` is: a folder of images, a ``render sequence`` folder (its
-    ``frames/``), an OpenGait ``.pkl`` or sequence folder (see :func:`sequence_input`), or a video."""
+    ``frames/``), an OpenGait ``.pkl`` or sequence folder (see :func:`sequence_input`), or a video.
+    ``static_camera``: a folder's images come from a camera that does not move."""
     path = sequence_input(path)
     if path.is_dir():
-        return from_folder(path, fps or 30.0)
+        return from_folder(path, fps or 30.0, static_camera)
     if path.suffix.lower() == ".pkl":
         return from_opengait(path, fps or OPENGAIT_FPS)
     if path.suffix.lower() in VIDEO_SUFFIXES:

@@ -59,6 +59,9 @@ class PeopleSettings:
     min_seconds: float = 1.0  # shorter tracks are not listed
     crop_every_s: float = 0.5  # a colour crop of each person this often (HOG, contact sheet)
     edge_px: int = 2  # a box this close to the border (working pixels) is cut by the edge
+    grow_side: float = 0.15  # a person grows into weak foreground this far (of its height) each side,
+    grow_up: float = 0.05  # ... above its head,
+    grow_feet: float = 0.12  # ... and not in its lowest rows (a cast shadow lies at the feet)
     sheet_frames: int = 4
     background: BackgroundSettings = BackgroundSettings()
     association: AssociationSettings = AssociationSettings()
@@ -124,6 +127,31 @@ class Person:
                            for f, b, vel, g, fl in zip(self.frames, self.boxes, self.velocity,
                                                        self.height_rate(fps), self.flags)]}
 
+    def box_sizes(self) -> np.ndarray:
+        """(n, 2) whole-pixel width and height of each frame's box."""
+        return np.maximum(1, np.round(self.boxes[:, 2:])).astype(int)
+
+    def silhouette(self, i: int) -> np.ndarray | None:
+        """The person's mask in frame ``i`` (of :attr:`frames`) at full size, the shape of its box."""
+        if self.masks[i] is None:
+            return None
+        bw, bh = self.box_sizes()[i]
+        return cv2.resize(self.masks[i].unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
+                          interpolation=cv2.INTER_LINEAR) > 127
+
+    def frame_mask(self, i: int, size: tuple[int, int]) -> np.ndarray:
+        """The person's mask in frame ``i`` pasted into a full frame of ``size`` (w, h)."""
+        out = np.zeros((size[1], size[0]), bool)
+        sil = self.silhouette(i)
+        if sil is None:
+            return out
+        x0, y0 = np.round(self.boxes[i, :2]).astype(int)
+        sy, sx = max(0, -y0), max(0, -x0)
+        ey, ex = min(sil.shape[0], size[1] - y0), min(sil.shape[1], size[0] - x0)
+        if ey > sy and ex > sx:
+            out[y0 + sy:y0 + ey, x0 + sx:x0 + ex] = sil[sy:ey, sx:ex]
+        return out
+
     def height_rate(self, fps: float, window_s: float = 1.0) -> np.ndarray:
         """Per frame, the rate (px/s) at which the usable boxes grow (toward the camera) over ~1 s."""
         ok = self.usable if self.usable.sum() >= 2 else np.ones(len(self.frames), bool)
@@ -146,12 +174,14 @@ class People:
     lighting_frames: list[int]
     ground: tuple[float, float]  # height = a + b * foot row (full-size pixels)
     sheet_frames: list[tuple[int, np.ndarray]] = field(default_factory=list, repr=False)
+    others: list[Person] = field(default_factory=list, repr=False)  # followed, not taken for people
 
     def ids(self) -> list[int]:
         return [p.id for p in self.people]
 
     def person(self, person_id: int) -> Person:
-        for p in self.people:
+        """A listed person by id (or one of :attr:`others`, which only a region picks)."""
+        for p in self.people + self.others:
             if p.id == person_id:
                 return p
         raise ValueError(f"person_id {person_id} is not one of {self.ids()}")
@@ -162,27 +192,26 @@ class People:
             raise DualgaitInputError(self.source, "no person found in the video")
         return max(self.people, key=lambda p: (int(p.usable.sum()), -p.id))
 
-    def person_in(self, roi: tuple[float, float, float, float]) -> Person:
-        """The person inside ``roi`` (x, y, w, h) in the earliest usable frame, most inside first."""
+    def person_in(self, roi: tuple[float, float, float, float], frame: int | None = None) -> Person:
+        """The person inside ``roi`` (x, y, w, h): in video ``frame`` (the one whose box there,
+        or in their frame nearest to it within a second, overlaps the region most), or else in
+        the earliest usable frame in which someone is, most inside first.
+
+        The region is the user's word that someone is there: if no listed person is, a region
+        followed through the video but not taken for a person (:attr:`others`, e.g. of a size
+        the scene's ground model does not expect) is.
+        """
         x, y, w, h = roi
         if not (w > 0 and h > 0):
             raise ValueError(f"roi needs a positive width and height, not {roi}")
-        best = None
-        for p in self.people:
-            ok = np.flatnonzero(p.usable)
-            if not len(ok):
-                continue
-            b = p.boxes[ok]
-            ix = np.clip(np.minimum(b[:, 0] + b[:, 2], x + w) - np.maximum(b[:, 0], x), 0, None)
-            iy = np.clip(np.minimum(b[:, 1] + b[:, 3], y + h) - np.maximum(b[:, 1], y), 0, None)
-            inside = ix * iy / (b[:, 2] * b[:, 3])
-            hits = np.flatnonzero(inside >= 0.5)
-            if len(hits):
-                key = (int(p.frames[ok[hits[0]]]), -float(inside[hits[0]]))
-                best = min(best, (key, p.id), key=lambda k: k[0]) if best else (key, p.id)
-        if best is None:
-            raise DualgaitInputError(self.source, f"no person in the region {x:g} {y:g} {w:g} {h:g}")
-        return self.person(best[1])
+        def search(people: list[Person]) -> Person | None:
+            return _in_region(people, roi) if frame is None else _at_frame(people, roi, frame, self.fps)
+
+        found = search(self.people) or search(self.others)
+        if found is None:
+            at = "" if frame is None else f" at frame {frame}"
+            raise DualgaitInputError(self.source, f"no person in the region {x:g} {y:g} {w:g} {h:g}{at}")
+        return found
 
     def observation(self, person_id: int) -> Observation:
         """One person's silhouettes from their first to last frame, in a window that follows them.
@@ -200,15 +229,14 @@ class People:
                                                                             0.8 * ref[:, 3].max()) * 1.4)) + 8
         masks = np.zeros((len(p.frames), wh, ww), dtype=bool)
         flags: dict[int, str] = {}
-        sizes = np.maximum(1, np.round(p.boxes[:, 2:])).astype(int)
+        sizes = p.box_sizes()
         corners = np.column_stack([ww // 2 - sizes[:, 0] // 2, wh - 4 - sizes[:, 1]])
-        for i, crop in enumerate(p.masks):
-            if p.flags[i] or crop is None:
+        for i in range(len(p.frames)):
+            if p.flags[i] or p.masks[i] is None:
                 flags[i] = "; ".join(p.flags[i]) or "no silhouette"
                 continue
             (bw, bh), (x0, y0) = sizes[i], corners[i]
-            full = cv2.resize(crop.unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
-                              interpolation=cv2.INTER_LINEAR) > 127
+            full = p.silhouette(i)
             sy, sx = max(0, -y0), max(0, -x0)
             ey, ex = min(bh, wh - y0), min(bw, ww - x0)
             masks[i, y0 + sy:y0 + ey, x0 + sx:x0 + ex] = full[sy:ey, sx:ex]
@@ -216,7 +244,8 @@ class People:
                 flags[i] = why
         origin = ImageSource(self.source, "video", tuple(self.size), p.frames.copy(),
                              p.boxes[:, :2] - corners, video_rotation_deg(self.source),
-                             np.column_stack([p.boxes[:, :2], p.boxes[:, :2] + p.boxes[:, 2:]]))
+                             np.column_stack([p.boxes[:, :2], p.boxes[:, :2] + p.boxes[:, 2:]]),
+                             static_camera=True)  # find_people refuses a moving camera
         return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})", origin=origin)
 
     def to_json(self) -> dict:
@@ -232,6 +261,49 @@ class People:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "people.json", json.dumps(self.to_json(), indent=1) + "\n")
         atomic_imwrite(out / "people.png", contact_sheet(self))
+
+
+def _in_region(people: list[Person], roi: tuple[float, float, float, float]) -> Person | None:
+    """Of ``people``, the one at least half inside ``roi`` earliest (the most inside first)."""
+    best = None
+    for p in people:
+        ok = np.flatnonzero(p.usable)
+        if not len(ok):
+            continue
+        inside = _overlap(p.boxes[ok], roi)
+        hits = np.flatnonzero(inside >= 0.5)
+        if len(hits):
+            key = (int(p.frames[ok[hits[0]]]), -float(inside[hits[0]]))
+            best = min(best, (key, p), key=lambda k: k[0]) if best else (key, p)
+    return best[1] if best else None
+
+
+def _overlap(boxes: np.ndarray, roi: tuple[float, float, float, float], smaller: bool = False) -> np.ndarray:
+    """Share of each (x, y, w, h) box inside ``roi`` (``smaller``: of the smaller of the two)."""
+    x, y, w, h = roi
+    ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], x + w) - np.maximum(boxes[:, 0], x), 0, None)
+    iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
+    area = boxes[:, 2] * boxes[:, 3]
+    return ix * iy / np.maximum(np.minimum(area, w * h) if smaller else area, 1e-9)
+
+
+def _at_frame(people: list[Person], roi: tuple[float, float, float, float], frame: int,
+              fps: float) -> Person | None:
+    """Of ``people``, the one whose box in ``frame`` overlaps ``roi`` most, by at least half of
+    the smaller of the two; a person first or last seen within a second of ``frame`` counts with
+    their nearest box carried there at their velocity."""
+    best, best_share = None, 0.5
+    for p in people:
+        i = int(np.argmin(np.abs(p.frames - frame)))
+        gap = frame - int(p.frames[i])
+        if abs(gap) <= fps:
+            box = p.boxes[i:i + 1].copy()
+            box[0, 0] += p.velocity[i, 0] * gap / fps
+            box[0, 1] += p.velocity[i, 1] * gap / fps
+            share = float(_overlap(box, roi, smaller=True)[0])
+            if share >= best_share:
+                best, best_share = p, share
+    return best
 
 
 def _joined_parts(stats: np.ndarray, s: PeopleSettings) -> np.ndarray:
@@ -254,8 +326,31 @@ def _joined_parts(stats: np.ndarray, s: PeopleSettings) -> np.ndarray:
     return group
 
 
-def candidates(foreground: np.ndarray, s: PeopleSettings) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Person-sized foreground regions of a working-size mask: (box x, y, w, h; its mask crop)."""
+def grow(labels: np.ndarray, members: np.ndarray, weak: np.ndarray, box: tuple[int, int, int, int],
+         s: PeopleSettings) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """A person's foreground parts grown by hysteresis into the weak foreground connected to them,
+    within a margin of their box and above their feet, never into other foreground: the parts
+    of a body that MOG2 calls background (clothes the colour of the scene) or shadow (dark
+    clothes). Returns the new box (x0, y0, x1, y1) and its mask crop."""
+    x0, y0, x1, y1 = box
+    h, cols = y1 - y0, labels.shape[1]
+    gx0, gx1 = max(0, int(x0 - s.grow_side * h)), min(cols, int(np.ceil(x1 + s.grow_side * h)))
+    gy0, gy1 = max(0, int(y0 - s.grow_up * h)), y1
+    own = np.isin(labels[gy0:gy1, gx0:gx1], members)
+    free = weak[gy0:gy1, gx0:gx1] & (labels[gy0:gy1, gx0:gx1] == 0)
+    free[max(0, int(y1 - s.grow_feet * h) - gy0):] = False
+    n, parts = cv2.connectedComponents((own | free).astype(np.uint8), connectivity=8)
+    touching = np.unique(parts[own])
+    body = np.isin(parts, touching[touching > 0])
+    ys, xs = np.flatnonzero(body.any(axis=1)), np.flatnonzero(body.any(axis=0))
+    nx0, ny0, nx1, ny1 = gx0 + xs[0], gy0 + ys[0], gx0 + xs[-1] + 1, gy0 + ys[-1] + 1
+    return (nx0, ny0, nx1, ny1), body[ny0 - gy0:ny1 - gy0, nx0 - gx0:nx1 - gx0]
+
+
+def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | None = None
+               ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Person-sized foreground regions of a working-size mask: (box x, y, w, h; its mask crop),
+    each grown into the ``weak`` foreground connected to it where given (:func:`grow`)."""
     k3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
     m = cv2.morphologyEx(foreground.astype(np.uint8), cv2.MORPH_OPEN, k3)
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
@@ -274,7 +369,10 @@ def candidates(foreground: np.ndarray, s: PeopleSettings) -> list[tuple[np.ndarr
         x1, y1 = (st[:, 0] + st[:, 2]).max(), (st[:, 1] + st[:, 3]).max()
         if y1 - y0 < s.min_height * m.shape[0]:
             continue
-        crop = np.isin(labels[y0:y1, x0:x1], members)
+        if weak is not None:
+            (x0, y0, x1, y1), crop = grow(labels, members, weak, (x0, y0, x1, y1), s)
+        else:
+            crop = np.isin(labels[y0:y1, x0:x1], members)
         out.append((np.array([x0, y0, x1 - x0, y1 - y0], float), crop))
     return out
 
@@ -348,7 +446,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
                                    desc="people", unit="frame")):
         small = shrink(frame, work) if scale < 1 else frame
         foreground, lit = bg.apply(small)
-        found = [] if lit else candidates(foreground, s)
+        found = [] if lit else candidates(foreground, s, bg.weak(small))
         boxes = np.array([b for b, _ in found]).reshape(-1, 4)
         hists = np.array([colour_histogram(small[int(b[1]):int(b[1] + b[3]), int(b[0]):int(b[0] + b[2])], c)
                           for b, c in found]).reshape(len(found), HIST_SIZE)
@@ -373,11 +471,15 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     ground = fit_ground(np.concatenate([clean[i][0] for i in walkers] or [np.zeros(0)]),
                         np.concatenate([clean[i][1] for i in walkers] or [np.zeros(0)]), h_full,
                         len(walkers))
-    people = [p for t in tracks if (p := _confirm(t, ground, det_masks, det_crops, hog, pre.fps, s))]
+    confirmed = [_confirm(t, ground, det_masks, det_crops, hog, pre.fps, s) for t in tracks]
+    people = [p for p, why in confirmed if p is not None and why is None]
     for new_id, p in enumerate(people, start=1):
         p.id = new_id
+    others = [p for p, why in confirmed if p is not None and why is not None]
+    for new_id, p in enumerate(others, start=len(people) + 1):
+        p.id = new_id
     return People(str(path), pre.fps, pre.size, max(n + 1, pre.n_frames), scale, people, lighting,
-                  ground, sheet)
+                  ground, sheet, others)
 
 
 def _walked(t: Track) -> float:
@@ -391,34 +493,43 @@ def _walked(t: Track) -> float:
 
 
 def _confirm(t: Track, ground: tuple[float, float], det_masks, det_crops, hog, fps: float,
-             s: PeopleSettings) -> Person | None:
-    """A followed track as a Person, or None if it is not one (too short, not upright, wrong size, still)."""
+             s: PeopleSettings) -> tuple[Person | None, str | None]:
+    """A followed track as a Person, and None; or, if it is not one (not upright, of a size the
+    ground model does not expect, still), the Person and why not; (None, why) if too short.
+
+    A frame is flagged as not one whole person when its box's height against the ground model
+    strays from the person's own (a merge, a part), so a person the ground model misjudges
+    (a child, an uneven floor) keeps their frames.
+    """
     if len(t.frames) < s.min_seconds * fps:
-        return None
+        return None, "too short"
     boxes = np.array(t.boxes)
     flags = [list(f) for f in t.flags]
     expected = np.maximum(ground[0] + ground[1] * (boxes[:, 1] + boxes[:, 3]), 1.0)
     ratio = boxes[:, 3] / expected if ground[0] > 0 else np.ones(len(boxes))
     aspect = boxes[:, 3] / np.maximum(boxes[:, 2], 1)
-    for i, f in enumerate(flags):
-        lo, hi = s.size_range
-        if not f and (not lo <= ratio[i] <= hi or aspect[i] < s.min_aspect * 0.9):
-            f.append(FLAG_SIZE)
     seen = np.array([d >= 0 for d in t.detections])
     if seen.sum() < s.min_seconds * fps * 0.5:
-        return None
-    lo, hi = s.person_size_range
-    if not (lo <= np.median(ratio[seen]) <= hi and np.median(aspect[seen]) >= s.min_aspect):
-        return None
+        return None, "too short"
+    own = float(np.median(ratio[seen]))
+    lo, hi = s.size_range
+    for i, f in enumerate(flags):
+        if not f and (not lo <= ratio[i] / own <= hi or aspect[i] < s.min_aspect * 0.9):
+            f.append(FLAG_SIZE)
     crops = [det_crops[f, d] for f, d, fl in zip(t.frames, t.detections, t.flags)
              if d >= 0 and (f, d) in det_crops and FLAG_MERGED not in fl]
     tries = crops[:: max(1, len(crops) // 6)][:6]
     hog_share = float(np.mean([hog_finds_person(hog, c) for c in tries])) if tries else 0.0
-    if _walked(t) < s.min_walk and hog_share < s.min_hog:
-        return None
     masks = [det_masks[f][d] if d >= 0 else None for f, d in zip(t.frames, t.detections)]
-    return Person(t.id, np.array(t.frames), boxes, np.array(t.velocity), flags, hog_share,
-                  crops, masks)
+    person = Person(t.id, np.array(t.frames), boxes, np.array(t.velocity), flags, hog_share, crops, masks)
+    lo, hi = s.person_size_range
+    if not lo <= own <= hi:
+        return person, f"{own:.2f} x the height the ground model expects at its feet"
+    if np.median(aspect[seen]) < s.min_aspect:
+        return person, "not upright"
+    if _walked(t) < s.min_walk and hog_share < s.min_hog:
+        return person, "neither walks nor looks like a person"
+    return person, None
 
 
 def _label(img: np.ndarray, text: str, org: tuple[int, int], colour, size: float = 0.6) -> None:
@@ -468,9 +579,10 @@ def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.n
 
 def select_people(people: People, person_id: int | None = None,
                   roi: tuple[float, float, float, float] | None = None,
-                  all_people: bool = False) -> list[Person]:
-    """Whom to track: one by id, the one in ``roi``, everyone with usable frames, or by default
-    the person with the most usable frames."""
+                  all_people: bool = False, roi_frame: int | None = None) -> list[Person]:
+    """Whom to track: one by id, the one in ``roi`` (at ``roi_frame``, see
+    :meth:`People.person_in`), everyone with usable frames, or by default the person with the
+    most usable frames."""
     if (person_id is not None) + (roi is not None) + bool(all_people) > 1:
         raise ValueError("give at most one of person_id, roi and all_people")
     if not people.people:
@@ -484,5 +596,5 @@ def select_people(people: People, person_id: int | None = None,
             raise DualgaitInputError(people.source, f"no person {person_id} (people: "
                                      f"{', '.join(map(str, people.ids()))})") from None
     if roi is not None:
-        return [people.person_in(roi)]
+        return [people.person_in(roi, roi_frame)]
     return [people.default_person()]

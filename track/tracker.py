@@ -27,6 +27,7 @@ from dualgait.track.dynamics import DynamicsNoise
 from dualgait.track.frames import FramePreparer, PreparedFrames, prepare_frames
 from dualgait.track.gait import FixedGait, GaitStrategy, RandomWalkGait, SegmentalGait
 from dualgait.track.globalmotion import CameraTrack
+from dualgait.track.imagemotion import MotionViewSettings
 from dualgait.track.observe import Observation, from_arrays
 from dualgait.track.placement import image_measures
 from dualgait.track.result import TrackResult
@@ -71,6 +72,14 @@ def _hypotheses_meta(trace: PassTrace) -> dict | None:
             "posterior": np.round(trace.hypotheses, 6).tolist()}
 
 
+def _view_prior_meta(frames: PreparedFrames) -> dict | None:
+    """Where the view prior came from, and on how many frames (None: there was none)."""
+    if frames.view_prior is None:
+        return None
+    kind = "calibrated camera" if frames.view_prior_sigma is None else "image motion (static camera)"
+    return {"kind": kind, "frames": int(np.isfinite(frames.view_prior).sum())}
+
+
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A Generator from an int seed, a Generator (used as it is) or None (fresh entropy)."""
     if isinstance(seed, np.random.Generator):
@@ -98,6 +107,10 @@ class GaitTracker:
         Algorithm 2's constants.
     hip_filter : HipFilterSettings
         The global-motion filter, used with a calibrated camera.
+    motion_view : MotionViewSettings or None
+        Without a calibrated camera, footage from a static camera (a video, or a folder said to
+        be) gets the view prior its walker's image motion implies (an extension,
+        :mod:`track.imagemotion`); None: no such prior.
     init_phase, init_view_deg : float, optional
         A rough initial pose (rad) and view (deg); without them the first usable frame is
         searched over pose, view and the training gaits.
@@ -122,9 +135,10 @@ class GaitTracker:
     def __init__(self, model: DualGaitModel, *, algorithm: str = "alg3",
                  n_particles: int = DEFAULT_PARTICLES, settings: TrackerSettings = TrackerSettings(),
                  noise: DynamicsNoise = DynamicsNoise(), sjd: SJDSettings = SJDSettings(),
-                 hip_filter: HipFilterSettings = HipFilterSettings(), init_phase: float | None = None,
-                 init_view_deg: float | None = None, random_state: int | np.random.Generator | None = None,
-                 progress: bool = False):
+                 hip_filter: HipFilterSettings = HipFilterSettings(),
+                 motion_view: MotionViewSettings | None = MotionViewSettings(),
+                 init_phase: float | None = None, init_view_deg: float | None = None,
+                 random_state: int | np.random.Generator | None = None, progress: bool = False):
         self.model = model
         self.algorithm = algorithm
         self.n_particles = n_particles
@@ -132,6 +146,7 @@ class GaitTracker:
         self.noise = noise
         self.sjd = sjd
         self.hip_filter = hip_filter
+        self.motion_view = motion_view
         self.init_phase = init_phase
         self.init_view_deg = init_view_deg
         self.random_state = random_state
@@ -154,6 +169,10 @@ class GaitTracker:
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}")
         self.settings.validate()
+        if self.motion_view is not None:
+            if not isinstance(self.motion_view, MotionViewSettings):
+                raise ValueError("motion_view must be a MotionViewSettings or None")
+            self.motion_view.validate()
         if (self.init_phase is None) != (self.init_view_deg is None):
             raise ValueError("init_phase and init_view_deg go together: give both or neither")
         if self.init_phase is not None and not np.isfinite([self.init_phase, self.init_view_deg]).all():
@@ -193,7 +212,7 @@ class GaitTracker:
 
     def _track(self, app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                rng: np.random.Generator, pool: Executor) -> tuple[PassTrace, PreparedFrames]:
-        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, pool)
+        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, pool, self.motion_view)
         ctx = self._context(app, observation.fps, rng)
         if self.algorithm in ("alg1", "alg2"):
             trace = self._run(ctx, frames, self._gait("walk", app), "alg1")
@@ -234,7 +253,7 @@ class GaitTracker:
                 "stature_m": hip_track.stature if hip_track is not None else None,
                 "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
                 if self.algorithm in ("alg3", "alg4") else None,
-                "hypotheses": _hypotheses_meta(trace)}
+                "hypotheses": _hypotheses_meta(trace), "view_prior": _view_prior_meta(frames)}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
         image = None

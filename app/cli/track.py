@@ -47,6 +47,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
                    "without --camera a video's people are found as by `dualgait people`)")
+    p.add_argument("--static-camera", action="store_true",
+                   help="a folder of masks comes from a camera that does not move: without --camera "
+                   "the walker's image motion then guides the view (videos and sequences rendered "
+                   "with a static camera: always)")
     p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
@@ -57,6 +61,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def add_people_arguments(p: argparse.ArgumentParser) -> None:
     """--person, --all-people, --roi: whom of a video's people to track (see `dualgait people`)."""
+    from dualgait.cli import args as v
+
     g = p.add_argument_group("people in a video", "a video's people are found and followed as by "
                              "`dualgait people`; by default the person with the most usable frames "
                              "is tracked")
@@ -67,7 +73,10 @@ def add_people_arguments(p: argparse.ArgumentParser) -> None:
                      help="track everyone: one result folder person_ID per person under --out, with "
                      "people.json beside them")
     who.add_argument("--roi", type=float, nargs=4, default=None, metavar=("X", "Y", "W", "H"),
-                     help="track the person inside this region (pixels) in their first usable frame")
+                     help="track the person inside this region (pixels): at --roi-frame, or in the "
+                     "first usable frame in which someone is")
+    g.add_argument("--roi-frame", type=v.int_in(0, 10**9), default=None, metavar="N",
+                   help="with --roi: the video frame (from 0) the region is drawn on")
 
 
 def run_people_track(args: argparse.Namespace, tracker_for) -> int:
@@ -78,11 +87,13 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
     from dualgait.track.placement import place_results
 
     out = Path(args.out)
-    people = find_people(args.input[0], fps=args.fps, progress=not args.quiet)
     roi = tuple(args.roi) if args.roi else None
     if roi is not None and not (roi[2] > 0 and roi[3] > 0 and all(map(math.isfinite, roi))):
         raise DualgaitInputError(None, "--roi needs finite X Y and a positive W H")
-    chosen = select_people(people, args.person, roi, args.all_people)
+    if args.roi_frame is not None and roi is None:
+        raise DualgaitInputError(None, "--roi-frame goes with --roi")
+    people = find_people(args.input[0], fps=args.fps, progress=not args.quiet)
+    chosen = select_people(people, args.person, roi, args.all_people, args.roi_frame)
     if args.person is None and roi is None and not args.all_people:
         print(f"tracking person {chosen[0].id} of {len(people.people)} (the most usable frames; "
               "see `dualgait people`, choose with --person ID)")
@@ -128,7 +139,8 @@ def settings_of(args: argparse.Namespace):
     from dualgait.batch import TrackSettings
 
     return TrackSettings(args.algorithm, args.particles, args.seed, args.camera, args.fps,
-                         args.subtractor, tuple(args.init) if args.init else None, args.focal)
+                         args.subtractor, tuple(args.init) if args.init else None, args.focal,
+                         args.static_camera)
 
 
 def run_track(args: argparse.Namespace) -> int:

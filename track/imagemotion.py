@@ -1,0 +1,123 @@
+"""The view a static camera's image motion implies: a prior on the view without calibration.
+
+An extension of the paper (issue 13). A silhouette leaves its view ambiguous between
+theta and its front/back mirror 180 - theta (walking towards the camera or away, half a
+cycle off), but a static camera sees which: a walker coming closer grows in the image,
+one going away shrinks, and the side the camera sees decides which way the walker crosses
+the image. Over a window of about a gait cycle, the silhouette's relative growth rate
+``g = d(log h)/dt`` is the walker's speed towards the camera over its distance,
+``v cos(theta) / d``, and its column's rate, turned into an angular rate about the camera,
+``omega``, is ``-v sin(theta) / d`` (dualgait's view 90 deg sees the walker's left side, and the
+walker crosses the image right to left); off the image's axis (at azimuth phi) the box height
+follows the depth rather than the range, so ``g`` loses ``tan(phi) * omega`` first. Hence
+``theta = atan2(-omega, g)``: the focal length
+needed for ``omega`` is the user's or else a guess (:func:`track.placement.default_focal`) whose
+error only stretches theta away from 0 and 180 deg, never across them.
+
+The prior's spread is the measurement's (the fits' standard errors), the focal guess's (a
+factor :attr:`MotionViewSettings.focal_factor` either way) and a floor (walks curve, boxes
+swing with the stride), added in quadrature; where it is vaguer than ``max_deg``, or the walker
+barely moves (slower than ``min_speed``: standing, or seen by a camera that follows them), there
+is none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dualgait.track.placement import default_focal
+
+
+@dataclass(frozen=True)
+class MotionViewSettings:
+    """How the image motion becomes a view prior."""
+
+    window_s: float = 2.0
+    """The local fits span this much of the walk (s), about two gait cycles: the stride's own
+    swing of the box averages out."""
+    min_frames: int = 6
+    """A window needs this many usable frames."""
+    focal_factor: float = 1.5
+    """The focal length may be off by this factor either way."""
+    floor_deg: float = 20.0
+    """The prior is never sharper: paths curve and the walker's box is not its distance."""
+    max_deg: float = 60.0
+    """Vaguer than this, no prior."""
+    min_speed: float = 0.25
+    """Slower than this (statures per second, about 0.4 m/s; walking is 0.6-1), no prior: a
+    walker standing still, or a camera that follows the walker."""
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting out of range."""
+        for name in ("window_s", "floor_deg", "max_deg", "min_speed"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, not {value!r}")
+        if not (np.isfinite(self.focal_factor) and self.focal_factor >= 1):
+            raise ValueError(f"focal_factor must be a number >= 1, not {self.focal_factor!r}")
+        if not isinstance(self.min_frames, (int, np.integer)) or self.min_frames < 3:
+            raise ValueError(f"min_frames must be an integer >= 3, not {self.min_frames!r}")
+
+
+def local_slopes(t: np.ndarray, y: np.ndarray, valid: np.ndarray, half: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame, the least-squares slope of ``y`` against ``t`` over the usable frames within
+    ``half`` frames each side, its standard error and the number of frames (box sums, no loop)."""
+    w = valid.astype(float)
+    t0 = np.where(valid, t - t[valid].mean(), 0.0)  # centred: the sums keep their precision
+    y = np.where(valid, y, 0.0)
+    def box(v: np.ndarray) -> np.ndarray:  # sums over [i - half, i + half], clipped at the ends
+        c = np.concatenate([[0.0], np.cumsum(np.pad(v, half))])
+        return c[2 * half + 1:] - c[:-2 * half - 1]
+
+    n, st, sy = box(w), box(w * t0), box(w * y)
+    stt, sty, syy = box(w * t0 * t0), box(w * t0 * y), box(w * y * y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        var_t = stt - st * st / n
+        slope = (sty - st * sy / n) / var_t
+        resid = np.maximum(syy - sy * sy / n - slope * (sty - st * sy / n), 0.0)
+        se = np.sqrt(resid / np.maximum(n - 2, 1) / var_t)
+    return slope, se, n
+
+
+def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps: float,
+                image_size: tuple[int, int], focal: float | None = None,
+                settings: MotionViewSettings = MotionViewSettings()) -> tuple[np.ndarray, np.ndarray]:
+    """The view (deg) a static camera's image motion implies per frame, and its spread (deg).
+
+    ``centres`` (F, 2) and ``heights`` (F,) are the silhouette's crop centre and height in the
+    camera's full image of ``image_size`` (w, h) pixels, ``focal`` its focal length in pixels
+    (None: :func:`track.placement.default_focal`); frames not ``valid`` are skipped. NaN
+    where there is no prior (see the module docstring).
+    """
+    settings.validate()
+    valid = valid & np.isfinite(heights) & (np.nan_to_num(heights) > 0) & np.isfinite(centres).all(axis=1)
+    n_frames = len(heights)
+    out = np.full(n_frames, np.nan), np.full(n_frames, np.nan)
+    if valid.sum() < settings.min_frames:
+        return out
+    t = np.arange(n_frames) / fps
+    half = max(1, int(round(settings.window_s * fps / 2)))
+    x = np.where(valid, centres[:, 0], 0.0)
+    g, g_se, n = local_slopes(t, np.log(np.where(valid, heights, 1.0)), valid, half)
+    vx, vx_se, _ = local_slopes(t, x, valid, half)
+    focal = default_focal(image_size) if focal is None else float(focal)
+    u = x - image_size[0] / 2.0
+    to_angle = focal / (focal ** 2 + u ** 2)  # d atan(u / f) / du
+    omega, omega_se = vx * to_angle, vx_se * to_angle
+    with np.errstate(invalid="ignore", divide="ignore"):  # windows without two usable frames: NaN
+        g = g - u / focal * omega  # the box height goes with depth, not range: off the axis, turning
+        # about the camera changes it too (d log Z / dt = d log r / dt - tan(phi) d phi / dt)
+        theta = np.arctan2(-omega, g)
+        meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
+        speed = np.hypot(vx, g * focal) / np.where(valid, heights, np.nan)  # statures per second
+        k = settings.focal_factor
+        stretch = np.arctan2(-omega * k, g) - np.arctan2(-omega / k, g)
+        focal_spread = np.abs(np.angle(np.exp(1j * stretch))) / 2
+    sigma = np.degrees(np.sqrt(meas ** 2 + focal_spread ** 2 + np.radians(settings.floor_deg) ** 2))
+    ok = valid & (n >= settings.min_frames) & np.isfinite(sigma) & (sigma <= settings.max_deg) & \
+        (np.nan_to_num(speed) >= settings.min_speed)
+    out[0][ok] = np.degrees(theta[ok]) % 360.0
+    out[1][ok] = sigma[ok]
+    return out
