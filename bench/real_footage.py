@@ -752,6 +752,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = replace(settings, seed=args.seed, algorithm=args.algorithm or settings.algorithm,
                        particles=args.particles or settings.particles)
     t0, cpu0 = time.perf_counter(), _cpu_seconds()
+    cached = len(list(cache.glob("models/*.npz"))) + len(list(cache.glob("composites/*/truth.npz")))
     root = data / "real" / "casiab"
     if args.subjects:
         subjects = args.subjects.split(",")
@@ -783,8 +784,10 @@ def main(argv: list[str] | None = None) -> int:
         (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}"
     head = ["# Real footage benchmark (issue 12)", "",
             f"`{cmd}` — {secs / 60:.1f} min wall, {cpu / 60:.1f} min CPU (with its workers), on "
-            f"{os.cpu_count()} cores at load average {load:.1f} (models and renders cached in a first run "
-            f"are reused, their time excluded then; contact sheets in `{sheets}`).", ""]
+            f"{os.cpu_count()} cores at load average {load:.1f} ("
+            + ("a cold cache: every model and render made in this run" if not cached else
+               f"{cached} models and renders cached by an earlier run reused, their time excluded")
+            + f"; contact sheets in `{sheets}`).", ""]
     text = "\n".join(head + casiab_report(rows, conv, model_note, groups) + composite_report(comp)) + "\n"
     from dualgait.render.io import atomic_path
 

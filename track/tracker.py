@@ -274,7 +274,9 @@ class GaitTracker:
         The numbers equal :meth:`track`'s on the same frames with the same seed. A ``camera``
         (one calibration of a static camera) enables the calibrated crop and view prior with
         the causal hip filter; :meth:`track` localizes the hip with a second, offline pass, so
-        its calibrated numbers differ from the live ones.
+        its calibrated numbers differ from the live ones. The view prior of a static camera's
+        image motion (``motion_view``) is fitted over the whole walk, so live tracking has none:
+        on such footage, too, the live numbers differ.
         """
         rng = self._validate(online=True)
         app = AppearanceModel(self.model, self.settings.sigma)
