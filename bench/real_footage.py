@@ -351,6 +351,7 @@ def casiab_subjects(root: Path, subjects: list[str]) -> list[OpenGaitSequence]:
 
 # -- composites (against render sequence --background, issue 12's other half) ----------------------
 COMPOSITE_WALKS = ("07_03", "08_02")  # one walk per left-out subject (07, 08)
+COMPOSITE_RENDERS = 2  # in the cached folders' names: bumped when render sequence's scenes change
 ELEVATIONS = (0.0, 20.0, 40.0)
 DISTRACTORS = (0, 3)
 SUBJECT_PX = (80, 250)
@@ -510,7 +511,7 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     from dualgait.track.people import find_people
 
     name = f"{case['walk']}_{Path(case['background']).stem}_e{case['elevation']:g}_d{case['distractors']}"
-    seq = cache / "composites" / f"{name}-s{case['seed']}"
+    seq = cache / "composites" / f"{name}-s{case['seed']}-v{COMPOSITE_RENDERS}"
     argv = composite_command(case, character, seq, data)
     if not (seq / "truth.npz").is_file():
         with contextlib.redirect_stdout(io.StringIO()):

@@ -35,6 +35,8 @@ class DistractorSettings:
     lateral_m: float = 1.0  # crossing point off the subject's, along the image's x
     min_depth_m: float = 1.5  # never nearer to the camera than this
     crossing: tuple[float, float] = (0.2, 0.8)  # when they cross, as a share of the sequence
+    min_cross_deg: float = 60.0  # their walking direction is at least this far from the subject's:
+    # they cross its path (one walking alongside, the same way, is one blob with it to any tracker)
 
 
 @dataclass(eq=False)
@@ -95,11 +97,20 @@ def moved(pose: PosedSkeleton, rotation: np.ndarray, shift: np.ndarray) -> Posed
     return PosedSkeleton(rotation @ pose.rotations, pose.positions @ rotation.T + shift)
 
 
+def subject_heading(hip: np.ndarray, k: int) -> float:
+    """The subject's walking direction at frame ``k`` (radians, as ``atan2(dx, dz)``: +Z is 0),
+    from its hip about a second around it (or its whole path)."""
+    a, b = max(0, k - 15), min(len(hip) - 1, k + 15)
+    step = hip[b] - hip[a] if b > a else hip[-1] - hip[0]
+    return float(np.arctan2(step[0], step[2]))
+
+
 def make_distractors(n: int, motions: Sequence[str | os.PathLike],
                      characters: Sequence[Character | str | os.PathLike], subject_hip: np.ndarray,
                      cameras: Sequence[Camera], fps: float, rng: np.random.Generator,
                      settings: DistractorSettings = DistractorSettings()) -> list[Person]:
-    """``n`` people crossing the view, alternately behind and in front of the subject.
+    """``n`` people crossing the view, alternately behind and in front of the subject, each
+    walking at least ``min_cross_deg`` off the subject's direction (so they cross its path).
 
     ``subject_hip`` (F, 3) is the subject's hip per frame and ``cameras`` the
     camera per frame; each distractor's hip is, at its crossing frame, beside
@@ -129,9 +140,10 @@ def make_distractors(n: int, motions: Sequence[str | os.PathLike],
         pose = ground(character, retarget(motion, character))
         pose = looped(pose, cycle, hip, n_frames, int(rng.integers(1 << 16)))
         stride = pose.positions[-1, hip] - pose.positions[0, hip]
-        direction = rng.uniform(0.0, 2 * np.pi)
-        turn = yaw_matrix(direction - np.arctan2(stride[0], stride[2]))
+        away = np.radians(settings.min_cross_deg)
+        off = rng.uniform(away, 2 * np.pi - away)
         k = int(rng.uniform(*settings.crossing) * (n_frames - 1))
+        turn = yaw_matrix(subject_heading(subject_hip, k) + off - np.arctan2(stride[0], stride[2]))
         cam = cameras[k]
         forward = cam.R[2] * [1.0, 0.0, 1.0]
         forward /= np.linalg.norm(forward)

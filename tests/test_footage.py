@@ -256,6 +256,10 @@ def test_distractors_truth_is_complete(tmp_path, background):
     assert np.all((vis >= 0) & (vis <= 1))
     assert np.array_equal(np.isnan(box).any(-1), vis == 0)
     assert (vis[1:] > 0).any(axis=1).all(), "every distractor crosses the view"
+    hips = truth["people_joints"][:, :, 0]
+    heading = np.arctan2(*(hips[:, -1] - hips[:, 0])[:, [0, 2]].T)  # whole-walk direction, atan2(dx, dz)
+    off = np.degrees(np.abs(np.angle(np.exp(1j * (heading[1:] - heading[0])))))
+    assert (off >= 55).all(), off  # they cross the subject's path (60 deg, less a cycle's sway)
     # they walk smoothly for the whole sequence (a repeated cycle leaves no jump)
     steps = np.linalg.norm(np.diff(truth["people_joints"][:, :, 0], axis=1), axis=-1)
     assert steps.max() < 2.2 / FPS

@@ -118,7 +118,7 @@ def _composite_layout(seq, tracking_sequence, n=60):
 def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_sequence, tmp_path):
     case = {"walk": "07_03", "background": tmp_path / "scene.png", "elevation": 20.0, "distractors": 0,
             "seed": 5, "view": 60.0, "size": (640, 480), "focal": 640.0, "distance": 6.8}
-    seq = tmp_path / "cache" / "composites" / "07_03_scene_e20_d0-s5"
+    seq = tmp_path / "cache" / "composites" / f"07_03_scene_e20_d0-s5-v{bench.COMPOSITE_RENDERS}"
     _composite_layout(seq, tracking_sequence)
     row = bench.run_composite(case, tracking_model[0], Path("char.glb"), tmp_path / "cache", tmp_path,
                               bench.QUICK, tmp_path / "sheets")
