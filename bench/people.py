@@ -106,8 +106,7 @@ def main() -> None:
         result = tracker.track(obs)
         rates.append(result.n_frames / (time.perf_counter() - t0))
         motion = person.image_motion(people.fps)
-        view = float(np.degrees(np.angle(np.exp(1j * np.radians(result.view_deg[result.valid]))
-                                         .mean())) % 360)
+        view = circular_mean(result.view_deg[result.valid], period=360.0)
         expected = view_from_image_motion(person, people.fps, people.size)
         rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result), view, expected,
                      motion["direction"]))

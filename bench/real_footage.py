@@ -547,8 +547,7 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
         ev = evaluate(result, truth)
         ok = result.valid
         raw, mirror = view_errors(result.view_deg[ok], aligned_truth(result, truth).view_deg[ok])
-        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror,
-                         "frames": result.n_frames}
+        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror}
     true_masks = np.stack([cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127
                            for f in sorted((seq / "masks").glob("*.png"))])
     n = min(len(true_masks), len(visible))

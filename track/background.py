@@ -173,14 +173,20 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     return Prepass(max(n, announced), float(rate), size, scale, background)
 
 
-def relit(reference: np.ndarray, frame: np.ndarray, step: int = 4) -> np.ndarray:
+def channel_quartiles(image: np.ndarray, step: int = 4) -> np.ndarray:
+    """(3, C) first quartile, median and third quartile of each channel, on every ``step``-th pixel."""
+    per_channel = image.reshape(image.shape[0], image.shape[1], -1)[::step, ::step]
+    return np.percentile(per_channel.reshape(-1, per_channel.shape[2]), (25, 50, 75), axis=0)
+
+
+def relit(reference: np.ndarray, frame: np.ndarray, quartiles: np.ndarray | None = None) -> np.ndarray:
     """``reference`` under ``frame``'s light: per channel ``gain * reference + offset`` matching
-    the two images' quartiles (on every ``step``-th pixel), so a global change of light, a cloud
-    or the camera's exposure, is no difference, while the few pixels of people do not move it."""
+    the two images' quartiles (:func:`channel_quartiles`; the reference's given or computed), so a
+    global change of light, a cloud or the camera's exposure, is no difference, while the few
+    pixels of people do not move it."""
     ref = reference.reshape(reference.shape[0], reference.shape[1], -1)
-    cur = frame.reshape(ref.shape).astype(np.float32)
-    r = np.percentile(ref[::step, ::step].reshape(-1, ref.shape[2]), (25, 50, 75), axis=0)
-    f = np.percentile(cur[::step, ::step].reshape(-1, ref.shape[2]), (25, 50, 75), axis=0)
+    r = channel_quartiles(reference) if quartiles is None else quartiles
+    f = channel_quartiles(frame.astype(np.float32))
     gain = np.where(r[2] - r[0] > 1.0, (f[2] - f[0]) / np.maximum(r[2] - r[0], 1.0), 1.0)
     out = gain * ref + (f[1] - gain * r[1])
     return out.reshape(reference.shape).astype(np.float32)
@@ -196,6 +202,7 @@ class BackgroundModel:
         self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
             history=history, varThreshold=settings.var_threshold, detectShadows=True)
         self.reference_ = background.astype(np.float32)  # for weak(), under the frame's light
+        self.reference_quartiles_ = channel_quartiles(self.reference_)
         self.subtractor_.setShadowThreshold(settings.shadow_threshold)
         for _ in range(30):
             self.subtractor_.apply(background, learningRate=-1)
@@ -215,7 +222,7 @@ class BackgroundModel:
         compression around a sharp edge).
         """
         s = self.settings
-        diff = cv2.absdiff(frame.astype(np.float32), relit(self.reference_, frame))
+        diff = cv2.absdiff(frame.astype(np.float32), relit(self.reference_, frame, self.reference_quartiles_))
         diff = diff.max(axis=2) if diff.ndim == 3 else diff
         noise = 1.4826 * float(np.median(diff[::4, ::4]))
         weak = (diff > max(s.weak_floor, s.weak_sigmas * noise)).astype(np.uint8)

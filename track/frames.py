@@ -10,7 +10,6 @@ for live use (one causal pass).
 
 from __future__ import annotations
 
-from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,13 +36,9 @@ from dualgait.track.settings import HipFilterSettings
 
 @dataclass(eq=False)
 class PreparedFrames:
-    """Per frame the observed appearance (None where the frame is not used), and the geometry.
+    """Per frame the observed appearance (None where the frame is not used), and the geometry."""
 
-    An appearance may still be on its way (a future of the pool :func:`prepare_frames` was
-    given): :meth:`appearance` waits for it.
-    """
-
-    appearances: list[Appearance | Future | None]
+    appearances: list[Appearance | None]
     valid: np.ndarray
     view_prior: np.ndarray | None = None  # (F,) deg: the calibrated camera's, or the image motion's
     hip_track: HipTrack | None = None
@@ -54,13 +49,6 @@ class PreparedFrames:
     @property
     def n_frames(self) -> int:
         return len(self.appearances)
-
-    def appearance(self, t: int) -> Appearance | None:
-        """Frame ``t``'s appearance (None if the frame is not used)."""
-        a = self.appearances[t]
-        if isinstance(a, Future):
-            a = self.appearances[t] = a.result()
-        return a
 
     def view_prior_at(self, t: int) -> ViewPrior | None:
         """Frame ``t``'s view prior, if any."""
@@ -92,15 +80,11 @@ def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, he
 
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                    rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings(),
-                   pool: Executor | None = None, motion: MotionViewSettings | None = None
-                   ) -> PreparedFrames:
+                   motion: MotionViewSettings | None = None) -> PreparedFrames:
     """Crop and project every usable frame; with ``camera`` localize the hip first (two passes).
 
     Without one, and with ``motion``, footage from a static camera gets the view prior of the
     walker's image motion (:func:`motion_view_prior`).
-
-    With ``pool`` the crops and projections are left to it, frame by frame in order, so the
-    filter can start on the first frames while the later ones are prepared.
     """
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
@@ -124,12 +108,8 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     valid &= np.isfinite(heights)
     if not valid.any():
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
-    if pool is None:
-        appearances = [appearance_of(app, m, c, h) if ok else None
-                       for m, c, h, ok in zip(masks, centres, heights, valid)]
-    else:
-        appearances = [pool.submit(appearance_of, app, m, c, h) if ok else None
-                       for m, c, h, ok in zip(masks, centres, heights, valid)]
+    appearances = [appearance_of(app, m, c, h) if ok else None
+                   for m, c, h, ok in zip(masks, centres, heights, valid)]
     return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma)
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from dualgait.track.circular import angle_diff
 from dualgait.track.placement import default_focal
 
 
@@ -113,8 +114,7 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
         meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
         speed = np.hypot(vx, g * focal) / np.where(valid, heights, np.nan)  # statures per second
         k = settings.focal_factor
-        stretch = np.arctan2(-omega * k, g) - np.arctan2(-omega / k, g)
-        focal_spread = np.abs(np.angle(np.exp(1j * stretch))) / 2
+        focal_spread = np.abs(angle_diff(np.arctan2(-omega * k, g), np.arctan2(-omega / k, g))) / 2
     sigma = np.degrees(np.sqrt(meas ** 2 + focal_spread ** 2 + np.radians(settings.floor_deg) ** 2))
     ok = valid & (n >= settings.min_frames) & np.isfinite(sigma) & (sigma <= settings.max_deg) & \
         (np.nan_to_num(speed) >= settings.min_speed)

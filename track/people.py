@@ -143,13 +143,9 @@ class Person:
         """The person's mask in frame ``i`` pasted into a full frame of ``size`` (w, h)."""
         out = np.zeros((size[1], size[0]), bool)
         sil = self.silhouette(i)
-        if sil is None:
-            return out
-        x0, y0 = np.round(self.boxes[i, :2]).astype(int)
-        sy, sx = max(0, -y0), max(0, -x0)
-        ey, ex = min(sil.shape[0], size[1] - y0), min(sil.shape[1], size[0] - x0)
-        if ey > sy and ex > sx:
-            out[y0 + sy:y0 + ey, x0 + sx:x0 + ex] = sil[sy:ey, sx:ex]
+        if sil is not None:
+            x0, y0 = np.round(self.boxes[i, :2]).astype(int)
+            paste(out, sil, int(x0), int(y0))
         return out
 
     def height_rate(self, fps: float, window_s: float = 1.0) -> np.ndarray:
@@ -235,11 +231,7 @@ class People:
             if p.flags[i] or p.masks[i] is None:
                 flags[i] = "; ".join(p.flags[i]) or "no silhouette"
                 continue
-            (bw, bh), (x0, y0) = sizes[i], corners[i]
-            full = p.silhouette(i)
-            sy, sx = max(0, -y0), max(0, -x0)
-            ey, ex = min(bh, wh - y0), min(bw, ww - x0)
-            masks[i, y0 + sy:y0 + ey, x0 + sx:x0 + ex] = full[sy:ey, sx:ex]
+            paste(masks[i], p.silhouette(i), int(corners[i, 0]), int(corners[i, 1]))
             if (why := check_silhouette(masks[i])) is not None:
                 flags[i] = why
         origin = ImageSource(self.source, "video", tuple(self.size), p.frames.copy(),
@@ -261,6 +253,15 @@ class People:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "people.json", json.dumps(self.to_json(), indent=1) + "\n")
         atomic_imwrite(out / "people.png", contact_sheet(self))
+
+
+def paste(canvas: np.ndarray, patch: np.ndarray, x0: int, y0: int) -> None:
+    """Write ``patch`` into ``canvas`` with its pixel (0, 0) at (x0, y0), clipped to the canvas."""
+    sy, sx = max(0, -y0), max(0, -x0)
+    ey = min(patch.shape[0], canvas.shape[0] - y0)
+    ex = min(patch.shape[1], canvas.shape[1] - x0)
+    if ey > sy and ex > sx:
+        canvas[y0 + sy:y0 + ey, x0 + sx:x0 + ex] = patch[sy:ey, sx:ex]
 
 
 def _in_region(people: list[Person], roi: tuple[float, float, float, float]) -> Person | None:
@@ -339,7 +340,7 @@ def grow(labels: np.ndarray, members: np.ndarray, weak: np.ndarray, box: tuple[i
     own = np.isin(labels[gy0:gy1, gx0:gx1], members)
     free = weak[gy0:gy1, gx0:gx1] & (labels[gy0:gy1, gx0:gx1] == 0)
     free[max(0, int(y1 - s.grow_feet * h) - gy0):] = False
-    n, parts = cv2.connectedComponents((own | free).astype(np.uint8), connectivity=8)
+    _, parts = cv2.connectedComponents((own | free).astype(np.uint8), connectivity=8)
     touching = np.unique(parts[own])
     body = np.isin(parts, touching[touching > 0])
     ys, xs = np.flatnonzero(body.any(axis=1)), np.flatnonzero(body.any(axis=0))

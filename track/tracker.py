@@ -13,7 +13,6 @@ Table II differ in how the gait is estimated (:mod:`track.gait`):
 
 from __future__ import annotations
 
-from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,14 +204,7 @@ class GaitTracker:
         if not isinstance(observation, Observation):
             observation = from_arrays(observation, DEFAULT_FPS if fps is None else fps)
         app = AppearanceModel(self.model, self.settings.sigma)
-        with ThreadPoolExecutor(1, thread_name_prefix="dualgait-frames") as pool:  # beside the filter
-            trace, frames = self._track(app, observation, camera, rng, pool)
-        self.trace_ = trace
-        return self._result(observation, trace, frames)
-
-    def _track(self, app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
-               rng: np.random.Generator, pool: Executor) -> tuple[PassTrace, PreparedFrames]:
-        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, pool, self.motion_view)
+        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, self.motion_view)
         ctx = self._context(app, observation.fps, rng)
         if self.algorithm in ("alg1", "alg2"):
             trace = self._run(ctx, frames, self._gait("walk", app), "alg1")
@@ -226,14 +218,15 @@ class GaitTracker:
             self.modes_ = gait.modes
             if self.algorithm == "alg4":
                 trace = self._run(ctx, frames, self._gait("sjd", app, gait.modes.learned()), "alg4")
-        return trace, frames
+        self.trace_ = trace
+        return self._result(observation, trace, frames)
 
     def _run(self, ctx: FilterContext, frames: PreparedFrames, gait: GaitStrategy, label: str) -> PassTrace:
         from tqdm import tqdm
 
         fpass = FilterPass(ctx, gait)
         for t in tqdm(range(frames.n_frames), desc=f"track {label}", unit="frame", disable=not self.progress):
-            fpass.step(frames.appearance(t), frames.view_prior_at(t))
+            fpass.step(frames.appearances[t], frames.view_prior_at(t))
         return fpass.finish()
 
     def _result(self, observation: Observation, trace: PassTrace, frames: PreparedFrames) -> TrackResult:
