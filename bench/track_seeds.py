@@ -10,7 +10,8 @@ poses); each of the left-out subject's walks (the first ``--walks`` of them,
 all by default) is rendered on the sixth character, left out of training, by
 two cameras: one orbiting at 30 deg/s from a 60 deg view, one fixed at 45 deg.
 Each is tracked calibrated (the render's camera) and uncalibrated (the
-silhouette's own box), from seeds 0 to ``--seeds`` - 1.
+silhouette's own box; the fixed camera's frames as a static camera's, so
+its walker's image motion gives a view prior), from seeds 0 to ``--seeds`` - 1.
 
 Per case: ERR-I of every seed, its mean and standard deviation, the
 sequence's lower error bound (LEB) and mean-gait oracle, and the worst view
@@ -63,7 +64,8 @@ class Targets:
 def _track_one(task: tuple) -> dict:
     model_path, seq, calibrated, seed, algorithm, particles = task
     model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
-    obs = from_folder(seq / "frames", FPS)
+    static = CAMERAS[seq.name.rsplit("-", 1)[1]].orbit_deg_s == 0  # as its record says (old caches: none)
+    obs = from_folder(seq / "frames", FPS, static_camera=static)
     camera = load_camera(seq / "truth.npz", len(obs.masks)) if calibrated else None
     tracker = GaitTracker(model, algorithm=algorithm, n_particles=particles, random_state=seed)
     t0 = time.perf_counter()

@@ -149,7 +149,7 @@ class ClosedCurve:
         curve = self(grid)
         pts = np.asarray(points, dtype=float)
         flat = pts.reshape(-1, pts.shape[-1])
-        d = ((flat[:, None, :] - curve[None]) ** 2).sum(axis=-1)
+        d = (curve ** 2).sum(axis=1)[None] - 2.0 * (flat @ curve.T)  # squared distance, less |point|^2
         best = grid[np.argmin(d, axis=1)]
         step = 2 * np.pi / samples
         fine = best[:, None] + np.linspace(-step, step, 33)[None]  # refine within one step

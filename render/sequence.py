@@ -308,9 +308,13 @@ def check_sequence(folder: str | os.PathLike) -> dict | None:
 
 
 def static_camera(record: dict | None) -> bool:
-    """Whether a sequence record's camera stays put (``--camera-at`` or ``--static-view``)."""
+    """Whether a sequence record's camera stays put in the world: ``--camera-at``,
+    ``--static-view``, or ``--view`` without an orbit (a camera at the middle of the walk)."""
     camera = ((record or {}).get("settings") or {}).get("camera") or {}
-    return camera.get("camera_at") is not None or camera.get("static_view_deg") is not None
+    if not camera:
+        return False
+    return (camera.get("camera_at") is not None or camera.get("static_view_deg") is not None
+            or not camera.get("orbit_deg_s"))
 
 
 def default_motions() -> list[Path]:

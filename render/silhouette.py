@@ -24,16 +24,32 @@ def normalize_silhouette(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
     """Boolean (shape) silhouette: the hip-centred window, scaled by the subject's height."""
     out_h, out_w = shape
     scale = window * float(height_px) / out_h  # input pixels per output pixel
-    src = mask.astype(np.float32)
-    if scale > 1.5:  # average away what the resampling would alias
-        k = int(round(scale))
-        src = cv2.blur(src, (k, k))
+    k = int(round(scale)) if scale > 1.5 else 0  # a box blur averages away what resampling would alias
     # output pixel centre (u + .5, v + .5) -> input position, pixel centres at integers + .5
-    m = np.array([[scale, 0, hip_xy[0] - scale * out_w / 2 - 0.5 + 0.5 * scale],
-                  [0, scale, hip_xy[1] - scale * out_h / 2 - 0.5 + 0.5 * scale]], dtype=np.float64)
+    x0 = hip_xy[0] - scale * out_w / 2 - 0.5 + 0.5 * scale
+    y0 = hip_xy[1] - scale * out_h / 2 - 0.5 + 0.5 * scale
+    # only the part of the image the window samples, with the blur's reach around it (the same
+    # pixels as blurring the whole image: where it is cut, it is cut at the image's own border)
+    reach = k // 2 + 2
+    rows = _span(y0, scale * out_h, reach, mask.shape[0])
+    cols = _span(x0, scale * out_w, reach, mask.shape[1])
+    src = mask[rows, cols].astype(np.float32)
+    if k and src.size:
+        src = cv2.blur(src, (k, k))
+    if not src.size:
+        return np.zeros(shape, dtype=bool)
+    m = np.array([[scale, 0, x0 - cols.start], [0, scale, y0 - rows.start]], dtype=np.float64)
     warped = cv2.warpAffine(src, m, (out_w, out_h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return warped >= 0.5
+
+
+def _span(start: float, length: float, reach: int, size: int) -> slice:
+    """The pixels from ``start`` over ``length`` (input coordinates) and ``reach`` either side,
+    within an axis of ``size`` pixels."""
+    lo = max(0, int(np.floor(start)) - reach)
+    hi = min(size, int(np.ceil(start + length)) + reach + 1)
+    return slice(lo, max(lo, hi))
 
 
 def signed_distance(mask: np.ndarray) -> np.ndarray:
@@ -81,8 +97,9 @@ def silhouette_extent(mask: np.ndarray, hip_ratio: float = HIP_RATIO) -> tuple[n
         return None
     top, bottom = rows[0], rows[-1] + 1
     height = float(bottom - top)
-    xs = np.nonzero(mask)[1]
-    return np.array([xs.mean() + 0.5, bottom - hip_ratio * height]), height
+    counts = np.count_nonzero(mask[top:bottom], axis=0)  # per column: the centroid without np.nonzero
+    x_mean = float(counts @ np.arange(len(counts))) / float(counts.sum())
+    return np.array([x_mean + 0.5, bottom - hip_ratio * height]), height
 
 
 def opengait_silhouette(mask: np.ndarray, size: int = 64) -> np.ndarray:

@@ -151,8 +151,8 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
     app = sharp
     ctx = _ctx(app, seed=2)
     obs, weights = truth
-    view, shape, psi = app.view_coef(TRUE_VIEW), app.shape_coef(weights), app.pose_features(TRUE_PHASE)
-    table = app.gait_loglik_table(obs, app.given_view_shape_pose(view, shape, psi))
+    view, shape = app.view_coef(TRUE_VIEW), app.shape_coef(weights)
+    table = app.gait_loglik_table(obs, app.given_view_shape_phase(view, shape, TRUE_PHASE))
     best = np.argmax(table) * TAU / len(table)  # the gait the likelihood prefers
     if kind == "walk":
         gait = RandomWalkGait(DynamicsNoise(), ctx.settings)
@@ -161,7 +161,7 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
         gait = SegmentalGait(GaitModes.uniform(4), True, ctx.settings, SJDSettings(), len(app.gait_grid))
         gait.start(best + 0.3, np.empty(0))
     for _ in range(5):
-        step = estimate_gait(ctx, gait, obs, view, shape, psi, 0.0)  # at a contact pose: jumps allowed
+        step = estimate_gait(ctx, gait, obs, view, shape, TRUE_PHASE)
     assert abs(angle_diff(gait.nu, best)) < 0.25
     assert len(step.accepted) > 0 and np.isfinite(gait.spread)
 
@@ -169,7 +169,7 @@ def test_estimate_gait_finds_the_gait_of_the_appearance(sharp, truth, kind):
 def test_fixed_gait_stays_and_reports_no_spread(app, truth):
     ctx = _ctx(app)
     gait = FixedGait(1.0)
-    step = estimate_gait(ctx, gait, truth[0], None, None, None, 0.0)  # needs no likelihood at all
+    step = estimate_gait(ctx, gait, truth[0], None, None, 0.0)  # needs no likelihood at all
     assert gait.nu == 1.0 and gait.spread == 0.0 and step.accepted.tolist() == [1.0]
 
 

@@ -124,3 +124,20 @@ def test_prior_only_for_footage_from_a_static_camera(tracking_model, tmp_path):
     calibrated = prepare_frames(app, static, load_camera(seq / "truth.npz", len(static.masks)), rng,
                                 motion=MotionViewSettings())
     assert calibrated.view_prior_sigma is None and calibrated.view_prior_at(5).calibrated
+
+
+def test_which_sequence_cameras_stay_put():
+    """A render sequence's camera is static unless it orbits the walker; a record without one
+    is not known to be static."""
+    from dataclasses import asdict
+
+    from dualgait.render.sequence import SequenceCamera, static_camera
+
+    def record(camera: SequenceCamera) -> dict:
+        return {"settings": {"camera": asdict(camera)}}
+
+    assert static_camera(record(SequenceCamera(view_deg=45.0)))
+    assert static_camera(record(SequenceCamera(static_view_deg=50.0)))
+    assert static_camera(record(SequenceCamera(camera_at=(0.0, 1.5, 6.0))))
+    assert not static_camera(record(SequenceCamera(view_deg=60.0, orbit_deg_s=30.0)))
+    assert not static_camera(None) and not static_camera({"settings": {}})

@@ -58,9 +58,17 @@ def test_fast_likelihood_equals_direct_synthesis(tracking_model):
     qg = app.given_view_shape_pose(app.view_coef(view), app.shape_coef(w), app.pose_features(phase))
     gait = app.gait_loglik_table(obs, qg)
     assert gait[100] == pytest.approx(direct(phase, view, w, app.gait_grid[100]), rel=1e-3)
-    by_shape = app.given_shape(app.shape_coef(w))  # every gait at once, as the initialization reads it
-    m = app.fix_gait(by_shape, app.gait_coef(nu))
-    assert app.pose_view_table(obs, m)[iv, ip] == pytest.approx(table[iv, ip], rel=1e-6)
+    m = app.given_shape_gaits(app.shape_coef(w), app.gait_coef(np.array([0.0, nu])))[1]  # as initialization
+    assert app.pose_view_table(obs, m)[iv, ip] == pytest.approx(table[iv, ip], rel=1e-5)  # float32 maps
+    # the gait likelihood from the maps at the pose grid's phases: exact at a grid phase, and
+    # between two, the two maps interpolated (within a small share of the table's spread)
+    v_coef, s_coef = app.view_coef(view), app.shape_coef(w)
+    at_grid = app.gait_loglik_table(obs, app.given_view_shape_phase(v_coef, s_coef, phase))
+    assert at_grid == pytest.approx(gait, rel=1e-5)
+    between = phase + 0.5 * TAU / len(app.phase_grid)
+    exact = app.gait_loglik_table(obs, app.given_view_shape_pose(v_coef, s_coef, app.pose_features(between)))
+    grid = app.gait_loglik_table(obs, app.given_view_shape_phase(v_coef, s_coef, between))
+    assert np.abs((grid - grid.max()) - (exact - exact.max())).max() < 0.05 * np.ptp(exact)
     qs = app.fix_view_pose(app.given_gait(app.gait_coef(nu)), app.view_coef(view), app.pose_features(phase))
     shape = app.shape_loglik(obs, qs, w[None])
     assert shape[0] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)

@@ -112,6 +112,7 @@ class FrameEstimate:
     modes: np.ndarray | None = None
     gait_step: GaitStep | None = None
     hypotheses: np.ndarray | None = None  # (len(HYPOTHESES),) posterior of each pose hypothesis
+    by_hypothesis: np.ndarray | None = None  # (len(HYPOTHESES), 4) each one's phase, std, view, std
 
 
 @dataclass
@@ -169,9 +170,8 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | N
     mean_shape = app.shape_coef(np.full(n_shapes, 1.0 / n_shapes))
     model = app.model
     candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
-    by_gait = app.given_shape(mean_shape)  # one core read for every candidate
-    tables = [likelihood_table(ctx, obs, app.fix_gait(by_gait, app.gait_coef(nu)), view_prior)
-              for nu in candidates]
+    maps = app.given_shape_gaits(mean_shape, app.gait_coef(candidates))  # one core read for all
+    tables = [likelihood_table(ctx, obs, m, view_prior) for m in maps]
     guessed = ctx.init_phase is not None and ctx.init_view_deg is not None
     k = hypothesis_count(s, n, calibrated=view_prior is not None and view_prior.calibrated) \
         if not guessed else 1
@@ -308,10 +308,12 @@ def predict(state: FilterState, ctx: FilterContext) -> None:
     state.logits = predict_shape(state.logits, noise, rng)
 
 
-def _pose_view_prior(state: FilterState, ctx: FilterContext, phase: np.ndarray,
-                     view: np.ndarray) -> np.ndarray:
-    return log_prior(ctx.noise, phase=(phase, state.pred_phase), view=(view, state.pred_view),
-                     phase_floor=ctx.settings.phase_prior_floor)
+def _phase_prior(state: FilterState, ctx: FilterContext, phase: np.ndarray) -> np.ndarray:
+    return log_prior(ctx.noise, phase=(phase, state.pred_phase), phase_floor=ctx.settings.phase_prior_floor)
+
+
+def _view_prior(state: FilterState, ctx: FilterContext, view: np.ndarray) -> np.ndarray:
+    return log_prior(ctx.noise, view=(view, state.pred_view))
 
 
 def update_pose_view(state: FilterState, ctx: FilterContext, table: np.ndarray, *, refine: bool) -> None:
@@ -328,17 +330,21 @@ def update_pose_view(state: FilterState, ctx: FilterContext, table: np.ndarray, 
     for name in ("phase", "speed", "view", "pred_phase", "pred_view"):
         setattr(state, name, getattr(state, name)[idx])
     state.pv_loglik = lp[idx]
-    post = log_posterior(state.pv_loglik, _pose_view_prior(state, ctx, state.phase, state.view))
+    phase_lp, view_lp = _phase_prior(state, ctx, state.phase), _view_prior(state, ctx, state.view)
+    post = log_posterior(state.pv_loglik, phase_lp + view_lp)
     for _ in range(ctx.settings.mcmc_steps):
-        for which in ("phase", "view"):
+        for which in ("phase", "view"):  # each move changes one factor of Eq. 14's prior
             if which == "phase":
                 phase, view = wrap(state.phase + noise.phase * rng.standard_normal(n)), state.view
+                new_phase_lp, new_view_lp = _phase_prior(state, ctx, phase), view_lp
             else:
                 phase, view = state.phase, wrap(state.view + noise.view_deg * rng.standard_normal(n), 360.0)
+                new_phase_lp, new_view_lp = phase_lp, _view_prior(state, ctx, view)
             lp = lookup(table, view, phase)
-            new = log_posterior(lp, _pose_view_prior(state, ctx, phase, view))
+            new = log_posterior(lp, new_phase_lp + new_view_lp)
             ok = np.log(rng.random(n)) < new - post
             state.phase, state.view = np.where(ok, phase, state.phase), np.where(ok, view, state.view)
+            phase_lp, view_lp = np.where(ok, new_phase_lp, phase_lp), np.where(ok, new_view_lp, view_lp)
             state.pv_loglik, post = np.where(ok, lp, state.pv_loglik), np.where(ok, new, post)
 
 
@@ -366,28 +372,30 @@ def update_shape(state: FilterState, ctx: FilterContext, obs: Appearance, qs: np
 
 
 def estimate_gait(ctx: FilterContext, gait: GaitStrategy, obs: Appearance, view: np.ndarray,
-                  shape: np.ndarray, psi: np.ndarray, phase: float) -> GaitStep:
-    """Algorithm 1, line 6: the gait, given view, shape and pose (coefficients and features; the
-    pose ``phase`` for the segmental prior) (Section VI-B), by ``gait``; the core is contracted
-    only if the strategy asks for the likelihood."""
+                  shape: np.ndarray, phase: float) -> GaitStep:
+    """Algorithm 1, line 6: the gait, given view, shape and pose (view and shape coefficients,
+    the pose phase, which the segmental prior reads too) (Section VI-B), by ``gait``; the core
+    is contracted only if the strategy asks for the likelihood."""
     app = ctx.app
 
     def table() -> np.ndarray:
-        return app.gait_loglik_table(obs, app.given_view_shape_pose(view, shape, psi))
+        return app.gait_loglik_table(obs, app.given_view_shape_phase(view, shape, phase))
 
     return gait.estimate(table, phase, ctx.rng)
 
 
-def pose_view_estimate(state: FilterState, settings: TrackerSettings
+def pose_view_estimate(state: FilterState, settings: TrackerSettings, group: int | None = None
                        ) -> tuple[float, float, np.ndarray]:
-    """The mean of the heaviest (pose, view) mode, and which particles it holds.
+    """The mean of the heaviest (pose, view) mode, and which particles it holds: of the leading
+    pose hypothesis's particles, or of hypothesis ``group``'s.
 
     The mode is the window (``mode_window_*`` either way) around one of ``mode_candidates``
     particles that holds the most particles: counting particles, not picking the single
     best one, keeps the estimate on one mode when two nearly tie, e.g. poses half a cycle apart.
     """
-    members = np.arange(len(state.phase)) if state.group is None else \
-        np.flatnonzero(state.group == leading_group(state))  # the leading hypothesis's particles
+    if state.group is not None and group is None:
+        group = leading_group(state)
+    members = np.arange(len(state.phase)) if state.group is None else np.flatnonzero(state.group == group)
     phase, view = state.phase[members], state.view[members]
     step = max(1, len(members) // settings.mode_candidates)
     dp = np.abs(angle_diff(phase[:, None], phase[None, ::step]))
@@ -405,11 +413,11 @@ def shape_estimate(state: FilterState) -> np.ndarray:
 
 def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
                      view_prior: ViewPrior | None, refine: bool
-                     ) -> tuple[float, np.ndarray, np.ndarray]:
+                     ) -> tuple[float, np.ndarray]:
     """Pose and view given shape and gait, then shape given them: lines 3-5, or 7-9 when refining.
 
-    Both read one map of the core with the gait fixed. Returns the pose estimate, its pose
-    features and the view coefficient at the estimated view, which line 6 reuses.
+    Both read one map of the core with the gait fixed. Returns the pose estimate and the view
+    coefficient at the estimated view, which line 6 reuses.
     """
     app = ctx.app
     gait_map = app.given_gait(app.gait_coef(gait.nu))
@@ -418,15 +426,15 @@ def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy,
     phase, view_deg, _ = pose_view_estimate(state, ctx.settings)
     view, psi = app.view_coef(view_deg), app.pose_features(phase)
     update_shape(state, ctx, obs, app.fix_view_pose(gait_map, view, psi), refine=refine)
-    return phase, psi, view
+    return phase, view
 
 
 def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
            view_prior: ViewPrior | None) -> GaitStep:
     """Algorithm 1, lines 3-9, for one observed frame."""
-    phase, psi, view = _pose_view_shape(state, ctx, gait, obs, view_prior, refine=False)  # lines 3-5
+    phase, view = _pose_view_shape(state, ctx, gait, obs, view_prior, refine=False)  # lines 3-5
     shape = ctx.app.shape_coef(shape_estimate(state))
-    step = estimate_gait(ctx, gait, obs, view, shape, psi, phase)  # line 6
+    step = estimate_gait(ctx, gait, obs, view, shape, phase)  # line 6
     refine(state, ctx, gait, obs, view_prior)  # lines 7-9
     state.observed += 1
     decide_hypotheses(state, ctx)
@@ -447,7 +455,29 @@ def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSett
     modes = None if gait.modes is None else np.stack([gait.modes.mu, gait.modes.delta], axis=1)
     return FrameEstimate(frame, observed, p, circular_std(state.phase[near]), v,
                          circular_std(state.view[near], period=360.0), w.mean(axis=0), w.std(axis=0),
-                         gait.nu, gait.spread, modes, step, hypothesis_posterior(state))
+                         gait.nu, gait.spread, modes, step, hypothesis_posterior(state),
+                         hypothesis_estimates(state, settings))
+
+
+def hypothesis_estimates(state: FilterState, settings: TrackerSettings) -> np.ndarray | None:
+    """While several pose hypotheses are kept: each one's pose and view estimate with their
+    spreads, (len(HYPOTHESES), 4) rows (phase, phase std, view, view std), NaN for those left."""
+    if state.group is None:
+        return None
+    out = np.full((len(HYPOTHESES), 4), np.nan)
+    for g in np.flatnonzero(np.isfinite(state.evidence)):
+        p, v, near = pose_view_estimate(state, settings, int(g))
+        out[g] = p, circular_std(state.phase[near]), v, circular_std(state.view[near], period=360.0)
+    return out
+
+
+def reread_decided_hypothesis(trace: PassTrace, estimates: list[FrameEstimate | None], final: int) -> None:
+    """The pose hypothesis the whole walk's evidence chose (``final``), read back over the frames
+    at which another one led (an extension of Algorithm 1): each frame's pose and view become
+    that hypothesis's own estimate, so a walk the evidence decides late is one walk throughout."""
+    for t, e in enumerate(estimates):
+        if e is not None and e.by_hypothesis is not None and np.isfinite(e.by_hypothesis[final, 0]):
+            trace.phase[t], trace.phase_std[t], trace.view[t], trace.view_std[t] = e.by_hypothesis[final]
 
 
 class FilterPass:
@@ -519,6 +549,8 @@ class FilterPass:
             step = None if pending else e.gait_step
             trace.proposed.append(step.proposed if step is not None else np.empty(0))
             trace.accepted.append(step.accepted if step is not None else np.empty(0))
+        if self.ctx.settings.reread_hypothesis and np.isfinite(self.state.evidence).any():
+            reread_decided_hypothesis(trace, self.estimates, leading_group(self.state))
         if self.first > 0:
             self._extrapolate_back(trace)
         return trace

@@ -68,6 +68,7 @@ class _CoreLayouts:
 
 
 _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
+_PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[tuple[int, int], np.ndarray]]" = WeakKeyDictionary()
 _GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
 
 
@@ -79,6 +80,19 @@ def _layouts(model: DualGaitModel) -> _CoreLayouts:
         _LAYOUTS[model] = _CoreLayouts(core.reshape(rv * rs, -1),
                                        np.ascontiguousarray(core.transpose(2, 1, 0, 3, 4)).reshape(rg, -1))
     return _LAYOUTS[model]
+
+
+def _phase_map(model: DualGaitModel, psi_grid: np.ndarray, k: int) -> np.ndarray:
+    """The core with the pose fixed at phase ``k`` of a grid: (r_v r_s, r_g r_d) float32, made
+    when first asked for and kept while the model lives (one set per grid size)."""
+    maps = _PHASE_MAPS.setdefault(model, {})
+    key = (len(psi_grid), k)
+    if key not in maps:
+        rv, rs, rg, L, rd = model.vggm.core_.shape
+        by_pose = _layouts(model).by_view_shape.reshape(rv * rs * rg, L, rd)
+        fixed = np.einsum("l,xld->xd", np.asarray(psi_grid[k], np.float32), by_pose)
+        maps[key] = fixed.reshape(rv * rs, rg * rd)
+    return maps[key]
 
 
 class AppearanceModel:
@@ -96,12 +110,14 @@ class AppearanceModel:
       shape likelihood (with view and pose, :meth:`fix_view_pose`) read it;
     - :meth:`given_view_shape_pose` (all but the gait): (r_g, r_d), for the
       gait likelihood over the gait grid;
-    - :meth:`given_shape` (the shape fixed): (r_v, r_g, L, r_d), for a search
-      over all training gaits at once (the initialization).
+    - :meth:`given_shape_gaits` (the shape fixed, then each of several gaits):
+      (n, r_v, L, r_d), for a search over all training gaits at once (the
+      initialization).
 
-    The core stays float32 (it is read once per contraction); what follows a
-    contraction is float64, so results do not hang on float32 rounding that
-    varies with memory alignment, and a seed gives the same track every time.
+    The core and the maps contracted from it stay float32 (reading them is
+    what a frame costs); the tables and likelihoods are summed in float64
+    from them, except the pose-view table's Gram matrix (float32 rounding of
+    it is ~1e-5 nats of the table), and a seed gives the same track every time.
 
     Parameters
     ----------
@@ -114,6 +130,10 @@ class AppearanceModel:
     """
 
     GAIT_MAPS_KEPT = 2  # maps of the last gaits :meth:`given_gait` keeps (a frame asks for two)
+    PHASE_MAPS_MAX_BYTES = 2 ** 30
+    """The most the phase-grid maps of :meth:`given_view_shape_phase` may come to (n_phase / L
+    times the core, once every phase was asked for); a model whose maps would be larger
+    contracts the whole core instead."""
 
     def __init__(self, model: DualGaitModel, sigma: float = TrackerSettings.sigma, n_phase: int = 72,
                  n_view: int = 72, n_gait: int = 360):
@@ -151,8 +171,13 @@ class AppearanceModel:
 
     def observe(self, y: np.ndarray) -> Appearance:
         """Project an appearance (d,) onto the pixel basis."""
-        y = np.asarray(y, np.float64).ravel()
-        return Appearance(y, y @ self.basis, float(y @ y))
+        return self.observe_many(np.asarray(y)[None])[0]
+
+    def observe_many(self, ys: np.ndarray) -> list[Appearance]:
+        """Project appearances (n, ...) onto the pixel basis, all in one product."""
+        ys = np.asarray(ys, np.float64).reshape(len(ys), -1)
+        coefs = ys @ self.basis
+        return [Appearance(y, c, float(y @ y)) for y, c in zip(ys, coefs)]
 
     # -- the contractions that read the core ------------------------------------------------------
     def given_gait(self, gait: np.ndarray) -> np.ndarray:
@@ -164,47 +189,58 @@ class AppearanceModel:
             rv, rs, _, L, rd = self.ranks
             if len(self._gait_maps) >= self.GAIT_MAPS_KEPT:
                 del self._gait_maps[next(iter(self._gait_maps))]
-            self._gait_maps[key] = (g @ self._by_gait).reshape(rs, rv, L, rd).astype(np.float64)
+            self._gait_maps[key] = (g @ self._by_gait).reshape(rs, rv, L, rd)
         return self._gait_maps[key]
 
     def given_view_shape_pose(self, view: np.ndarray, shape: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """The (r_g, r_d) map of the core with view, shape and pose fixed (one core read)."""
         _, _, rg, L, rd = self.ranks
         vs = np.outer(view, shape).astype(np.float32).ravel()
-        m = (vs @ self._by_view_shape).reshape(rg, L, rd).astype(np.float64)
-        return np.matmul(np.asarray(psi, np.float64), m)
+        m = (vs @ self._by_view_shape).reshape(rg, L, rd)
+        return np.matmul(np.asarray(psi, np.float32), m).astype(np.float64)
 
-    def given_shape(self, shape: np.ndarray) -> np.ndarray:
-        """The (r_g, r_v, L, r_d) map of the core with the shape coefficient fixed (one core read):
-        with :meth:`fix_gait`, the (r_v, L, r_d) map of any gait."""
+    def given_view_shape_phase(self, view: np.ndarray, shape: np.ndarray, phase: float) -> np.ndarray:
+        """:meth:`given_view_shape_pose` at pose ``phase``: the appearance maps at the two phases
+        of the grid around it, interpolated linearly (as the pose-view table is read), from
+        maps with the pose fixed (:func:`_phase_map`, each ``L`` times smaller than the core)."""
         rv, rs, rg, L, rd = self.ranks
-        by_view = self._by_view_shape.reshape(rv, rs, -1)
-        m = np.matmul(np.asarray(shape, np.float32), by_view).reshape(rv, rg, L, rd)
-        return np.ascontiguousarray(m.transpose(1, 0, 2, 3), dtype=np.float64)
+        n = len(self.phase_grid)
+        if n * rv * rs * rg * rd * 4 > self.PHASE_MAPS_MAX_BYTES:
+            return self.given_view_shape_pose(view, shape, self.pose_features(phase))
+        cell = float(np.mod(phase, TAU)) * n / TAU
+        k = int(cell) % n
+        f = cell - int(cell)
+        vs = np.outer(view, shape).astype(np.float32).ravel()
+        below, above = (vs @ _phase_map(self.model, self.psi_grid, j) for j in (k, (k + 1) % n))
+        return ((1.0 - f) * below.astype(np.float64) + f * above.astype(np.float64)).reshape(rg, rd)
+
+    def given_shape_gaits(self, shape: np.ndarray, gaits: np.ndarray) -> np.ndarray:
+        """The (n, r_v, L, r_d) maps of the core with the shape coefficient fixed and each of the
+        ``gaits`` (n, r_g) in turn (one core read for all, as the initialization's search asks)."""
+        rv, rs, rg, L, rd = self.ranks
+        gaits = np.asarray(gaits, np.float32)
+        pairs = (gaits[:, :, None] * np.asarray(shape, np.float32)[None, None]).reshape(len(gaits), -1)
+        maps = pairs @ self._by_gait.reshape(rg * rs, -1)  # one product: (n, r_g r_s) by the core
+        return maps.reshape(len(gaits), rv, L, rd)
 
     def given_shape_gait(self, shape: np.ndarray, gait: np.ndarray) -> np.ndarray:
         """The (r_v, L, r_d) map of the core with shape and gait coefficients fixed."""
-        return self.fix_shape(self.given_gait(gait), shape)
+        return self.fix_shape(self.given_gait(gait), shape).astype(np.float64)
 
     # -- what the small maps give ---------------------------------------------------------------------
     @staticmethod
     def fix_shape(gait_map: np.ndarray, shape: np.ndarray) -> np.ndarray:
         """A :meth:`given_gait` map with the shape coefficient fixed too: (r_v, L, r_d)."""
         rs, rv, L, rd = gait_map.shape
-        return (np.asarray(shape, np.float64) @ gait_map.reshape(rs, -1)).reshape(rv, L, rd)
-
-    @staticmethod
-    def fix_gait(shape_map: np.ndarray, gait: np.ndarray) -> np.ndarray:
-        """A :meth:`given_shape` map with the gait coefficient fixed too: (r_v, L, r_d)."""
-        rg, rv, L, rd = shape_map.shape
-        return (np.asarray(gait, np.float64) @ shape_map.reshape(rg, -1)).reshape(rv, L, rd)
+        fixed = np.asarray(shape, gait_map.dtype) @ gait_map.reshape(rs, -1)
+        return fixed.reshape(rv, L, rd)
 
     @staticmethod
     def fix_view_pose(gait_map: np.ndarray, view: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """A :meth:`given_gait` map with view and pose fixed too: (r_s, r_d)."""
         rs, rv, L, rd = gait_map.shape
-        view_pose = np.outer(np.asarray(view, np.float64), np.asarray(psi, np.float64)).ravel()
-        return np.matmul(view_pose, gait_map.reshape(rs, rv * L, rd))
+        view_pose = np.outer(view, psi).astype(gait_map.dtype).ravel()
+        return np.matmul(view_pose, gait_map.reshape(rs, rv * L, rd)).astype(np.float64)
 
     def pose_view_table(self, obs: Appearance, m: np.ndarray) -> np.ndarray:
         """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map.
@@ -215,9 +251,11 @@ class AppearanceModel:
         the map give without forming any ``A_t``.
         """
         rv, L, rd = m.shape
-        h = self.view_table @ (m @ obs.y_basis)  # (n_view, L)
+        h = self.view_table @ (np.asarray(m, np.float64) @ obs.y_basis)  # (n_view, L)
         flat = m.reshape(rv * L, rd)
-        gram = flat @ flat.T  # m_v m_w^T (numpy's BLAS: scipy's own would start a second thread pool)
+        # m_v m_w^T in the map's own precision (float32: half the time; its rounding is ~1e-5 nats
+        # of the table), by numpy's BLAS (scipy's own would start a second thread pool)
+        gram = (flat @ flat.T).astype(np.float64)
         pairs = gram.reshape(rv, L, rv, L).transpose(0, 2, 1, 3).reshape(rv * rv, L * L)
         norm2 = self._view_pairs @ (pairs @ self._psi_outer.T)  # psi_p^T A_t A_t^T psi_p
         sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2

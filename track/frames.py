@@ -72,10 +72,14 @@ def motion_view_prior(observation: Observation, centres: np.ndarray, heights: np
                        settings=settings)
 
 
+def signed_crop(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, height: float) -> np.ndarray:
+    """A silhouette cropped at ``centre`` to ``height`` as training was, as a signed distance image."""
+    return signed_distance(normalize_silhouette(mask, centre, height, app.model.appearance_shape))
+
+
 def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, height: float) -> Appearance:
     """A silhouette cropped at ``centre`` to ``height`` as training was, as the filter sees it."""
-    crop = normalize_silhouette(mask, centre, height, app.model.appearance_shape)
-    return app.observe(signed_distance(crop))
+    return app.observe(signed_crop(app, mask, centre, height))
 
 
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
@@ -108,8 +112,11 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     valid &= np.isfinite(heights)
     if not valid.any():
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
-    appearances = [appearance_of(app, m, c, h) if ok else None
-                   for m, c, h, ok in zip(masks, centres, heights, valid)]
+    used = np.flatnonzero(valid)
+    appearances: list[Appearance | None] = [None] * len(masks)
+    for t, obs in zip(used, app.observe_many([signed_crop(app, masks[t], centres[t], heights[t])
+                                              for t in used])):
+        appearances[t] = obs
     return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma)
 
 

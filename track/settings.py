@@ -81,6 +81,9 @@ class TrackerSettings:
     """A hypothesis whose log evidence falls this far below the best one's is left..."""
     hypothesis_min_s: float = 1.0
     """...but not before this much of the walk (s) has been seen."""
+    reread_hypothesis: bool = True
+    """The result reads every frame's pose and view off the hypothesis the whole walk's evidence
+    chose, also where another one led at the time (an extension; live estimates cannot)."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
