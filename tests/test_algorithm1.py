@@ -333,8 +333,8 @@ def test_the_evidence_picks_the_true_hypothesis(sharp, view):
     """Walks synthesized at 60 and at its mirror 120 deg, uncalibrated: the group of the true pose
     and view wins, the others are left once the evidence separates them, and their posterior is
     tiny."""
-    ctx = dataclasses.replace(_ctx(sharp, seed=4, hypothesis_min_s=0.3), init_phase=None,
-                              init_view_deg=None)
+    ctx = dataclasses.replace(_ctx(sharp, seed=4, hypothesis_min_s=0.3, hypothesis_decide_nats=12.0),
+                              init_phase=None, init_view_deg=None)
     fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
     walk = _walk(sharp, view, 30)
     estimates = [fpass.step(obs) for obs in walk]
@@ -345,3 +345,19 @@ def test_the_evidence_picks_the_true_hypothesis(sharp, view):
     assert trace.decided is not None and trace.decided >= 8  # the 9th frame: 0.3 s
     assert fpass.state.group is None and trace.hypotheses[-1].max() == 1.0
     assert ((trace.hypotheses[:trace.decided] > 0).sum(axis=1) > 1).all()  # others open until decided
+
+
+def test_the_result_reads_the_hypothesis_the_whole_walk_chose(sharp):
+    """Kept to the end (the default), every hypothesis has its own estimate each frame; the trace
+    reads each frame off the one with the most evidence at the end, the true one."""
+    ctx = dataclasses.replace(_ctx(sharp, seed=4), init_phase=None, init_view_deg=None)
+    assert ctx.settings.hypothesis_decide_nats == np.inf and ctx.settings.reread_hypothesis
+    fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
+    estimates = [fpass.step(obs) for obs in _walk(sharp, 60.0, 30)]
+    trace = fpass.finish()
+    final = int(np.argmax(trace.hypotheses[-1]))
+    assert trace.decided is None and np.isfinite(np.stack([e.by_hypothesis for e in estimates])).all()
+    np.testing.assert_array_equal(trace.phase, [e.by_hypothesis[final, 0] for e in estimates])
+    np.testing.assert_array_equal(trace.view, [e.by_hypothesis[final, 2] for e in estimates])
+    assert abs(angle_diff(trace.view[-1], 60.0, 360.0)) < 15
+    assert abs(angle_diff(trace.phase[-1], TRUE_PHASE + 29 * TAU / 30)) < 0.5

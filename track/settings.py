@@ -77,8 +77,11 @@ class TrackerSettings:
     hypothesis_min_particles: int = 50
     """Each hypothesis gets at least this many pose-and-view particles: with fewer particles, fewer
     hypotheses (the mirrors go first), and with fewer than twice this many, none."""
-    hypothesis_decide_nats: float = 12.0
-    """A hypothesis whose log evidence falls this far below the best one's is left..."""
+    hypothesis_decide_nats: float = float("inf")
+    """A hypothesis whose log evidence falls this far below the best one's is left (its particles
+    join the best)... By default none is: the evidence of a walk's first second can favour the
+    wrong hypothesis by 20 nats and the rest of the walk overturn it, so the whole walk decides
+    (``reread_hypothesis``)."""
     hypothesis_min_s: float = 1.0
     """...but not before this much of the walk (s) has been seen."""
     reread_hypothesis: bool = True
@@ -88,13 +91,14 @@ class TrackerSettings:
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
         positive = ("sigma", "gait_prior", "view_prior_deg", "slowest_cycle_s", "init_shape_logit",
-                    "hypothesis_decide_nats", "hypothesis_min_s",
-                    "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
+                    "hypothesis_min_s", "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
                     "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap")
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, not {value!r}")
+        if not self.hypothesis_decide_nats > 0:  # inf: never
+            raise ValueError(f"hypothesis_decide_nats must be positive, not {self.hypothesis_decide_nats!r}")
         for name, low in (("n_shape", 2), ("n_gait", 2), ("mcmc_steps", 0), ("n_modes", 1),
                           ("init_top_min", 1), ("init_top_divisor", 1), ("mode_candidates", 1),
                           ("hypothesis_min_particles", 1)):
