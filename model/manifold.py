@@ -139,6 +139,16 @@ class ClosedCurve:
         u = np.interp(np.mod(nu, 2 * np.pi), self._table_nu, self._table_u)
         return self.spline(u)
 
+    def piece(self, nu: float) -> tuple[int, np.ndarray]:
+        """The spline piece ``i`` holding angle ``nu`` and the powers ``w`` (4,) of its local
+        parameter, highest first: ``curve(nu) == w @ spline.c[:, i]`` (a map linear in the
+        curve's point can be precomputed per piece and combined by ``w``)."""
+        u = float(np.interp(np.mod(nu, 2 * np.pi), self._table_nu, self._table_u))
+        x = self.spline.x
+        i = int(np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2))
+        t = u - x[i]
+        return i, np.array([t ** 3, t ** 2, t, 1.0])
+
     def nu_of(self, index: int) -> float:
         """The angle of original point ``index``."""
         return float(self.knots[int(np.flatnonzero(self.order == index)[0])])

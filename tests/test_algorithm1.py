@@ -20,6 +20,7 @@ from dualgait.track.algorithm1 import (
     update,
     update_pose_view,
     update_shape,
+    within,
 )
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, wrapped_normal_logpdf
@@ -361,3 +362,13 @@ def test_the_result_reads_the_hypothesis_the_whole_walk_chose(sharp):
     np.testing.assert_array_equal(trace.view, [e.by_hypothesis[final, 2] for e in estimates])
     assert abs(angle_diff(trace.view[-1], 60.0, 360.0)) < 15
     assert abs(angle_diff(trace.phase[-1], TRUE_PHASE + 29 * TAU / 30)) < 0.5
+
+
+def test_within_a_window_on_the_circle():
+    """``within`` is |angle_diff| <= window, by cosines, also across 0 and for windows up to pi."""
+    rng = np.random.default_rng(1)
+    a = rng.uniform(-10, 10, 200)
+    for window in (0.1, np.pi / 4, 2.0, np.pi, 4.0):
+        expected = np.abs(angle_diff(a[:, None], a[None, ::3])) <= min(window, np.pi)
+        near_edge = np.abs(np.abs(angle_diff(a[:, None], a[None, ::3])) - window) < 1e-9
+        np.testing.assert_array_equal(within(a, 3, window)[~near_edge], expected[~near_edge])

@@ -116,6 +116,9 @@ def test_closed_spline_passes_through_points_by_arc_length():
     assert step.std() / step.mean() < 0.01  # equal steps in nu are equal steps of arc
     np.testing.assert_allclose(curve(0.0), curve(2 * np.pi), atol=1e-9)
     np.testing.assert_allclose(curve.project(pts[order]), curve.knots, atol=2e-3)
+    for nu in np.concatenate([rng.uniform(-1, 8, 50), curve.knots, [2 * np.pi]]):  # any angle, knots too
+        i, powers = curve.piece(nu)  # the curve is the piece's cubic in its local parameter
+        np.testing.assert_allclose(powers @ curve.spline.c[:, i], curve(nu), atol=1e-9)
 
 
 def test_gait_map_and_topology_enforcement(model):

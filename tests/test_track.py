@@ -69,6 +69,10 @@ def test_fast_likelihood_equals_direct_synthesis(tracking_model):
     exact = app.gait_loglik_table(obs, app.given_view_shape_pose(v_coef, s_coef, app.pose_features(between)))
     grid = app.gait_loglik_table(obs, app.given_view_shape_phase(v_coef, s_coef, between))
     assert np.abs((grid - grid.max()) - (exact - exact.max())).max() < 0.05 * np.ptp(exact)
+    # the gait map at a gait angle from its spline piece's maps is the core read at that point
+    from_pieces = app.given_gait_angle(nu)
+    np.testing.assert_allclose(from_pieces, app.given_gait(app.gait_coef(nu)), rtol=0,
+                               atol=1e-5 * np.abs(from_pieces).max())
     qs = app.fix_view_pose(app.given_gait(app.gait_coef(nu)), app.view_coef(view), app.pose_features(phase))
     shape = app.shape_loglik(obs, qs, w[None])
     assert shape[0] == pytest.approx(direct(phase, view, w, nu), rel=1e-3)
@@ -78,6 +82,26 @@ def test_fast_likelihood_equals_direct_synthesis(tracking_model):
     # interpolation between cells is exact at the cells and bounded between them
     mid = periodic_lookup(table, np.array(iv + 0.5), np.array(float(ip)))
     assert min(table[iv, ip], table[iv + 1, ip]) <= mid <= max(table[iv, ip], table[iv + 1, ip])
+
+
+def test_gait_piece_maps_are_bounded(tracking_model, monkeypatch):
+    """The pieces' maps kept come to at most GAIT_PIECES_MAX_BYTES (the least recently used go
+    first); a model whose one piece would overflow it reads the core, with the same map."""
+    import dualgait.track.appearance as appearance
+
+    model, _ = tracking_model
+    app = AppearanceModel(model)
+    _, rs, _, L, rd = app.ranks
+    one = 4 * rs * app.ranks[0] * L * rd * 4  # bytes of one piece's maps
+    monkeypatch.setattr(AppearanceModel, "GAIT_PIECES_MAX_BYTES", 2 * one)
+    appearance._GAIT_PIECES.pop(model, None)
+    nus = (model.visual_manifold.knots[:-1] + model.visual_manifold.knots[1:]) / 2  # one per piece
+    maps = [app.given_gait_angle(nu).copy() for nu in nus]
+    assert len(appearance._GAIT_PIECES[model]) == 2
+    monkeypatch.setattr(AppearanceModel, "GAIT_PIECES_MAX_BYTES", one - 1)
+    exact = AppearanceModel(model)
+    for nu, m in zip(nus, maps):
+        np.testing.assert_allclose(exact.given_gait_angle(nu), m, rtol=0, atol=1e-5 * np.abs(m).max())
 
 
 def test_sjd_pieces():

@@ -396,14 +396,19 @@ def pose_view_estimate(state: FilterState, settings: TrackerSettings, group: int
     if state.group is not None and group is None:
         group = leading_group(state)
     members = np.arange(len(state.phase)) if state.group is None else np.flatnonzero(state.group == group)
-    phase, view = state.phase[members], state.view[members]
     step = max(1, len(members) // settings.mode_candidates)
-    dp = np.abs(angle_diff(phase[:, None], phase[None, ::step]))
-    dv = np.abs(angle_diff(view[:, None], view[None, ::step], 360.0))
-    inside = (dp <= settings.mode_window_phase) & (dv <= settings.mode_window_view_deg)
+    inside = (within(state.phase[members], step, settings.mode_window_phase)
+              & within(np.radians(state.view[members]), step, np.radians(settings.mode_window_view_deg)))
     near = np.zeros(len(state.phase), dtype=bool)
     near[members[inside[:, int(np.argmax(inside.sum(axis=0)))]]] = True
     return circular_mean(state.phase[near]), circular_mean(state.view[near], period=360.0), near
+
+
+def within(angles: np.ndarray, step: int, window: float) -> np.ndarray:
+    """Which of ``angles`` (rad) lie within ``window`` of each of every ``step``-th one, (n, n / step):
+    ``|a - b| <= w`` on the circle is ``cos(a - b) >= cos(w)``, two outer products."""
+    c, s = np.cos(angles), np.sin(angles)
+    return np.outer(c, c[::step]) + np.outer(s, s[::step]) >= np.cos(min(window, np.pi))
 
 
 def shape_estimate(state: FilterState) -> np.ndarray:
@@ -420,7 +425,7 @@ def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy,
     coefficient at the estimated view, which line 6 reuses.
     """
     app = ctx.app
-    gait_map = app.given_gait(app.gait_coef(gait.nu))
+    gait_map = app.given_gait_angle(gait.nu)
     m = app.fix_shape(gait_map, app.shape_coef(shape_estimate(state)))
     update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior), refine=refine)
     phase, view_deg, _ = pose_view_estimate(state, ctx.settings)
@@ -450,13 +455,17 @@ def refine(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appe
 def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSettings, frame: int,
                    observed: bool, step: GaitStep | None) -> FrameEstimate:
     """The frame's estimate and spreads, read off the particles after the update."""
-    p, v, near = pose_view_estimate(state, settings)
+    by_hypothesis = hypothesis_estimates(state, settings)
+    if by_hypothesis is None:
+        p, v, near = pose_view_estimate(state, settings)
+        p_std, v_std = circular_std(state.phase[near]), circular_std(state.view[near], period=360.0)
+    else:  # the leading hypothesis's own
+        p, p_std, v, v_std = by_hypothesis[leading_group(state)]
     w = shape_weights(state.logits)
     modes = None if gait.modes is None else np.stack([gait.modes.mu, gait.modes.delta], axis=1)
-    return FrameEstimate(frame, observed, p, circular_std(state.phase[near]), v,
-                         circular_std(state.view[near], period=360.0), w.mean(axis=0), w.std(axis=0),
-                         gait.nu, gait.spread, modes, step, hypothesis_posterior(state),
-                         hypothesis_estimates(state, settings))
+    return FrameEstimate(frame, observed, float(p), float(p_std), float(v), float(v_std), w.mean(axis=0),
+                         w.std(axis=0), gait.nu, gait.spread, modes, step, hypothesis_posterior(state),
+                         by_hypothesis)
 
 
 def hypothesis_estimates(state: FilterState, settings: TrackerSettings) -> np.ndarray | None:

@@ -10,6 +10,7 @@ gait, a 1-D table over the gait angle.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
 
@@ -42,6 +43,15 @@ def observation_loglik(obs: Appearance, c: np.ndarray, sigma: float) -> np.ndarr
     return -np.maximum(sq, 0.0) / (d * 2.0 * sigma ** 2)
 
 
+def factored_loglik(obs: Appearance, a: np.ndarray, q: np.ndarray, sigma: float) -> np.ndarray:
+    """Eq. 13 (:func:`observation_loglik`) for coefficients ``c = a @ q`` (a (n, k), q (k, r_d))
+    without forming them: ``c . B^T y = a @ (q B^T y)`` and ``|c|^2 = a^T (q q^T) a``, k^2
+    numbers where c has r_d (k is the gait or shape rank, r_d the pixel basis')."""
+    d = obs.y.shape[0]
+    sq = obs.y_norm2 - 2.0 * (a @ (q @ obs.y_basis)) + ((a @ (q @ q.T)) * a).sum(axis=-1)
+    return -np.maximum(sq, 0.0) / (d * 2.0 * sigma ** 2)
+
+
 @dataclass(frozen=True, eq=False)
 class CropGeometry:
     """Where training silhouettes have the hip: ``hip_ratio`` of the box height above its bottom,
@@ -68,7 +78,8 @@ class _CoreLayouts:
 
 
 _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
-_PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[tuple[int, int], np.ndarray]]" = WeakKeyDictionary()
+_PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[int, np.ndarray]]" = WeakKeyDictionary()
+_GAIT_PIECES: "WeakKeyDictionary[DualGaitModel, OrderedDict[int, np.ndarray]]" = WeakKeyDictionary()
 _GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
 
 
@@ -82,17 +93,57 @@ def _layouts(model: DualGaitModel) -> _CoreLayouts:
     return _LAYOUTS[model]
 
 
-def _phase_map(model: DualGaitModel, psi_grid: np.ndarray, k: int) -> np.ndarray:
-    """The core with the pose fixed at phase ``k`` of a grid: (r_v r_s, r_g r_d) float32, made
-    when first asked for and kept while the model lives (one set per grid size)."""
+def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
+    """The core with the pose fixed at each phase of a grid: (n_phase, r_v r_s, r_g r_d) float32,
+    all in one product (a walk visits every phase within a cycle), made when first asked for
+    and kept while the model lives (one set per grid size)."""
     maps = _PHASE_MAPS.setdefault(model, {})
-    key = (len(psi_grid), k)
-    if key not in maps:
+    if len(psi_grid) not in maps:
         rv, rs, rg, L, rd = model.vggm.core_.shape
-        by_pose = _layouts(model).by_view_shape.reshape(rv * rs * rg, L, rd)
-        fixed = np.einsum("l,xld->xd", np.asarray(psi_grid[k], np.float32), by_pose)
-        maps[key] = fixed.reshape(rv * rs, rg * rd)
-    return maps[key]
+        core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
+        by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
+        maps[len(psi_grid)] = (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid), rv * rs, -1)
+    return maps[len(psi_grid)]
+
+
+def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
+    """The core contracted with the cubic coefficients of piece ``i`` of the visual manifold's
+    spline: (4, r_s r_v L r_d) float32, so that the map at a gait on that piece is the weighted
+    sum of four rows (:meth:`ClosedCurve.piece`) instead of a read of the whole core. Made when
+    first asked for; the pieces kept per model come to at most ``max_bytes``, the least recently
+    used going first."""
+    pieces = _GAIT_PIECES.setdefault(model, OrderedDict())
+    if i in pieces:
+        pieces.move_to_end(i)
+        return pieces[i]
+    coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
+    pieces[i] = coefs @ _layouts(model).by_gait
+    while len(pieces) > 1 and sum(x.nbytes for x in pieces.values()) > max_bytes:
+        pieces.popitem(last=False)
+    return pieces[i]
+
+
+class _SymmetricPairs:
+    """``psi_p^T A_t A_t^T psi_p`` over the (view, phase) grid from the Gram matrix ``G`` of a map's
+    rows (v, l) (:meth:`AppearanceModel.pose_view_table`), on the distinct pairs only: the sum over
+    views (v, w) and poses (l, l') is symmetric in each, so it runs over v <= w and l <= l' with the
+    off-diagonal pairs counted twice (a quarter of the products of the full sum)."""
+
+    def __init__(self, views: np.ndarray, psi: np.ndarray):
+        rv, L = views.shape[1], psi.shape[1]
+        v, w = np.triu_indices(rv)
+        k, m = np.triu_indices(L)
+
+        def flat(first: np.ndarray, second: np.ndarray) -> np.ndarray:  # G[(v, first), (w, second)]
+            return (v[:, None] * L + first[None]) * (rv * L) + (w[:, None] * L + second[None])
+
+        self._at, self._swapped = flat(k, m), flat(m, k)  # (pairs of v, pairs of l) into G.ravel()
+        self._views = views[:, v] * views[:, w] * np.where(v == w, 1.0, 2.0)  # (n_view, pairs of v)
+        self._poses = (psi[:, k] * psi[:, m] * np.where(k == m, 0.5, 1.0)).T  # (pairs of l, n_phase)
+
+    def norms(self, gram: np.ndarray) -> np.ndarray:
+        flat = gram.ravel()
+        return self._views @ ((flat[self._at] + flat[self._swapped]) @ self._poses)
 
 
 class AppearanceModel:
@@ -134,6 +185,9 @@ class AppearanceModel:
     """The most the phase-grid maps of :meth:`given_view_shape_phase` may come to (n_phase / L
     times the core, once every phase was asked for); a model whose maps would be larger
     contracts the whole core instead."""
+    GAIT_PIECES_MAX_BYTES = 2 ** 28
+    """The most the gait-piece maps of :meth:`given_gait_angle` may hold per model (four maps per
+    piece of the visual manifold's spline); a model one piece's maps would overflow reads the core."""
 
     def __init__(self, model: DualGaitModel, sigma: float = TrackerSettings.sigma, n_phase: int = 72,
                  n_view: int = 72, n_gait: int = 360):
@@ -144,16 +198,20 @@ class AppearanceModel:
         layouts = _layouts(model)
         self._by_view_shape, self._by_gait = layouts.by_view_shape, layouts.by_gait
         self._gait_maps: dict[bytes, np.ndarray] = {}
+        self._angle_maps: dict[float, np.ndarray] = {}
         self.basis = np.ascontiguousarray(v.pixel_basis_, dtype=np.float64)
         self.phase_grid = np.arange(n_phase) * TAU / n_phase
         self.view_grid = np.arange(n_view) * 360.0 / n_view
         self.gait_grid = np.arange(n_gait) * TAU / n_gait
         self.psi_grid = self.pose_features(self.phase_grid)
-        self._psi_outer = np.einsum("pl,pm->plm", self.psi_grid, self.psi_grid).reshape(n_phase, -1)
         self.view_table = model.view_manifold(self.view_grid)
-        self._view_pairs = np.einsum("tv,tw->tvw", self.view_table, self.view_table).reshape(n_view, -1)
+        self._pairs = _SymmetricPairs(self.view_table, self.psi_grid)
         self.gait_table = model.visual_manifold(self.gait_grid)
         self.shape_prototypes = v.shape_coefs_.astype(np.float64)
+
+    def _phase_maps_fit(self) -> bool:
+        rv, rs, rg, L, rd = self.ranks
+        return len(self.phase_grid) * rv * rs * rg * rd * 4 <= self.PHASE_MAPS_MAX_BYTES
 
     def pose_features(self, phase: np.ndarray) -> np.ndarray:
         """psi(p) of Eq. 2 (..., L)."""
@@ -192,6 +250,22 @@ class AppearanceModel:
             self._gait_maps[key] = (g @ self._by_gait).reshape(rs, rv, L, rd)
         return self._gait_maps[key]
 
+    def given_gait_angle(self, nu: float) -> np.ndarray:
+        """:meth:`given_gait` at the visual manifold's point at gait angle ``nu`` (Eq. 9), from
+        the maps of its spline piece (:func:`_gait_piece`): four map-sized rows read, not the
+        core. Kept for the last :attr:`GAIT_MAPS_KEPT` angles asked for, as :meth:`given_gait`."""
+        rv, rs, rg, L, rd = self.ranks
+        if 4 * rs * rv * L * rd * 4 > self.GAIT_PIECES_MAX_BYTES:
+            return self.given_gait(self.gait_coef(nu))
+        key = float(nu)
+        if key not in self._angle_maps:
+            if len(self._angle_maps) >= self.GAIT_MAPS_KEPT:
+                del self._angle_maps[next(iter(self._angle_maps))]
+            i, powers = self.model.visual_manifold.piece(nu)
+            rows = _gait_piece(self.model, i, self.GAIT_PIECES_MAX_BYTES)
+            self._angle_maps[key] = (powers.astype(np.float32) @ rows).reshape(rs, rv, L, rd)
+        return self._angle_maps[key]
+
     def given_view_shape_pose(self, view: np.ndarray, shape: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """The (r_g, r_d) map of the core with view, shape and pose fixed (one core read)."""
         _, _, rg, L, rd = self.ranks
@@ -202,16 +276,17 @@ class AppearanceModel:
     def given_view_shape_phase(self, view: np.ndarray, shape: np.ndarray, phase: float) -> np.ndarray:
         """:meth:`given_view_shape_pose` at pose ``phase``: the appearance maps at the two phases
         of the grid around it, interpolated linearly (as the pose-view table is read), from
-        maps with the pose fixed (:func:`_phase_map`, each ``L`` times smaller than the core)."""
-        rv, rs, rg, L, rd = self.ranks
+        maps with the pose fixed (:func:`_phase_maps`, each ``L`` times smaller than the core)."""
         n = len(self.phase_grid)
-        if n * rv * rs * rg * rd * 4 > self.PHASE_MAPS_MAX_BYTES:
+        if not self._phase_maps_fit():
             return self.given_view_shape_pose(view, shape, self.pose_features(phase))
         cell = float(np.mod(phase, TAU)) * n / TAU
         k = int(cell) % n
         f = cell - int(cell)
         vs = np.outer(view, shape).astype(np.float32).ravel()
-        below, above = (vs @ _phase_map(self.model, self.psi_grid, j) for j in (k, (k + 1) % n))
+        maps = _phase_maps(self.model, self.psi_grid)
+        below, above = vs @ maps[k], vs @ maps[(k + 1) % n]
+        _, _, rg, _, rd = self.ranks
         return ((1.0 - f) * below.astype(np.float64) + f * above.astype(np.float64)).reshape(rg, rd)
 
     def given_shape_gaits(self, shape: np.ndarray, gaits: np.ndarray) -> np.ndarray:
@@ -251,23 +326,21 @@ class AppearanceModel:
         the map give without forming any ``A_t``.
         """
         rv, L, rd = m.shape
-        h = self.view_table @ (np.asarray(m, np.float64) @ obs.y_basis)  # (n_view, L)
         flat = m.reshape(rv * L, rd)
-        # m_v m_w^T in the map's own precision (float32: half the time; its rounding is ~1e-5 nats
-        # of the table), by numpy's BLAS (scipy's own would start a second thread pool)
-        gram = (flat @ flat.T).astype(np.float64)
-        pairs = gram.reshape(rv, L, rv, L).transpose(0, 2, 1, 3).reshape(rv * rv, L * L)
-        norm2 = self._view_pairs @ (pairs @ self._psi_outer.T)  # psi_p^T A_t A_t^T psi_p
+        # the products with B^T y and m_v m_w^T in the map's own precision (float32: half the time;
+        # its rounding is ~1e-5 nats of the table), by numpy's BLAS (scipy's would start a second pool)
+        h = self.view_table @ (flat @ obs.y_basis.astype(flat.dtype)).astype(np.float64).reshape(rv, L)
+        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))  # psi_p^T A_t A_t^T psi_p
         sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
         return -np.maximum(sq, 0.0) / (obs.y.shape[0] * 2.0 * self.sigma ** 2)
 
     def gait_loglik_table(self, obs: Appearance, qg: np.ndarray) -> np.ndarray:
         """Eq. 13 over the gait grid (n_gait,) for a :meth:`given_view_shape_pose` map."""
-        return observation_loglik(obs, self.gait_table @ qg, self.sigma)
+        return factored_loglik(obs, self.gait_table, qg, self.sigma)
 
     def shape_loglik(self, obs: Appearance, qs: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """Eq. 13 for shape weight samples (n, S), given a :meth:`fix_view_pose` map."""
-        return observation_loglik(obs, self.shape_coef(weights) @ qs, self.sigma)
+        return factored_loglik(obs, self.shape_coef(weights), qs, self.sigma)
 
     def geometry(self) -> CropGeometry:
         """How training framed a person (:meth:`measure_geometry`), measured once per model."""
@@ -289,9 +362,11 @@ class AppearanceModel:
         psi = self.pose_features(np.arange(n_phases) * TAU / n_phases)
         shape = self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
         ratios, offsets = [], []
+        basis = self.basis.astype(np.float32)
         for nu in self.model.visual_manifold.knots[::4]:
             a = multi_mode_dot(self.given_shape_gait(shape, self.gait_coef(nu)), [views])
-            inside = ((psi @ a) @ self.basis.T).reshape(n_views * n_phases, h, -1) > 0
+            coefs = (psi @ a).astype(np.float32)  # the images' signs: float32 is plenty, and half the time
+            inside = (coefs @ basis.T).reshape(n_views * n_phases, h, -1) > 0
             rows = inside.any(axis=2)
             top = rows.argmax(axis=1)
             bottom = h - rows[:, ::-1].argmax(axis=1)

@@ -106,7 +106,7 @@ def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
                           delta: np.ndarray | float) -> np.ndarray:
     """log of the wrapped normal density of x around mu with spread delta (three images; the
     two nearest where every spread is below :data:`WRAP_IMAGES_BELOW`)."""
-    if np.ndim(x) == np.ndim(mu) == np.ndim(delta) == 0 and delta < WRAP_IMAGES_BELOW:
+    if isinstance(x, float) and isinstance(mu, float) and isinstance(delta, float):  # numpy's too
         return _wrapped_normal_logpdf_scalar(float(x), float(mu), float(delta))
     d = angle_diff(x, mu)
     norm = np.log(np.sqrt(TAU) * delta)
@@ -119,9 +119,13 @@ def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
 
 
 def _wrapped_normal_logpdf_scalar(x: float, mu: float, delta: float) -> float:
-    """:func:`wrapped_normal_logpdf` of one angle with a spread below :data:`WRAP_IMAGES_BELOW`,
-    in plain floats (Algorithm 2's chain calls it once a move)."""
+    """:func:`wrapped_normal_logpdf` of one angle in plain floats (Algorithm 2's chain calls it
+    a few times a move)."""
     d = (x - mu + math.pi) % TAU - math.pi
+    norm = math.log(math.sqrt(TAU) * delta)
     near = -0.5 * (d / delta) ** 2
-    second = -0.5 * ((abs(d) - TAU) / delta) ** 2
-    return near + math.log1p(math.exp(second - near)) - math.log(math.sqrt(TAU) * delta)
+    if delta < WRAP_IMAGES_BELOW:
+        second = -0.5 * ((abs(d) - TAU) / delta) ** 2
+        return near + math.log1p(math.exp(second - near)) - norm
+    others = [-0.5 * ((d + k * TAU) / delta) ** 2 for k in (-1.0, 1.0)]  # never above ``near``
+    return near + math.log(1.0 + math.exp(others[0] - near) + math.exp(others[1] - near)) - norm

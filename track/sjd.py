@@ -9,6 +9,7 @@ moves towards it and narrows (Algorithm 2, lines 21-23).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -67,19 +68,20 @@ class GaitModes:
 def jump_proposal(modes: GaitModes, rng: np.random.Generator) -> tuple[float, int]:
     """Eq. 17: a mode m* with probability 1/R, then nu* ~ N(mu_m*, delta_m*^2)."""
     m = int(rng.integers(len(modes.mu)))
-    return float(wrap(modes.mu[m] + modes.delta[m] * rng.standard_normal())), m
+    return (float(modes.mu[m]) + float(modes.delta[m]) * rng.standard_normal()) % TAU, m
 
 
 def jump_log_acceptance(logpost_new: float, logpost_old: float, nu_old: float, m_old: int,
                         nu_new: float, m_new: int, modes: GaitModes) -> float:
     """Eq. 18: log of the jump acceptance ratio (before the min with 1)."""
-    return (logpost_new + wrapped_normal_logpdf(nu_old, modes.mu[m_old], modes.delta[m_old])
-            - logpost_old - wrapped_normal_logpdf(nu_new, modes.mu[m_new], modes.delta[m_new]))
+    mu, delta = modes.mu.tolist(), modes.delta.tolist()
+    return (logpost_new + wrapped_normal_logpdf(nu_old, mu[m_old], delta[m_old])
+            - logpost_old - wrapped_normal_logpdf(nu_new, mu[m_new], delta[m_new]))
 
 
 def diffusion_proposal(nu: float, delta_d: float, rng: np.random.Generator) -> float:
     """Eq. 19: nu* ~ N(nu, delta_d^2)."""
-    return float(wrap(nu + delta_d * rng.standard_normal()))
+    return (nu + delta_d * rng.standard_normal()) % TAU
 
 
 def diffusion_log_acceptance(logpost_new: float, logpost_old: float) -> float:
@@ -114,7 +116,7 @@ class SJDResult:
 def sjd_mcmc(nu0: float, m0: int, modes: GaitModes, logpost: Callable[[float], float], p_seg: float,
              delta_d: float, settings: SJDSettings, rng: np.random.Generator) -> SJDResult:
     """Algorithm 2, lines 1-20: Metropolis-Hastings with jumps (P_seg) and annealed diffusion."""
-    nu, m, lp = nu0, m0, logpost(nu0)
+    nu, m, lp = float(nu0), m0, logpost(float(nu0))
     keep, proposed = [], []
     total = settings.burn_in + settings.thinning * settings.n_samples
     for i in range(1, total + 1):
@@ -129,7 +131,7 @@ def sjd_mcmc(nu0: float, m0: int, modes: GaitModes, logpost: Callable[[float], f
             log_alpha = diffusion_log_acceptance(lp_new, lp)
             diffusion = True
         proposed.append(nu_new)
-        if np.isfinite(log_alpha) and np.log(max(rng.random(), 1e-300)) <= min(0.0, log_alpha):
+        if math.isfinite(log_alpha) and math.log(max(rng.random(), 1e-300)) <= min(0.0, log_alpha):
             nu, m, lp = nu_new, m_new, lp_new
             if diffusion:
                 delta_d = max(settings.delta_min, settings.diffusion_decay * delta_d)
