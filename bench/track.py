@@ -19,7 +19,9 @@ revision of this repository, default the commit before issue 16's speed-up):
 both track the same sequences (alg3, 300 particles, calibrated, seed 0) in
 fresh processes, taking turns ``--repeats`` times; each side's best run per
 sequence counts (the least disturbed by other load), and the ratio of the two
-total rates is printed. ``--speed-only`` skips the accuracy table.
+total rates is printed, for a process's first tracks (what is made once per model included: a
+user's one video) and warm (each sequence tracked again in the same process: a batch).
+``--speed-only`` skips the accuracy table.
 """
 
 from __future__ import annotations
@@ -81,10 +83,11 @@ def baseline_package(rev: str, tmp: Path) -> Path:
 
 
 def time_tracking(model_path: str, sequences: list[str], particles: int) -> list[float]:
-    """Frames/s of alg3 (calibrated, seed 0) on each sequence folder, in this process."""
+    """Frames/s of alg3 (calibrated, seed 0) on each sequence folder, in this process, twice over:
+    first as the process's first tracks (what is made once per model included), then warm."""
     model = load_model(model_path)
     rates = []
-    for seq in map(Path, sequences):
+    for seq in [*map(Path, sequences)] * 2:
         obs = from_folder(seq / "frames", 30)
         camera = load_camera(seq / "truth.npz", len(obs.masks))
         tracker = GaitTracker(model, algorithm="alg3", n_particles=particles, random_state=0)
@@ -95,12 +98,13 @@ def time_tracking(model_path: str, sequences: list[str], particles: int) -> list
 
 
 def compare_speed(model_path: Path, sequences: list[Path], rev: str, repeats: int, particles: int,
-                  tmp: Path) -> tuple[float, float]:
-    """Frames/s of this tree and of ``rev`` over ``sequences``, best of ``repeats`` turns each."""
+                  tmp: Path) -> dict[str, tuple[float, float]]:
+    """Frames/s of this tree and of ``rev`` over ``sequences``, best of ``repeats`` turns each:
+    per side, the rate of a process's first tracks and the warm rate (each sequence again)."""
     sides = {"this tree": os.environ.get("PYTHONPATH", ""),
              rev: str(baseline_package(rev, tmp))}
-    frames = np.array([len(list((s / "frames").glob("*.png"))) for s in sequences])
-    best = {side: np.zeros(len(sequences)) for side in sides}
+    frames = np.tile([len(list((s / "frames").glob("*.png"))) for s in sequences], 2)
+    best = {side: np.zeros(len(frames)) for side in sides}
     for _ in range(repeats):
         for side, path in sides.items():
             env = dict(os.environ, PYTHONPATH=path)
@@ -108,8 +112,9 @@ def compare_speed(model_path: Path, sequences: list[Path], rev: str, repeats: in
                                   ",".join(map(str, sequences)), "--particles", str(particles)],
                                  check=True, capture_output=True, text=True, env=env).stdout
             best[side] = np.maximum(best[side], json.loads(out.strip().splitlines()[-1]))
-    this, base = (frames.sum() / (frames / best[side]).sum() for side in sides)
-    return float(this), float(base)
+    n = len(sequences)
+    return {side: tuple(float(frames[part].sum() / (frames[part] / best[side][part]).sum())
+                        for part in (slice(0, n), slice(n, None))) for side in sides}
 
 
 def main(argv: list[str]) -> int:
@@ -146,11 +151,12 @@ def main(argv: list[str]) -> int:
             sequences.append(Path(tmp) / trial)
             render_sequence(Path(args.data) / "cmu_walk" / f"{trial}.bvh", character, sequences[-1],
                             SequenceCamera(view_deg=60, orbit_deg_s=20), fps=30, progress=False)
-        this, base = compare_speed(model_path, sequences, args.baseline, args.repeats, args.particles,
-                                   Path(tmp))
+        rates = compare_speed(model_path, sequences, args.baseline, args.repeats, args.particles, Path(tmp))
+        (this, this_warm), (base, base_warm) = rates["this tree"], rates[args.baseline]
         print(f"frames/s, alg3, {args.particles} particles, calibrated (best of {args.repeats} turns, "
-              f"{os.cpu_count()} cores): this tree {this:.1f}, {args.baseline} {base:.1f}: "
-              f"{this / base:.2f} x", flush=True)
+              f"{os.cpu_count()} cores): a process's first tracks: this tree {this:.1f}, {args.baseline} "
+              f"{base:.1f}: {this / base:.2f} x; warm: this tree {this_warm:.1f}, {args.baseline} "
+              f"{base_warm:.1f}: {this_warm / base_warm:.2f} x", flush=True)
         if args.speed_only:
             return 0
         head = "sequence  frames   LEB  alg1  alg2  alg3  alg4 alg3-uncal oracle view(deg) fps"
