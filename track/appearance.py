@@ -10,6 +10,7 @@ gait, a 1-D table over the gait angle.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
@@ -81,6 +82,7 @@ _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
 _PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[int, np.ndarray]]" = WeakKeyDictionary()
 _GAIT_PIECES: "WeakKeyDictionary[DualGaitModel, OrderedDict[int, np.ndarray]]" = WeakKeyDictionary()
 _GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
+_PIECES_LOCK = threading.Lock()
 
 
 def _layouts(model: DualGaitModel) -> _CoreLayouts:
@@ -112,15 +114,16 @@ def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
     sum of four rows (:meth:`ClosedCurve.piece`) instead of a read of the whole core. Made when
     first asked for; the pieces kept per model come to at most ``max_bytes``, the least recently
     used going first."""
-    pieces = _GAIT_PIECES.setdefault(model, OrderedDict())
-    if i in pieces:
-        pieces.move_to_end(i)
-        return pieces[i]
-    coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
-    pieces[i] = coefs @ _layouts(model).by_gait
-    while len(pieces) > 1 and sum(x.nbytes for x in pieces.values()) > max_bytes:
-        pieces.popitem(last=False)
-    return pieces[i]
+    with _PIECES_LOCK:  # trackers of one model in several threads share its pieces
+        pieces = _GAIT_PIECES.setdefault(model, OrderedDict())
+        if i in pieces:
+            pieces.move_to_end(i)
+            return pieces[i]
+        coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
+        pieces[i] = made = coefs @ _layouts(model).by_gait
+        while len(pieces) > 1 and sum(x.nbytes for x in pieces.values()) > max_bytes:
+            pieces.popitem(last=False)
+        return made
 
 
 class _SymmetricPairs:
@@ -151,24 +154,29 @@ class AppearanceModel:
 
     Algorithm 1 fixes all latent variables but one, so each step needs the
     core (Eq. 4) contracted with the fixed ones. The core is the one large
-    array (r_v r_s r_g L r_d floats), and reading it is what a frame costs, so
-    each contraction that reads it is one gemv over a layout made for it, and
-    everything else is derived from the small maps those return:
+    array (r_v r_s r_g L r_d floats), and reading it would be what a frame
+    costs, so a frame reads maps made from it once per model instead, and
+    everything else is derived from the small maps those give:
 
-    - :meth:`given_gait` (the gait fixed): (r_s, r_v, L, r_d), kept for the
-      last two gaits, since the gait changes at most once a frame; the pose
-      and view table (with the shape fixed too, :meth:`fix_shape`) and the
-      shape likelihood (with view and pose, :meth:`fix_view_pose`) read it;
-    - :meth:`given_view_shape_pose` (all but the gait): (r_g, r_d), for the
-      gait likelihood over the gait grid;
+    - :meth:`given_gait_angle` (the gait fixed at a point of the visual
+      manifold): (r_s, r_v, L, r_d), the weighted sum of the four maps of its
+      spline piece (:meth:`given_gait` reads the core for any coefficient),
+      kept for the last two gaits, since the gait changes at most once a
+      frame; the pose and view table (with the shape fixed too,
+      :meth:`fix_shape`) and the shape likelihood (with view and pose,
+      :meth:`fix_view_pose`) read it;
+    - :meth:`given_view_shape_phase` (all but the gait, the pose between two
+      of the table's phases): (r_g, r_d), for the gait likelihood over the
+      gait grid (:meth:`given_view_shape_pose` reads the core at any pose);
     - :meth:`given_shape_gaits` (the shape fixed, then each of several gaits):
       (n, r_v, L, r_d), for a search over all training gaits at once (the
       initialization).
 
     The core and the maps contracted from it stay float32 (reading them is
     what a frame costs); the tables and likelihoods are summed in float64
-    from them, except the pose-view table's Gram matrix (float32 rounding of
-    it is ~1e-5 nats of the table), and a seed gives the same track every time.
+    from them, except the pose-view table's products with the map (float32
+    rounding of them is ~1e-5 nats of the table), and a seed gives the same
+    track every time.
 
     Parameters
     ----------
