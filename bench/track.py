@@ -19,8 +19,9 @@ revision of this repository, default the commit before issue 16's speed-up):
 both track the same sequences (alg3, 300 particles, calibrated, seed 0) in
 fresh processes, taking turns ``--repeats`` times; each side's best run per
 sequence counts (the least disturbed by other load), and the ratio of the two
-total rates is printed, for a process's first tracks (what is made once per model included: a
-user's one video) and warm (each sequence tracked again in the same process: a batch).
+total rates is printed, for a process's first pass over the sequences (what is made once per
+model is paid in it, by the first sequence and, for the gait's spline pieces, the others as they
+reach new ones) and warm (each sequence tracked again in the same process: a batch).
 ``--speed-only`` skips the accuracy table.
 """
 
@@ -84,7 +85,7 @@ def baseline_package(rev: str, tmp: Path) -> Path:
 
 def time_tracking(model_path: str, sequences: list[str], particles: int) -> list[float]:
     """Frames/s of alg3 (calibrated, seed 0) on each sequence folder, in this process, twice over:
-    first as the process's first tracks (what is made once per model included), then warm."""
+    the process's first pass (what is made once per model paid in it), then warm."""
     model = load_model(model_path)
     rates = []
     for seq in [*map(Path, sequences)] * 2:
@@ -100,7 +101,7 @@ def time_tracking(model_path: str, sequences: list[str], particles: int) -> list
 def compare_speed(model_path: Path, sequences: list[Path], rev: str, repeats: int, particles: int,
                   tmp: Path) -> dict[str, tuple[float, float]]:
     """Frames/s of this tree and of ``rev`` over ``sequences``, best of ``repeats`` turns each:
-    per side, the rate of a process's first tracks and the warm rate (each sequence again)."""
+    per side, the rate of a process's first pass and the warm rate (each sequence again)."""
     sides = {"this tree": os.environ.get("PYTHONPATH", ""),
              rev: str(baseline_package(rev, tmp))}
     frames = np.tile([len(list((s / "frames").glob("*.png"))) for s in sequences], 2)
@@ -154,7 +155,7 @@ def main(argv: list[str]) -> int:
         rates = compare_speed(model_path, sequences, args.baseline, args.repeats, args.particles, Path(tmp))
         (this, this_warm), (base, base_warm) = rates["this tree"], rates[args.baseline]
         print(f"frames/s, alg3, {args.particles} particles, calibrated (best of {args.repeats} turns, "
-              f"{os.cpu_count()} cores): a process's first tracks: this tree {this:.1f}, {args.baseline} "
+              f"{os.cpu_count()} cores): a process's first pass: this tree {this:.1f}, {args.baseline} "
               f"{base:.1f}: {this / base:.2f} x; warm: this tree {this_warm:.1f}, {args.baseline} "
               f"{base_warm:.1f}: {this_warm / base_warm:.2f} x", flush=True)
         if args.speed_only:

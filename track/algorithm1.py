@@ -407,8 +407,10 @@ def pose_view_estimate(state: FilterState, settings: TrackerSettings, group: int
 def within(angles: np.ndarray, step: int, window: float) -> np.ndarray:
     """Which of ``angles`` (rad) lie within ``window`` of each of every ``step``-th one, (n, n / step):
     ``|a - b| <= w`` on the circle is ``cos(a - b) >= cos(w)``, two outer products."""
+    if window >= np.pi:  # the whole circle (and no rounding below cos(pi) = -1)
+        return np.ones((len(angles), len(angles[::step])), dtype=bool)
     c, s = np.cos(angles), np.sin(angles)
-    return np.outer(c, c[::step]) + np.outer(s, s[::step]) >= np.cos(min(window, np.pi))
+    return np.outer(c, c[::step]) + np.outer(s, s[::step]) >= np.cos(window)
 
 
 def shape_estimate(state: FilterState) -> np.ndarray:

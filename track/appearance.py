@@ -82,7 +82,8 @@ _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
 _PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[int, np.ndarray]]" = WeakKeyDictionary()
 _GAIT_PIECES: "WeakKeyDictionary[DualGaitModel, OrderedDict[int, np.ndarray]]" = WeakKeyDictionary()
 _GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
-_PIECES_LOCK = threading.Lock()
+_MAKING = threading.Lock()  # phase maps being made
+_PIECES = threading.Lock()  # the gait pieces' LRU
 
 
 def _layouts(model: DualGaitModel) -> _CoreLayouts:
@@ -99,13 +100,15 @@ def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
     """The core with the pose fixed at each phase of a grid: (n_phase, r_v r_s, r_g r_d) float32,
     all in one product (a walk visits every phase within a cycle), made when first asked for
     and kept while the model lives (one set per grid size)."""
-    maps = _PHASE_MAPS.setdefault(model, {})
-    if len(psi_grid) not in maps:
-        rv, rs, rg, L, rd = model.vggm.core_.shape
-        core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
-        by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
-        maps[len(psi_grid)] = (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid), rv * rs, -1)
-    return maps[len(psi_grid)]
+    with _MAKING:  # made once, however many trackers of the model ask at the same time
+        maps = _PHASE_MAPS.setdefault(model, {})
+        if len(psi_grid) not in maps:
+            rv, rs, rg, L, rd = model.vggm.core_.shape
+            core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
+            by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
+            maps[len(psi_grid)] = (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid),
+                                                                                         rv * rs, -1)
+        return maps[len(psi_grid)]
 
 
 def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
@@ -114,16 +117,18 @@ def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
     sum of four rows (:meth:`ClosedCurve.piece`) instead of a read of the whole core. Made when
     first asked for; the pieces kept per model come to at most ``max_bytes``, the least recently
     used going first."""
-    with _PIECES_LOCK:  # trackers of one model in several threads share its pieces
+    with _PIECES:  # trackers of one model in several threads share its pieces
         pieces = _GAIT_PIECES.setdefault(model, OrderedDict())
         if i in pieces:
             pieces.move_to_end(i)
             return pieces[i]
-        coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
-        pieces[i] = made = coefs @ _layouts(model).by_gait
+    coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
+    made = coefs @ _layouts(model).by_gait  # outside the lock: other threads read their pieces
+    with _PIECES:
+        pieces[i] = made
         while len(pieces) > 1 and sum(x.nbytes for x in pieces.values()) > max_bytes:
             pieces.popitem(last=False)
-        return made
+    return made
 
 
 class _SymmetricPairs:
@@ -175,7 +180,7 @@ class AppearanceModel:
     The core and the maps contracted from it stay float32 (reading them is
     what a frame costs); the tables and likelihoods are summed in float64
     from them, except the pose-view table's products with the map (float32
-    rounding of them is ~1e-5 nats of the table), and a seed gives the same
+    rounding of them is ~1e-4 nats of the table), and a seed gives the same
     track every time.
 
     Parameters
@@ -191,8 +196,8 @@ class AppearanceModel:
     GAIT_MAPS_KEPT = 2  # maps of the last gaits :meth:`given_gait` keeps (a frame asks for two)
     PHASE_MAPS_MAX_BYTES = 2 ** 30
     """The most the phase-grid maps of :meth:`given_view_shape_phase` may come to (n_phase / L
-    times the core, once every phase was asked for); a model whose maps would be larger
-    contracts the whole core instead."""
+    times the core, all made at the first request, with a copy of the core while they are made);
+    a model whose maps would be larger contracts the whole core instead."""
     GAIT_PIECES_MAX_BYTES = 2 ** 28
     """The most the gait-piece maps of :meth:`given_gait_angle` may hold per model (four maps per
     piece of the visual manifold's spline); a model one piece's maps would overflow reads the core."""
@@ -336,7 +341,7 @@ class AppearanceModel:
         rv, L, rd = m.shape
         flat = m.reshape(rv * L, rd)
         # the products with B^T y and m_v m_w^T in the map's own precision (float32: half the time;
-        # its rounding is ~1e-5 nats of the table), by numpy's BLAS (scipy's would start a second pool)
+        # its rounding is ~1e-4 nats of the table), by numpy's BLAS (scipy's would start a second pool)
         h = self.view_table @ (flat @ obs.y_basis.astype(flat.dtype)).astype(np.float64).reshape(rv, L)
         norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))  # psi_p^T A_t A_t^T psi_p
         sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
