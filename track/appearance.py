@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Callable
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -251,17 +252,20 @@ class AppearanceModel:
         return [Appearance(y, c, float(y @ y)) for y, c in zip(ys, coefs)]
 
     # -- the contractions that read the core ------------------------------------------------------
+    def _kept(self, cache: dict, key: object, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """``cache[key]``, made by ``make`` if absent; a cache keeps the last :attr:`GAIT_MAPS_KEPT`."""
+        if key not in cache:
+            if len(cache) >= self.GAIT_MAPS_KEPT:
+                del cache[next(iter(cache))]
+            cache[key] = make()
+        return cache[key]
+
     def given_gait(self, gait: np.ndarray) -> np.ndarray:
         """The (r_s, r_v, L, r_d) map of the core with the gait coefficient fixed (one core read,
         kept for the last :attr:`GAIT_MAPS_KEPT` gaits asked for)."""
+        rv, rs, _, L, rd = self.ranks
         g = np.asarray(gait, np.float32)
-        key = g.tobytes()
-        if key not in self._gait_maps:
-            rv, rs, _, L, rd = self.ranks
-            if len(self._gait_maps) >= self.GAIT_MAPS_KEPT:
-                del self._gait_maps[next(iter(self._gait_maps))]
-            self._gait_maps[key] = (g @ self._by_gait).reshape(rs, rv, L, rd)
-        return self._gait_maps[key]
+        return self._kept(self._gait_maps, g.tobytes(), lambda: (g @ self._by_gait).reshape(rs, rv, L, rd))
 
     def given_gait_angle(self, nu: float) -> np.ndarray:
         """:meth:`given_gait` at the visual manifold's point at gait angle ``nu`` (Eq. 9), from
@@ -270,14 +274,13 @@ class AppearanceModel:
         rv, rs, rg, L, rd = self.ranks
         if 4 * rs * rv * L * rd * 4 > self.GAIT_PIECES_MAX_BYTES:
             return self.given_gait(self.gait_coef(nu))
-        key = float(nu)
-        if key not in self._angle_maps:
-            if len(self._angle_maps) >= self.GAIT_MAPS_KEPT:
-                del self._angle_maps[next(iter(self._angle_maps))]
+
+        def make() -> np.ndarray:
             i, powers = self.model.visual_manifold.piece(nu)
             rows = _gait_piece(self.model, i, self.GAIT_PIECES_MAX_BYTES)
-            self._angle_maps[key] = (powers.astype(np.float32) @ rows).reshape(rs, rv, L, rd)
-        return self._angle_maps[key]
+            return (powers.astype(np.float32) @ rows).reshape(rs, rv, L, rd)
+
+        return self._kept(self._angle_maps, float(nu), make)
 
     def given_view_shape_pose(self, view: np.ndarray, shape: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """The (r_g, r_d) map of the core with view, shape and pose fixed (one core read)."""

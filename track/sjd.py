@@ -74,9 +74,8 @@ def jump_proposal(modes: GaitModes, rng: np.random.Generator) -> tuple[float, in
 def jump_log_acceptance(logpost_new: float, logpost_old: float, nu_old: float, m_old: int,
                         nu_new: float, m_new: int, modes: GaitModes) -> float:
     """Eq. 18: log of the jump acceptance ratio (before the min with 1)."""
-    mu, delta = modes.mu.tolist(), modes.delta.tolist()
-    return (logpost_new + wrapped_normal_logpdf(nu_old, mu[m_old], delta[m_old])
-            - logpost_old - wrapped_normal_logpdf(nu_new, mu[m_new], delta[m_new]))
+    return (logpost_new + wrapped_normal_logpdf(nu_old, float(modes.mu[m_old]), float(modes.delta[m_old]))
+            - logpost_old - wrapped_normal_logpdf(nu_new, float(modes.mu[m_new]), float(modes.delta[m_new])))
 
 
 def diffusion_proposal(nu: float, delta_d: float, rng: np.random.Generator) -> float:
