@@ -45,8 +45,10 @@ def _write(path, frames, fps=FPS):
     return path
 
 
-def _crossing(tmp_path, n=90, lighting_at=None):
-    """Two walkers crossing in opposite directions, the nearer one in front; optional light change."""
+def _crossing(tmp_path, n=90, lighting_at=None, drift=0.0, noise=0.0):
+    """Two walkers crossing in opposite directions, the nearer one in front; optional light change,
+    optional slow drift of the exposure (a gain from 1 - drift to 1 + drift over the clip), optional
+    sensor noise (its sigma in levels)."""
     rng = np.random.default_rng(0)
     scene = _scene(rng)
     frames = []
@@ -57,6 +59,10 @@ def _crossing(tmp_path, n=90, lighting_at=None):
         t = i / n
         _walker(f, 40 + t * 400, 250, 110, i * 0.6, (40, 40, 200))  # red, left to right, behind
         _walker(f, 440 - t * 400, 262, 118, i * 0.6 + 1, (200, 80, 30))  # blue, right to left, in front
+        if drift:
+            f = cv2.convertScaleAbs(f, alpha=1 - drift + 2 * drift * t)
+        if noise:
+            f = np.clip(f + rng.normal(0, noise, f.shape), 0, 255).astype(np.uint8)
         frames.append(f)
     return _write(tmp_path / "crossing.avi", frames)
 
@@ -165,6 +171,28 @@ def test_lighting_change_is_flagged_and_no_person(tmp_path):
     for p in people.people:
         lit = [f for f, fl in zip(p.frames, p.flags) if any("lighting" in x for x in fl)]
         assert 30 in lit
+
+
+def test_a_slow_drift_of_the_exposure_is_no_lighting_change(tmp_path):
+    """A camera's exposure drifting over a clip (here -10 % to +10 %, a frame-to-frame change of
+    0.2 %) puts the first frames' light 10 % off the background's (a median over the clip): no
+    frame is a lighting change, and both walkers, in view from the first frame, are followed from
+    it, not re-learnt into the background."""
+    people = find_people(_crossing(tmp_path, drift=0.1), progress=False)
+    assert not people.lighting_frames
+    assert len(people.people) == 2
+    assert all(p.frames[0] <= 2 and p.usable[:10].all() for p in people.people)
+
+
+def test_a_noisy_camera_is_learnt_from_its_own_frames(tmp_path):
+    """Sensor noise (12 levels, before the codec smooths some) is more than a background seeded by
+    one image allows (MOG2's least variance): the first frame would be foreground everywhere, "a
+    lighting change", and the walkers in it re-learnt into the background. Seeded by the frames
+    themselves, neither."""
+    people = find_people(_crossing(tmp_path, noise=12.0), progress=False)
+    assert not people.lighting_frames
+    assert len(people.people) == 2
+    assert all(p.frames[0] <= 2 and p.usable[:10].all() for p in people.people)
 
 
 def test_panning_camera_is_refused_in_one_line_and_masks_still_work(tmp_path, capsys):

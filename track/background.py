@@ -6,10 +6,13 @@ second apart are registered by phase correlation, and a camera that moves
 else is done, since background subtraction then returns the scene itself.
 The per-pixel median of frames spread over the video seeds OpenCV's MOG2
 model (a walker passes, so each pixel shows the background most of the
-time). Each frame is then labelled at the working size: MOG2's shadow label
-(darker, same chromaticity) is background, and a sudden global change of
-brightness or a foreground covering much of the image is a lighting change:
-the frame is flagged, not passed on, and the model re-learns quickly.
+time), and those frames themselves then teach it the video's noise and the
+modes of what sways (leaves). Each frame is brought to the seed's light
+(a gain and offset per channel, so a slow drift of the exposure is no
+foreground) and labelled at the working size: MOG2's shadow label (darker,
+same chromaticity) is background, and a sudden change of brightness from one
+frame to the next or a foreground covering much of the image is a lighting
+change: the frame is flagged, not passed on, and the model re-learns quickly.
 """
 
 from __future__ import annotations
@@ -141,6 +144,7 @@ class Prepass:
     size: tuple[int, int]  # full (width, height)
     scale: float
     background: np.ndarray  # working-size BGR median
+    samples: list[np.ndarray]  # the working-size frames it is the median of
 
 
 def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSettings(),
@@ -169,8 +173,9 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     light = np.log(np.array([g.mean() + 1.0 for g in grays]))
     jumps = np.flatnonzero(np.abs(np.diff(light)) > settings.lighting_jump)
     first = [im for im, i in zip(sample, at) if not len(jumps) or i <= jumps[0]]
-    background = np.median(np.stack(first if len(first) >= 3 else sample), axis=0).astype(np.uint8)
-    return Prepass(max(n, announced), float(rate), size, scale, background)
+    seeds = first if len(first) >= 3 else sample
+    background = np.median(np.stack(seeds), axis=0).astype(np.uint8)
+    return Prepass(max(n, announced), float(rate), size, scale, background, seeds)
 
 
 def channel_quartiles(image: np.ndarray, step: int = 4) -> np.ndarray:
@@ -179,24 +184,31 @@ def channel_quartiles(image: np.ndarray, step: int = 4) -> np.ndarray:
     return np.percentile(per_channel.reshape(-1, per_channel.shape[2]), (25, 50, 75), axis=0)
 
 
-def relit(reference: np.ndarray, frame: np.ndarray, quartiles: np.ndarray | None = None) -> np.ndarray:
-    """``reference`` under ``frame``'s light: per channel ``gain * reference + offset`` matching
-    the two images' quartiles (:func:`channel_quartiles`; the reference's given or computed), so a
-    global change of light, a cloud or the camera's exposure, is no difference, while the few
-    pixels of people do not move it."""
-    ref = reference.reshape(reference.shape[0], reference.shape[1], -1)
-    r = channel_quartiles(reference) if quartiles is None else quartiles
-    f = channel_quartiles(frame.astype(np.float32))
-    gain = np.where(r[2] - r[0] > 1.0, (f[2] - f[0]) / np.maximum(r[2] - r[0], 1.0), 1.0)
-    out = gain * ref + (f[1] - gain * r[1])
-    return out.reshape(reference.shape).astype(np.float32)
+def relit(image: np.ndarray, quartiles: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``image`` under another light: per channel ``gain * image + offset`` that takes its
+    quartiles (:func:`channel_quartiles`) to the ``target`` quartiles, so that a global change of
+    light, a cloud or the camera's exposure, is no difference, while the few pixels of people do
+    not move it. Float32."""
+    spread = quartiles[2] - quartiles[0]
+    gain = np.where(spread > 1.0, (target[2] - target[0]) / np.maximum(spread, 1.0), 1.0)
+    matrix = np.column_stack([np.diag(gain), target[1] - gain * quartiles[1]])
+    out = cv2.transform(image.reshape(image.shape[0], image.shape[1], -1).astype(np.float32), matrix)
+    return out.reshape(image.shape)
 
 
 class BackgroundModel:
-    """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag."""
+    """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag.
+
+    ``samples`` (the frames the seed is the median of) then teach MOG2 the video's own noise and
+    the modes of what sways, instead of the seed's single colour with the least variance, under
+    which the first frames' noise alone is foreground everywhere. Every frame is brought to the
+    seed's light first (:func:`relit`), and a lighting change is a sudden one, frame to frame: a
+    slow drift of the exposure over a clip is neither foreground nor a change that re-learns the
+    people in view into the background.
+    """
 
     def __init__(self, background: np.ndarray, fps: float,
-                 settings: BackgroundSettings = BackgroundSettings()):
+                 settings: BackgroundSettings = BackgroundSettings(), samples: list[np.ndarray] = ()):
         self.settings = settings
         history = max(50, round(settings.history_s * fps))
         self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
@@ -206,8 +218,15 @@ class BackgroundModel:
         self.subtractor_.setShadowThreshold(settings.shadow_threshold)
         for _ in range(30):
             self.subtractor_.apply(background, learningRate=-1)
-        self.brightness_ = float(background[::4, ::4].mean()) + 1.0
+        for image in samples:
+            self.subtractor_.apply(self._level(image), learningRate=-1)
+        self.brightness_: float | None = None  # of the frames so far, smoothed (None before the first)
         self.relearn_left_ = 0
+
+    def _level(self, frame: np.ndarray) -> np.ndarray:
+        """``frame`` under the seed's light, as MOG2 sees it."""
+        level = relit(frame, channel_quartiles(frame), self.reference_quartiles_)
+        return np.clip(level, 0, 255).astype(np.uint8)
 
     def weak(self, frame: np.ndarray) -> np.ndarray:
         """Weak foreground of a working-size frame, to grow people from their foreground by
@@ -222,7 +241,8 @@ class BackgroundModel:
         compression around a sharp edge).
         """
         s = self.settings
-        diff = cv2.absdiff(frame.astype(np.float32), relit(self.reference_, frame, self.reference_quartiles_))
+        lit = relit(self.reference_, self.reference_quartiles_, channel_quartiles(frame))
+        diff = cv2.absdiff(frame.astype(np.float32), lit)
         diff = diff.max(axis=2) if diff.ndim == 3 else diff
         noise = 1.4826 * float(np.median(diff[::4, ::4]))
         weak = (diff > max(s.weak_floor, s.weak_sigmas * noise)).astype(np.uint8)
@@ -232,10 +252,11 @@ class BackgroundModel:
         """Foreground (shadows removed) of a working-size frame, and whether the light changed."""
         s = self.settings
         brightness = float(frame[::4, ::4].mean()) + 1.0
-        jump = abs(np.log(brightness / self.brightness_)) > s.lighting_jump
-        self.brightness_ = 0.7 * self.brightness_ + 0.3 * brightness
+        first = self.brightness_ is None
+        jump = not first and abs(np.log(brightness / self.brightness_)) > s.lighting_jump
+        self.brightness_ = brightness if first else 0.7 * self.brightness_ + 0.3 * brightness
         rate = s.relearn_rate if (self.relearn_left_ > 0 or jump) else -1
-        labels = self.subtractor_.apply(frame, learningRate=rate)
+        labels = self.subtractor_.apply(self._level(frame), learningRate=rate)
         foreground = labels == 255
         lit = jump or foreground.mean() > s.lighting_foreground
         if lit:
