@@ -223,12 +223,13 @@ class BackgroundModel:
         self.brightness_: float | None = None  # of the frames so far, smoothed (None before the first)
         self.relearn_left_ = 0
 
-    def _level(self, frame: np.ndarray) -> np.ndarray:
-        """``frame`` under the seed's light, as MOG2 sees it."""
-        level = relit(frame, channel_quartiles(frame), self.reference_quartiles_)
+    def _level(self, frame: np.ndarray, quartiles: np.ndarray | None = None) -> np.ndarray:
+        """``frame`` (of ``quartiles``, computed if not given) under the seed's light, as MOG2 sees it."""
+        q = channel_quartiles(frame) if quartiles is None else quartiles
+        level = relit(frame, q, self.reference_quartiles_)
         return np.clip(level, 0, 255).astype(np.uint8)
 
-    def weak(self, frame: np.ndarray) -> np.ndarray:
+    def weak(self, frame: np.ndarray, quartiles: np.ndarray | None = None) -> np.ndarray:
         """Weak foreground of a working-size frame, to grow people from their foreground by
         (:func:`track.people.candidates`): shadows and clothing the colour of the scene pass.
 
@@ -241,22 +242,25 @@ class BackgroundModel:
         compression around a sharp edge).
         """
         s = self.settings
-        lit = relit(self.reference_, self.reference_quartiles_, channel_quartiles(frame))
+        q = channel_quartiles(frame) if quartiles is None else quartiles
+        lit = relit(self.reference_, self.reference_quartiles_, q)
         diff = cv2.absdiff(frame.astype(np.float32), lit)
         diff = diff.max(axis=2) if diff.ndim == 3 else diff
         noise = 1.4826 * float(np.median(diff[::4, ::4]))
         weak = (diff > max(s.weak_floor, s.weak_sigmas * noise)).astype(np.uint8)
         return cv2.morphologyEx(weak, cv2.MORPH_OPEN, _K3).astype(bool)
 
-    def apply(self, frame: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Foreground (shadows removed) of a working-size frame, and whether the light changed."""
+    def apply(self, frame: np.ndarray, quartiles: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+        """Foreground (shadows removed) of a working-size frame, and whether the light changed.
+        ``quartiles``: the frame's :func:`channel_quartiles`, computed if not given (a caller that
+        also asks for :meth:`weak` computes them once for both)."""
         s = self.settings
         brightness = float(frame[::4, ::4].mean()) + 1.0
         first = self.brightness_ is None
         jump = not first and abs(np.log(brightness / self.brightness_)) > s.lighting_jump
         self.brightness_ = brightness if first else 0.7 * self.brightness_ + 0.3 * brightness
         rate = s.relearn_rate if (self.relearn_left_ > 0 or jump) else -1
-        labels = self.subtractor_.apply(self._level(frame), learningRate=rate)
+        labels = self.subtractor_.apply(self._level(frame, quartiles), learningRate=rate)
         foreground = labels == 255
         lit = jump or foreground.mean() > s.lighting_foreground
         if lit:

@@ -36,7 +36,14 @@ from dualgait.track.association import (
     Track,
     colour_histogram,
 )
-from dualgait.track.background import BackgroundModel, BackgroundSettings, prepass, shrink, video_frames
+from dualgait.track.background import (
+    BackgroundModel,
+    BackgroundSettings,
+    channel_quartiles,
+    prepass,
+    shrink,
+    video_frames,
+)
 from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
 
 HIST_SIZE = int(np.prod(HIST_BINS))
@@ -446,8 +453,9 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     for n, frame in enumerate(tqdm(video_frames(path), total=pre.n_frames, disable=not progress,
                                    desc="people", unit="frame")):
         small = shrink(frame, work) if scale < 1 else frame
-        foreground, lit = bg.apply(small)
-        found = [] if lit else candidates(foreground, s, bg.weak(small))
+        quartiles = channel_quartiles(small)  # the frame's light, for both of its models
+        foreground, lit = bg.apply(small, quartiles)
+        found = [] if lit else candidates(foreground, s, bg.weak(small, quartiles))
         boxes = np.array([b for b, _ in found]).reshape(-1, 4)
         hists = np.array([colour_histogram(small[int(b[1]):int(b[1] + b[3]), int(b[0]):int(b[0] + b[2])], c)
                           for b, c in found]).reshape(len(found), HIST_SIZE)
