@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator, Sequence
 
 from dualgait.render.errors import DualgaitInputError, DualgaitWriteError
+from dualgait.track.settings import DEFAULT_RESTARTS
 
 SUMMARY_FIELDS = ("input", "status", "folder", "frames", "used", "seconds", "node", "error")
 
@@ -35,10 +36,22 @@ class TrackSettings:
     init: tuple[float, float] | None = None  # phase and view, degrees
     focal: float | None = None  # pixels, of the fitted camera without a calibration (default: assumed)
     static_camera: bool = False  # a folder's masks come from a camera that does not move
+    restarts: int = DEFAULT_RESTARTS  # independent runs of each pass, the most evident kept
+
+    def tracker(self, model, progress: bool = False):
+        """The :class:`GaitTracker` these settings describe."""
+        import numpy as np
+        from dualgait.track.tracker import GaitTracker
+
+        init = dict(init_phase=np.radians(self.init[0]), init_view_deg=self.init[1]) if self.init else {}
+        return GaitTracker(model, algorithm=self.algorithm, n_particles=self.particles, n_init=self.restarts,
+                           random_state=self.seed, progress=progress, **init)
 
     def check(self) -> None:
         if self.particles < 10:
             raise DualgaitInputError(None, "--particles must be >= 10")
+        if self.restarts < 1:
+            raise DualgaitInputError(None, "--restarts must be >= 1")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise DualgaitInputError(None, "--fps must be a positive number")
         if self.init is not None and not all(math.isfinite(v) for v in self.init):
@@ -58,11 +71,9 @@ class TrackJob:
 
 def track_input(job: TrackJob) -> dict:
     """Track one input and write its result folder; return its summary row."""
-    import numpy as np
     from dualgait.model.dual import load_model
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import load_observation
-    from dualgait.track.tracker import GaitTracker
 
     s = job.settings
     out = Path(job.out)
@@ -74,10 +85,7 @@ def track_input(job: TrackJob) -> dict:
         raise DualgaitInputError(job.input, "pre-cropped silhouettes keep no image position: "
                                  "--camera cannot apply to them")
     camera = load_camera(camera_path, len(obs.masks)) if camera_path else None
-    model = load_model(job.model)
-    init = dict(init_phase=np.radians(s.init[0]), init_view_deg=s.init[1]) if s.init else {}
-    tracker = GaitTracker(model, algorithm=s.algorithm, n_particles=s.particles, random_state=s.seed,
-                          progress=job.progress, **init)
+    tracker = s.tracker(load_model(job.model), job.progress)
     t0 = time.perf_counter()
     result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0

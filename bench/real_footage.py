@@ -1,7 +1,7 @@
 """Benchmark: real silhouettes (CASIA-B) and realistic composites with truth (issue 12's numbers).
 
     python bench/real_footage.py [--quick] [--data DIR] [--cache DIR] [--subjects 001,011,012,013,014,015]
-                                 [--algorithm alg3] [--particles 200] [--seed 0]
+                                 [--algorithm alg3] [--particles 200] [--restarts 1] [--seed 0]
                                  [--out bench/results/real_footage.md] [--sheets DIR]
 
 CASIA-B (``DATA/real/casiab``, OpenGait ``.pkl``): every sequence of the
@@ -80,6 +80,7 @@ class BenchSettings:
     n_poses: int = 24
     algorithm: str = "alg3"
     particles: int = 200
+    restarts: int = 1
     max_frames: int | None = None
     seed: int = 0
 
@@ -264,7 +265,7 @@ def model_silhouettes(app: AppearanceModel, result, frames: np.ndarray,
 # -- CASIA-B ----------------------------------------------------------------------------------------
 def track_observation(model: DualGaitModel, obs: Observation, settings: BenchSettings):
     tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
-                          random_state=settings.seed)
+                          n_init=settings.restarts, random_state=settings.seed)
     return tracker.track(obs)
 
 
@@ -298,7 +299,8 @@ def _casiab_one(task: tuple[OpenGaitSequence, str, bool, BenchSettings]) -> tupl
            "cadence_legs": cadence_from_legs(obs.masks, obs.fps), "seconds": secs,
            "command": f"dualgait track {Path(model_path).name} {s.subject}/{s.kind}/{s.view} "
            f"--algorithm {settings.algorithm} --particles {settings.particles} "
-           f"--seed {settings.seed}" + (f" (first {settings.max_frames} frames)"
+           + (f"--restarts {settings.restarts} " if settings.restarts > 1 else "")
+           + f"--seed {settings.seed}" + (f" (first {settings.max_frames} frames)"
                                         if settings.max_frames else "")}
     used = np.flatnonzero(result.valid)
     pick = used[np.linspace(0, len(used) - 1, 6).round().astype(int)] if len(used) else used
@@ -529,7 +531,7 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     roi_frame, roi = subject_roi(people_box, visible, cut)
     for label in ("video", "clean", "clean_cal"):
         tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
-                              random_state=settings.seed)
+                              n_init=settings.restarts, random_state=settings.seed)
         try:
             if label == "video":
                 people = find_people(seq / "video.mp4", progress=False)
@@ -740,6 +742,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--subjects", default=None, help="CASIA-B subjects (default 001,011,...,015)")
     ap.add_argument("--algorithm", default=None)
     ap.add_argument("--particles", type=int, default=None)
+    ap.add_argument("--restarts", type=int, default=1, help="runs per track, the most evident kept")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "real_footage.md"))
     ap.add_argument("--sheets", default=None, help="contact sheets folder (default CACHE/sheets)")
@@ -750,7 +753,7 @@ def main(argv: list[str] | None = None) -> int:
     sheets = Path(args.sheets) if args.sheets else cache / "sheets"
     settings = QUICK if args.quick else BenchSettings()
     settings = replace(settings, seed=args.seed, algorithm=args.algorithm or settings.algorithm,
-                       particles=args.particles or settings.particles)
+                       particles=args.particles or settings.particles, restarts=args.restarts)
     t0, cpu0 = time.perf_counter(), _cpu_seconds()
     cached = len(list(cache.glob("models/*.npz"))) + len(list(cache.glob("composites/*/truth.npz")))
     root = data / "real" / "casiab"
@@ -773,6 +776,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({', '.join(w.stem for w in walks)}) x {len(chars)} shipped characters x "
                   f"{settings.views} views x {settings.n_poses} poses, horizontal camera (elevation 0) "
                   f"as CASIA-B's; tracked with {settings.algorithm}, {settings.particles} particles, "
+                  f"{settings.restarts} run(s) per track, "
                   f"seed {settings.seed}, uncalibrated.")
     rows = run_casiab(seqs, model_path, conv["left"], settings, sheets, args.workers)
     comp = run_composites(data, cache, settings, sheets, args.quick, args.workers) \
@@ -781,7 +785,8 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()[1] if hasattr(os, "getloadavg") else float("nan")
     groups = {"subject 001": ["001"], "subjects 011-015": ["011", "012", "013", "014", "015"]}
     cmd = "python bench/real_footage.py" + (" --quick" if args.quick else "") + \
-        (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}"
+        (f" --subjects {args.subjects}" if args.subjects else "") + f" --seed {args.seed}" + \
+        (f" --restarts {args.restarts}" if args.restarts > 1 else "")
     head = ["# Real footage benchmark (issue 12)", "",
             f"`{cmd}` — {secs / 60:.1f} min wall, {cpu / 60:.1f} min CPU (with its workers), on "
             f"{os.cpu_count()} cores at load average {load:.1f} ("

@@ -2,6 +2,7 @@
 
     python bench/track_seeds.py [--data DIR] [--cache DIR] [--subjects 02,05,06,07,08]
                                 [--walks N] [--seeds 5] [--algorithm alg3] [--particles 300]
+                                [--restarts 1]
                                 [--workers 2] [--out bench/results/track_seeds.md]
 
 For each CMU subject of the shared level walks, a model is trained on the
@@ -62,12 +63,13 @@ class Targets:
 
 
 def _track_one(task: tuple) -> dict:
-    model_path, seq, calibrated, seed, algorithm, particles = task
+    model_path, seq, calibrated, seed, algorithm, particles, restarts = task
     model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
     static = CAMERAS[seq.name.rsplit("-", 1)[1]].orbit_deg_s == 0  # as its record says (old caches: none)
     obs = from_folder(seq / "frames", FPS, static_camera=static)
     camera = load_camera(seq / "truth.npz", len(obs.masks)) if calibrated else None
-    tracker = GaitTracker(model, algorithm=algorithm, n_particles=particles, random_state=seed)
+    tracker = GaitTracker(model, algorithm=algorithm, n_particles=particles, n_init=restarts,
+                          random_state=seed)
     t0 = time.perf_counter()
     result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
@@ -138,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--algorithm", default="alg3")
     ap.add_argument("--particles", type=int, default=300)
+    ap.add_argument("--restarts", type=int, default=1, help="runs per track, the most evident kept")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "track_seeds.md"))
     args = ap.parse_args(argv)
@@ -145,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     todo = cases(Path(args.data), Path(args.cache), args.subjects.split(","), args.walks)
-    tasks = [(str(c["model"]), c["seq"], cal, seed, args.algorithm, args.particles)
+    tasks = [(str(c["model"]), c["seq"], cal, seed, args.algorithm, args.particles, args.restarts)
              for c in todo for cal in (True, False) for seed in range(args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(tqdm(pool.map(_track_one, tasks), total=len(tasks), desc="tracks", unit="track"))
@@ -159,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                          "fps": [g["fps"] for g in got]})
     cmd = (f"python bench/track_seeds.py --subjects {args.subjects}"
            + (f" --walks {args.walks}" if args.walks else "") + f" --seeds {args.seeds} "
-           f"--algorithm {args.algorithm} --particles {args.particles}")
+           f"--algorithm {args.algorithm} --particles {args.particles}"
+           + (f" --restarts {args.restarts}" if args.restarts > 1 else ""))
     head = ["# The tracker from every seed, leave one subject out (issue 16)", "",
             f"`{cmd}` — {(time.perf_counter() - t0) / 60:.1f} min on {os.cpu_count()} cores "
             f"({args.workers} tracking processes; frames/s per process, under their shared load).", ""]

@@ -233,6 +233,23 @@ def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracki
         np.testing.assert_array_equal([e.phase for e in estimates], offline.phase)
 
 
+def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
+    """``n_init`` runs live: each frame's estimate is the run with the most evidence so far, and
+    the finished result the one :meth:`track` keeps."""
+    from dualgait.track.observe import from_folder
+
+    model, _ = tracking_model
+    masks = from_folder(tracking_sequence / "frames", 30).masks[:30]
+    offline = GaitTracker(model, n_particles=60, n_init=2, random_state=7).track(masks, fps=30)
+    live = GaitTracker(model, n_particles=60, n_init=2, random_state=7).start(fps=30)
+    estimates = [live.step(m) for m in masks]
+    online = live.finish()
+    assert online.meta["restarts"] == offline.meta["restarts"]
+    for name in ("phase", "view_deg", "shape_weights", "gait_angle", "joints"):
+        np.testing.assert_array_equal(getattr(online, name), getattr(offline, name), err_msg=name)
+    assert all(e is not None for e in estimates)
+
+
 def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequence):
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder
@@ -253,6 +270,7 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
     "params, match",
     [
         ({"n_particles": 2}, "n_particles"),
+        ({"n_init": 0}, "n_init"),
         ({"algorithm": "alg9"}, "algorithm"),
         ({"random_state": -1}, "random_state"),
         ({"init_phase": 1.0}, "init_phase"),
@@ -372,3 +390,21 @@ def test_within_a_window_on_the_circle():
         expected = np.abs(angle_diff(a[:, None], a[None, ::3])) <= min(window, np.pi)
         near_edge = np.abs(np.abs(angle_diff(a[:, None], a[None, ::3])) - window) < 1e-9
         np.testing.assert_array_equal(within(a, 3, window)[~near_edge], expected[~near_edge])
+
+
+def test_a_pass_s_log_evidence_prefers_the_walk_it_explains(sharp):
+    """One group (a rough guess given, so no hypotheses kept apart): the pass's log evidence
+    accumulates all the same, for ``GaitTracker(n_init=...)`` to compare runs by. Started at the
+    true pose it is far above a pass started with the legs swapped, which stays swapped."""
+    walk, evidence = _walk(sharp, 60.0, 30), {}
+    for name, phase in (("true", TRUE_PHASE), ("swapped", TRUE_PHASE + np.pi)):
+        ctx = dataclasses.replace(_ctx(sharp, seed=4), init_phase=phase)
+        fpass = FilterPass(ctx, RandomWalkGait(DynamicsNoise(), ctx.settings))
+        for obs in walk:
+            fpass.step(obs)
+        trace = fpass.finish()
+        assert fpass.state.group is None and trace.hypotheses is None
+        evidence[name] = trace.log_evidence
+        off = abs(angle_diff(trace.phase[-1], TRUE_PHASE + 29 * TAU / 30))
+        assert off < 0.5 if name == "true" else off > np.pi - 0.5
+    assert np.isfinite(evidence["true"]) and evidence["true"] > evidence["swapped"] + 100  # -158 vs -2594

@@ -184,6 +184,27 @@ def test_alg4_uses_the_modes_alg3_learned(tracking_model, observed):
     assert (t3.modes_.delta[~used] == GaitModes.uniform(4).delta[~used]).all()
 
 
+@pytest.mark.parametrize("calibrated", [False, True])
+def test_restarts_keep_the_run_with_the_most_evidence(calibrated, tracking_model, observed):
+    """``n_init=3``: three runs from generators drawn from the seed, each what one run from its
+    generator gives (with a camera, its hip filter's crops too), and the result is the one whose
+    log evidence is the highest."""
+    from dualgait.track.tracker import restart_generators
+
+    model, _ = tracking_model
+    short, camera = from_arrays(observed[0].masks[:40], 30), _first(observed[1], 40) if calibrated else None
+    result = GaitTracker(model, n_particles=60, n_init=3, random_state=5).track(short, camera=camera)
+    runs = [GaitTracker(model, n_particles=60, random_state=g).track(short, camera=camera)
+            for g in restart_generators(np.random.default_rng(5), 3)]
+    evidence = [r.meta["log_evidence"] for r in runs]
+    assert result.meta["restarts"] == {"log_evidence": evidence, "kept": int(np.argmax(evidence))}
+    assert len(set(evidence)) == 3 and runs[0].meta["restarts"] is None
+    kept = runs[int(np.argmax(evidence))]
+    for name in ("phase", "view_deg", "shape_weights", "gait_angle", "joints", "hip3d"):
+        np.testing.assert_array_equal(getattr(result, name), getattr(kept, name), err_msg=name)
+    assert result.meta["log_evidence"] == max(evidence) and result.calibrated == calibrated
+
+
 def test_no_usable_frame_is_an_input_error(tracking_model):
     model, _ = tracking_model
     blank = from_arrays(np.zeros((6, 120, 80), bool), 30, source="blank.mp4")
@@ -242,7 +263,8 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     _, model_path = tracking_model
     out = tmp_path / "result"
     assert main(["track", str(model_path), str(tracking_sequence / "frames"), "--out", str(out),
-                 "--camera", str(tracking_sequence / "truth.npz"), "--particles", "150", "--quiet"]) == 0
+                 "--camera", str(tracking_sequence / "truth.npz"), "--particles", "150", "--restarts", "2",
+                 "--quiet"]) == 0
     assert "frames/s" in capsys.readouterr().out
     for name in ("result.npz", "estimated.bvh", "latents.csv", "plots/latents.png", "plots/sjd.png",
                  "silhouettes/00000.png"):
@@ -251,6 +273,8 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     bvh = read_bvh(out / "estimated.bvh")
     assert bvh.n_frames == result.n_frames and bvh.fps == pytest.approx(30.0)
     assert result.calibrated and np.isfinite(result.hip3d).all()
+    restarts = result.meta["restarts"]
+    assert len(restarts["log_evidence"]) == 2 and max(restarts["log_evidence"]) == result.meta["log_evidence"]
     assert main(["evaluate", str(out), "--truth", str(tracking_sequence / "truth.npz"), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     for key in ("err1_mm", "err2_mm", "mpjpe_mm", "pa_mpjpe_mm", "view_error_deg", "gait_error_deg",
@@ -266,6 +290,7 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     (["track", "MISSING.npz", "FRAMES", "--out", "OUT"], "MISSING.npz"),
     (["track", "MODEL", "nowhere.txt", "--out", "OUT"], "nowhere.txt"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--particles", "2"], "--particles"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--restarts", "0"], "--restarts"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--fps", "-5"], "--fps"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--init", "nan", "90"], "--init"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--camera", "BADCAM"], "badcam.npz"),

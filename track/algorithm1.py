@@ -132,6 +132,8 @@ class PassTrace:
     accepted: list[np.ndarray] = field(default_factory=list)  # per frame, Fig. 10(c)
     hypotheses: np.ndarray | None = None  # (F, len(HYPOTHESES)) posterior of each pose hypothesis
     decided: int | None = None  # the frame at which the evidence left one hypothesis
+    log_evidence: float = float("nan")  # of the walk under the hypothesis the result reads
+    restarts: list[float] | None = None  # with several runs of the pass: each one's log_evidence
 
 
 # -- the likelihood tables -------------------------------------------------------------------------
@@ -200,6 +202,8 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | N
     state = FilterState(phase, speed, view, logits, phase.copy(), view.copy(), logits.copy())
     if k >= 2:
         split_hypotheses(state, k)
+    else:  # one group: its evidence is the whole pass's
+        state.evidence[1:] = -np.inf
     return state, nu0, gait_particles
 
 
@@ -243,17 +247,24 @@ def split_hypotheses(state: FilterState, k: int) -> None:
     state.evidence[k:] = -np.inf
 
 
+def log_mean_weight(logw: np.ndarray) -> float:
+    """The log of the mean importance weight: one step of the particle filter's marginal likelihood."""
+    top = logw.max()
+    return float(top + np.log(np.mean(np.exp(logw - top))))
+
+
 def resample(state: FilterState, logw: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Systematic resampling by log weights; with pose hypotheses, within each group, whose log
-    evidence grows by the log mean of its weights (the particle filter's marginal likelihood)."""
+    """Systematic resampling by log weights; with pose hypotheses, within each group. Each group's
+    log evidence grows by the log mean of its weights (the particle filter's marginal likelihood);
+    one group (none kept apart, or one left) is the one finite entry of ``state.evidence``."""
     if state.group is None:
+        state.evidence[np.isfinite(state.evidence)] += log_mean_weight(logw)
         return systematic_resample(normalized(logw), rng)
     idx = np.empty(len(logw), dtype=np.int64)
     for g in np.flatnonzero(np.isfinite(state.evidence)):
         members = np.flatnonzero(state.group == g)
         w = logw[members]
-        top = w.max()
-        state.evidence[g] += top + np.log(np.mean(np.exp(w - top)))
+        state.evidence[g] += log_mean_weight(w)
         idx[members] = members[systematic_resample(normalized(w), rng)]
     return idx
 
@@ -560,6 +571,7 @@ class FilterPass:
             step = None if pending else e.gait_step
             trace.proposed.append(step.proposed if step is not None else np.empty(0))
             trace.accepted.append(step.accepted if step is not None else np.empty(0))
+        trace.log_evidence = float(self.state.evidence.max())
         if self.ctx.settings.reread_hypothesis and np.isfinite(self.state.evidence).any():
             reread_decided_hypothesis(trace, self.estimates, leading_group(self.state))
         if self.first > 0:

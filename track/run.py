@@ -24,7 +24,7 @@ def track(model: "DualGaitModel | str | os.PathLike", source, algorithm: str = "
     ``truth.npz``); without one the crop is each silhouette's box, and a camera with the focal
     length ``focal`` (pixels; default assumed) is fitted to put the estimate on the person in
     the footage (:mod:`track.placement`). ``params`` go to
-    :class:`track.tracker.GaitTracker` (``n_particles``, ``settings``, ``init_phase``, ...).
+    :class:`track.tracker.GaitTracker` (``n_particles``, ``n_init``, ``settings``, ``init_phase``, ...).
     """
     from dualgait.model.dual import DualGaitModel, load_model
     from dualgait.track.globalmotion import CameraTrack, load_camera

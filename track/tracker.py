@@ -9,11 +9,14 @@ Table II differ in how the gait is estimated (:mod:`track.gait`):
 - ``alg2``: alg1 again, offline, with the gait fixed at alg1's estimate;
 - ``alg3``: SJD-MCMC with modes learned online;
 - ``alg4``: SJD-MCMC again, offline, with the modes alg3 learned.
+
+The tracker may run ``n_init`` times from independent generators, the run whose particles explain
+the silhouettes best (the most log evidence) kept: an extension (``GaitTracker(n_init=...)``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from dualgait.model.dual import DualGaitModel, canonical_indices
@@ -30,7 +33,13 @@ from dualgait.track.imagemotion import MotionViewSettings
 from dualgait.track.observe import Observation, from_arrays
 from dualgait.track.placement import image_measures
 from dualgait.track.result import TrackResult
-from dualgait.track.settings import DEFAULT_FPS, DEFAULT_PARTICLES, HipFilterSettings, TrackerSettings
+from dualgait.track.settings import (
+    DEFAULT_FPS,
+    DEFAULT_PARTICLES,
+    DEFAULT_RESTARTS,
+    HipFilterSettings,
+    TrackerSettings,
+)
 from dualgait.track.sjd import GaitModes, SJDSettings
 from scipy.ndimage import uniform_filter1d
 
@@ -79,6 +88,14 @@ def _view_prior_meta(frames: PreparedFrames) -> dict | None:
     return {"kind": kind, "frames": int(np.isfinite(frames.view_prior).sum())}
 
 
+def restart_generators(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
+    """The generators of ``n`` independent passes: ``rng`` itself for one (a single pass draws
+    what it always drew), else ``n`` seeded from ``rng``'s stream."""
+    if n == 1:
+        return [rng]
+    return [np.random.default_rng(int(s)) for s in rng.integers(0, 2**63, size=n)]
+
+
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A Generator from an int seed, a Generator (used as it is) or None (fresh entropy)."""
     if isinstance(seed, np.random.Generator):
@@ -113,6 +130,14 @@ class GaitTracker:
     init_phase, init_view_deg : float, optional
         A rough initial pose (rad) and view (deg); without them the first usable frame is
         searched over pose, view and the training gaits.
+    n_init : int
+        Independent runs of the tracker (its passes and, with a camera, the hip filter's crops),
+        each from its own generator drawn from ``random_state``; the one whose last pass has the
+        most evidence (the log marginal likelihood of its pose-view particles,
+        ``PassTrace.log_evidence``) is kept (an extension, as scikit-learn's ``n_init``): a run
+        that settled on a wrong gait mode, the legs swapped or poor crops explains the
+        silhouettes worse over the walk. Costs ``n_init`` times the time. Live, the runs share
+        the causal hip filter.
     random_state : int, Generator or None
         The seed (or generator) every draw comes from; the same seed gives the same track.
     progress : bool
@@ -137,6 +162,7 @@ class GaitTracker:
                  hip_filter: HipFilterSettings = HipFilterSettings(),
                  motion_view: MotionViewSettings | None = MotionViewSettings(),
                  init_phase: float | None = None, init_view_deg: float | None = None,
+                 n_init: int = DEFAULT_RESTARTS,
                  random_state: int | np.random.Generator | None = None, progress: bool = False):
         self.model = model
         self.algorithm = algorithm
@@ -148,6 +174,7 @@ class GaitTracker:
         self.motion_view = motion_view
         self.init_phase = init_phase
         self.init_view_deg = init_view_deg
+        self.n_init = n_init
         self.random_state = random_state
         self.progress = progress
 
@@ -163,6 +190,8 @@ class GaitTracker:
                              f"not {self.algorithm!r}")
         if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < MIN_PARTICLES:
             raise ValueError(f"n_particles must be an integer >= {MIN_PARTICLES}, not {self.n_particles!r}")
+        if not isinstance(self.n_init, (int, np.integer)) or isinstance(self.n_init, bool) or self.n_init < 1:
+            raise ValueError(f"n_init must be an integer >= 1, not {self.n_init!r}")
         for name, kind in (("settings", TrackerSettings), ("noise", DynamicsNoise), ("sjd", SJDSettings),
                            ("hip_filter", HipFilterSettings)):
             if not isinstance(getattr(self, name), kind):
@@ -200,33 +229,53 @@ class GaitTracker:
         Flagged frames are bridged by prediction alone. With ``camera`` (per-frame or one
         calibration) the hip is localized in 3-D and the view prior follows the geometry.
         """
+        from tqdm import tqdm
+
         rng = self._validate()
         if not isinstance(observation, Observation):
             observation = from_arrays(observation, DEFAULT_FPS if fps is None else fps)
         app = AppearanceModel(self.model, self.settings.sigma)
-        frames = prepare_frames(app, observation, camera, rng, self.hip_filter, self.motion_view)
-        ctx = self._context(app, observation.fps, rng)
-        if self.algorithm in ("alg1", "alg2"):
-            trace = self._run(ctx, frames, self._gait("walk", app), "alg1")
-            if self.algorithm == "alg2":
-                fixed = circular_mean(trace.gait[frames.valid])
-                trace = self._run(ctx, frames, self._gait("fixed", app, fixed=fixed), "alg2")
-            self.modes_ = GaitModes.uniform(self.settings.n_modes)
-        else:
-            gait = self._gait("sjd", app, GaitModes.uniform(self.settings.n_modes), learn=True)
-            trace = self._run(ctx, frames, gait, "alg3")
-            self.modes_ = gait.modes
-            if self.algorithm == "alg4":
-                trace = self._run(ctx, frames, self._gait("sjd", app, gait.modes.learned()), "alg4")
+        runs = restart_generators(rng, self.n_init)
+        n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
+        first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view)
+        kept, evidence = None, []
+        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), unit="frame",
+                  disable=not self.progress) as bar:
+            for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
+                frames = first if i == 0 or camera is None else \
+                    prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view)
+                trace, modes = self._passes(self._context(app, observation.fps, r), frames, bar)
+                evidence.append(trace.log_evidence)
+                if kept is None or trace.log_evidence > kept[0].log_evidence:
+                    kept = trace, modes, frames
+        trace, self.modes_, frames = kept
+        if len(runs) > 1:
+            trace.restarts = evidence
         self.trace_ = trace
         return self._result(observation, trace, frames)
 
-    def _run(self, ctx: FilterContext, frames: PreparedFrames, gait: GaitStrategy, label: str) -> PassTrace:
-        from tqdm import tqdm
+    def _passes(self, ctx: FilterContext, frames: PreparedFrames, bar) -> tuple[PassTrace, GaitModes]:
+        """One run of the algorithm's passes: the last pass and the gait modes."""
+        app = ctx.app
+        if self.algorithm in ("alg1", "alg2"):
+            trace = self._run(ctx, frames, self._gait("walk", app), "alg1", bar)
+            if self.algorithm == "alg2":
+                fixed = circular_mean(trace.gait[frames.valid])
+                trace = self._run(ctx, frames, self._gait("fixed", app, fixed=fixed), "alg2", bar)
+            return trace, GaitModes.uniform(self.settings.n_modes)
+        gait = self._gait("sjd", app, GaitModes.uniform(self.settings.n_modes), learn=True)
+        trace = self._run(ctx, frames, gait, "alg3", bar)
+        if self.algorithm == "alg4":
+            trace = self._run(ctx, frames, self._gait("sjd", app, gait.modes.learned()), "alg4", bar)
+        return trace, gait.modes
 
+    @staticmethod
+    def _run(ctx: FilterContext, frames: PreparedFrames, gait: GaitStrategy, label: str, bar) -> PassTrace:
+        bar.set_description(f"track {label}")
         fpass = FilterPass(ctx, gait)
-        for t in tqdm(range(frames.n_frames), desc=f"track {label}", unit="frame", disable=not self.progress):
+        for t in range(frames.n_frames):
             fpass.step(frames.appearances[t], frames.view_prior_at(t))
+            bar.update()
         return fpass.finish()
 
     def _result(self, observation: Observation, trace: PassTrace, frames: PreparedFrames) -> TrackResult:
@@ -241,6 +290,7 @@ class GaitTracker:
         flags = {int(k): v for k, v in observation.flags.items()}
         flags.update({int(i): "no usable crop" for i in np.flatnonzero(~frames.valid) if int(i) not in flags})
         meta = {"algorithm": self.algorithm, "particles": int(self.n_particles), "sigma": self.settings.sigma,
+                "log_evidence": round(trace.log_evidence, 3), "restarts": _restarts_meta(trace),
                 "shape_names": list(model.shape_names), "gait_names": list(model.gait_names),
                 "flags": {str(k): v for k, v in sorted(flags.items())}, "input": observation.source,
                 "stature_m": hip_track.stature if hip_track is not None else None,
@@ -275,13 +325,18 @@ class GaitTracker:
         app = AppearanceModel(self.model, self.settings.sigma)
         ctx = self._context(app, fps, rng)
         kind = "walk" if self.algorithm == "alg1" else "sjd"
-        gait = self._gait(kind, app, GaitModes.uniform(self.settings.n_modes), learn=True)
-        self._live = _LiveState(FilterPass(ctx, gait), FramePreparer(app, camera, fps, rng, self.hip_filter),
-                                [], fps, source)
+        def make_pass(r: np.random.Generator) -> FilterPass:
+            return FilterPass(replace(ctx, rng=r),
+                              self._gait(kind, app, GaitModes.uniform(self.settings.n_modes), learn=True))
+
+        passes = [make_pass(r) for r in restart_generators(rng, self.n_init)]
+        preparer = FramePreparer(app, camera, fps, rng, self.hip_filter)
+        self._live = _LiveState(passes, preparer, [], fps, source)
         return self
 
     def step(self, mask: np.ndarray) -> FrameEstimate | None:
-        """Filter the next frame's silhouette (H, W); its estimate, or None before the first usable one."""
+        """Filter the next frame's silhouette (H, W); its estimate, or None before the first usable
+        one (with ``n_init`` runs: the estimate of the one with the most evidence so far)."""
         live = getattr(self, "_live", None)
         if live is None:
             raise ValueError("call start() before step()")
@@ -292,7 +347,10 @@ class GaitTracker:
             raise ValueError(f"frame {len(live.masks)} is {mask.shape}, earlier frames {live.masks[0].shape}")
         live.masks.append(mask)
         obs, view_prior = live.preparer.prepare(mask)
-        return live.fpass.step(obs, view_prior)
+        estimates = [fpass.step(obs, view_prior) for fpass in live.passes]
+        if estimates[0] is None:
+            return None
+        return estimates[int(np.argmax([fpass.state.evidence.max() for fpass in live.passes]))]
 
     def finish(self) -> TrackResult:
         """End live tracking: the whole result, as :meth:`track` returns it."""
@@ -300,20 +358,37 @@ class GaitTracker:
         if live is None or not live.masks:
             raise ValueError("nothing to finish: call start() and step() first")
         del self._live
-        if live.fpass.first is None:
+        if live.passes[0].first is None:
             raise DualgaitInputError(live.source, "no usable silhouette in any frame")
-        trace = live.fpass.finish()
-        self.modes_ = live.fpass.gait.modes if live.fpass.gait.modes is not None \
-            else GaitModes.uniform(self.settings.n_modes)
+        trace, gait = kept_pass(live.passes)
+        self.modes_ = gait.modes if gait.modes is not None else GaitModes.uniform(self.settings.n_modes)
         self.trace_ = trace
         masks = np.stack(live.masks)
         observation = Observation(masks, live.fps, live.preparer.flags, live.source)
         return self._result(observation, trace, live.preparer.frames(masks))
 
 
+def kept_pass(passes: list[FilterPass]) -> tuple[PassTrace, GaitStrategy]:
+    """Of independent live runs, the finished trace with the most evidence (the first of equals)
+    and its gait strategy; ``restarts`` on the trace lists every run's log evidence."""
+    traces = [fpass.finish() for fpass in passes]
+    evidence = [t.log_evidence for t in traces]
+    best = int(np.argmax(evidence))
+    if len(passes) > 1:
+        traces[best].restarts = evidence
+    return traces[best], passes[best].gait
+
+
+def _restarts_meta(trace: PassTrace) -> dict | None:
+    """Each run's log evidence and which was kept (None: one run)."""
+    if trace.restarts is None:
+        return None
+    return {"log_evidence": [round(e, 3) for e in trace.restarts], "kept": int(np.argmax(trace.restarts))}
+
+
 @dataclass(eq=False)
 class _LiveState:
-    fpass: FilterPass
+    passes: list[FilterPass]
     preparer: FramePreparer
     masks: list[np.ndarray]
     fps: float

@@ -7,7 +7,7 @@ import math
 import time
 from pathlib import Path
 
-from dualgait.track.settings import DEFAULT_PARTICLES
+from dualgait.track.settings import DEFAULT_PARTICLES, DEFAULT_RESTARTS
 from dualgait.track.tracker import ALGORITHMS
 
 
@@ -34,6 +34,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "SJD-MCMC with online modes (default), alg4 offline with alg3's modes")
     p.add_argument("--particles", type=v.particles, default=DEFAULT_PARTICLES,
                    help=f"pose-and-view particles (default {DEFAULT_PARTICLES})")
+    p.add_argument("--restarts", type=v.int_in(1, 100), default=DEFAULT_RESTARTS, metavar="N",
+                   help="independent runs of the tracker from seeds drawn from --seed; the one whose "
+                   f"silhouettes it explains best (most evidence) is kept, at N times the time "
+                   f"(default {DEFAULT_RESTARTS})")
     p.add_argument("--seed", type=v.seed, default=0, help="random seed (default 0; every input of a batch)")
     p.add_argument("--camera", metavar="NPZ", default=None,
                    help="calibration: K, R, t (one or per frame), e.g. a sequence's truth.npz, or "
@@ -140,7 +144,7 @@ def settings_of(args: argparse.Namespace):
 
     return TrackSettings(args.algorithm, args.particles, args.seed, args.camera, args.fps,
                          args.subtractor, tuple(args.init) if args.init else None, args.focal,
-                         args.static_camera)
+                         args.static_camera, args.restarts)
 
 
 def run_track(args: argparse.Namespace) -> int:
@@ -170,13 +174,9 @@ def run_track(args: argparse.Namespace) -> int:
             raise DualgaitInputError(source, "--ray tracks a batch of inputs; a video's people are "
                                      "tracked here")
         from dualgait.model.dual import load_model
-        from dualgait.track.tracker import GaitTracker
 
         model = load_model(args.model)
-        init = dict(init_phase=math.radians(args.init[0]), init_view_deg=args.init[1]) if args.init else {}
-        return run_people_track(args, lambda: GaitTracker(
-            model, algorithm=args.algorithm, n_particles=args.particles, random_state=args.seed,
-            progress=not args.quiet, **init))
+        return run_people_track(args, lambda: settings.tracker(model, not args.quiet))
     if args.ray is not None:
         from dualgait.cluster import ClusterSettings, connected, run_on_cluster
 
