@@ -36,7 +36,7 @@ class TrackSettings:
     init: tuple[float, float] | None = None  # phase and view, degrees
     focal: float | None = None  # pixels, of the fitted camera without a calibration (default: assumed)
     static_camera: bool = False  # a folder's masks come from a camera that does not move
-    restarts: int = DEFAULT_RESTARTS  # independent runs of each pass, the most evident kept
+    restarts: int = DEFAULT_RESTARTS  # independent runs of the tracker, the most evident kept
 
     def tracker(self, model, progress: bool = False):
         """The :class:`GaitTracker` these settings describe."""
@@ -50,8 +50,8 @@ class TrackSettings:
     def check(self) -> None:
         if self.particles < 10:
             raise DualgaitInputError(None, "--particles must be >= 10")
-        if self.restarts < 1:
-            raise DualgaitInputError(None, "--restarts must be >= 1")
+        if not isinstance(self.restarts, int) or isinstance(self.restarts, bool) or self.restarts < 1:
+            raise DualgaitInputError(None, "--restarts must be an integer >= 1")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise DualgaitInputError(None, "--fps must be a positive number")
         if self.init is not None and not all(math.isfinite(v) for v in self.init):

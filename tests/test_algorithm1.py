@@ -28,7 +28,7 @@ from dualgait.track.dynamics import DynamicsNoise, ViewPrior, log_posterior, log
 from dualgait.track.gait import FixedGait, RandomWalkGait, SegmentalGait
 from dualgait.track.settings import TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
-from dualgait.track.tracker import GaitTracker, check_random_state
+from dualgait.track.tracker import GaitTracker, check_random_state, restart_generators
 
 TRUE_PHASE, TRUE_VIEW, TRUE_NU = 1.2, 60.0, 2.0
 
@@ -235,19 +235,29 @@ def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracki
 
 def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
     """``n_init`` runs live: each frame's estimate is the run with the most evidence so far, and
-    the finished result the one :meth:`track` keeps."""
+    the finished result the one :meth:`track` keeps (seed 1: the lead changes hands five times
+    and the second run ends ahead)."""
     from dualgait.track.observe import from_folder
 
     model, _ = tracking_model
     masks = from_folder(tracking_sequence / "frames", 30).masks[:30]
-    offline = GaitTracker(model, n_particles=60, n_init=2, random_state=7).track(masks, fps=30)
-    live = GaitTracker(model, n_particles=60, n_init=2, random_state=7).start(fps=30)
+    offline = GaitTracker(model, n_particles=60, n_init=2, random_state=1).track(masks, fps=30)
+    live = GaitTracker(model, n_particles=60, n_init=2, random_state=1).start(fps=30)
     estimates = [live.step(m) for m in masks]
     online = live.finish()
-    assert online.meta["restarts"] == offline.meta["restarts"]
+    restarts = offline.meta["restarts"]
+    assert online.meta["restarts"] == restarts and restarts["kept"] == 1
     for name in ("phase", "view_deg", "shape_weights", "gait_angle", "joints"):
         np.testing.assert_array_equal(getattr(online, name), getattr(offline, name), err_msg=name)
-    assert all(e is not None for e in estimates)
+    runs = []  # the two runs live on their own
+    for g in restart_generators(np.random.default_rng(1), 2):
+        single = GaitTracker(model, n_particles=60, random_state=g).start(fps=30)
+        runs.append([(single.step(m), single._live.passes[0].state.evidence.max()) for m in masks])
+        single.finish()
+    lead = [int(np.argmax([r[t][1] for r in runs])) for t in range(len(masks))]
+    assert set(lead) == {0, 1}
+    for t, e in enumerate(estimates):
+        assert (e.phase, e.view_deg) == (runs[lead[t]][t][0].phase, runs[lead[t]][t][0].view_deg), t
 
 
 def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequence):

@@ -184,17 +184,22 @@ def test_alg4_uses_the_modes_alg3_learned(tracking_model, observed):
     assert (t3.modes_.delta[~used] == GaitModes.uniform(4).delta[~used]).all()
 
 
-@pytest.mark.parametrize("calibrated", [False, True])
-def test_restarts_keep_the_run_with_the_most_evidence(calibrated, tracking_model, observed):
+@pytest.mark.parametrize("algorithm, particles, calibrated",
+                         [("alg3", 60, False), ("alg3", 60, True), ("alg3", 200, False),
+                          ("alg4", 100, False)])
+def test_restarts_keep_the_run_with_the_most_evidence(algorithm, particles, calibrated, tracking_model,
+                                                      observed):
     """``n_init=3``: three runs from generators drawn from the seed, each what one run from its
-    generator gives (with a camera, its hip filter's crops too), and the result is the one whose
-    log evidence is the highest."""
+    generator gives (with a camera, its hip filter's crops too; alg4, its own alg3 pass), and the
+    result is the one whose last pass's log evidence is the highest; with pose hypotheses (200
+    particles: 4 groups) too."""
     from dualgait.track.tracker import restart_generators
 
     model, _ = tracking_model
     short, camera = from_arrays(observed[0].masks[:40], 30), _first(observed[1], 40) if calibrated else None
-    result = GaitTracker(model, n_particles=60, n_init=3, random_state=5).track(short, camera=camera)
-    runs = [GaitTracker(model, n_particles=60, random_state=g).track(short, camera=camera)
+    kw = dict(algorithm=algorithm, n_particles=particles)
+    result = GaitTracker(model, n_init=3, random_state=5, **kw).track(short, camera=camera)
+    runs = [GaitTracker(model, random_state=g, **kw).track(short, camera=camera)
             for g in restart_generators(np.random.default_rng(5), 3)]
     evidence = [r.meta["log_evidence"] for r in runs]
     assert result.meta["restarts"] == {"log_evidence": evidence, "kept": int(np.argmax(evidence))}
@@ -203,6 +208,9 @@ def test_restarts_keep_the_run_with_the_most_evidence(calibrated, tracking_model
     for name in ("phase", "view_deg", "shape_weights", "gait_angle", "joints", "hip3d"):
         np.testing.assert_array_equal(getattr(result, name), getattr(kept, name), err_msg=name)
     assert result.meta["log_evidence"] == max(evidence) and result.calibrated == calibrated
+    assert (result.meta["hypotheses"] is not None) == (particles >= 100)
+    if algorithm == "alg4":
+        np.testing.assert_array_equal(result.meta["modes"]["mu"], kept.meta["modes"]["mu"])
 
 
 def test_no_usable_frame_is_an_input_error(tracking_model):

@@ -133,7 +133,7 @@ class PassTrace:
     hypotheses: np.ndarray | None = None  # (F, len(HYPOTHESES)) posterior of each pose hypothesis
     decided: int | None = None  # the frame at which the evidence left one hypothesis
     log_evidence: float = float("nan")  # of the walk under the hypothesis the result reads
-    restarts: list[float] | None = None  # with several runs of the pass: each one's log_evidence
+    restarts: list[float] | None = None  # with several runs of the tracker: each one's log_evidence
 
 
 # -- the likelihood tables -------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 DEFAULT_PARTICLES = 300  # pose-and-view particles of GaitTracker and `dualgait track`
-DEFAULT_RESTARTS = 1  # independent runs of each pass, the one with the most evidence kept (n_init)
+DEFAULT_RESTARTS = 1  # independent runs of the tracker, the one with the most evidence kept (n_init)
 DEFAULT_FPS = 30.0  # frame rate of mask stacks and folders that do not say theirs
 
 

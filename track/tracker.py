@@ -96,6 +96,11 @@ def restart_generators(rng: np.random.Generator, n: int) -> list[np.random.Gener
     return [np.random.default_rng(int(s)) for s in rng.integers(0, 2**63, size=n)]
 
 
+def most_evident(evidence: list[float]) -> int:
+    """The index of the run with the most log evidence (the first of equals; NaN counts as none)."""
+    return int(np.argmax(np.nan_to_num(np.asarray(evidence, float), nan=-np.inf)))
+
+
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A Generator from an int seed, a Generator (used as it is) or None (fresh entropy)."""
     if isinstance(seed, np.random.Generator):
@@ -136,12 +141,13 @@ class GaitTracker:
         most evidence (the log marginal likelihood of its pose-view particles,
         ``PassTrace.log_evidence``) is kept (an extension, as scikit-learn's ``n_init``): a run
         that settled on a wrong gait mode, the legs swapped or poor crops explains the
-        silhouettes worse over the walk. Costs ``n_init`` times the time. Live, the runs share
-        the causal hip filter.
+        silhouettes worse over the walk. With a camera the runs' crops differ, so this also
+        picks the crops the model explains best. Costs ``n_init`` times the time. Live, the runs
+        share the causal hip filter.
     random_state : int, Generator or None
         The seed (or generator) every draw comes from; the same seed gives the same track.
     progress : bool
-        Show a progress bar per pass.
+        Show a progress bar (over every run and pass).
 
     Attributes
     ----------
@@ -246,7 +252,7 @@ class GaitTracker:
                     prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view)
                 trace, modes = self._passes(self._context(app, observation.fps, r), frames, bar)
                 evidence.append(trace.log_evidence)
-                if kept is None or trace.log_evidence > kept[0].log_evidence:
+                if not evidence[:-1] or len(evidence) - 1 == most_evident(evidence):
                     kept = trace, modes, frames
         trace, self.modes_, frames = kept
         if len(runs) > 1:
@@ -350,7 +356,7 @@ class GaitTracker:
         estimates = [fpass.step(obs, view_prior) for fpass in live.passes]
         if estimates[0] is None:
             return None
-        return estimates[int(np.argmax([fpass.state.evidence.max() for fpass in live.passes]))]
+        return estimates[most_evident([fpass.state.evidence.max() for fpass in live.passes])]
 
     def finish(self) -> TrackResult:
         """End live tracking: the whole result, as :meth:`track` returns it."""
@@ -373,7 +379,7 @@ def kept_pass(passes: list[FilterPass]) -> tuple[PassTrace, GaitStrategy]:
     and its gait strategy; ``restarts`` on the trace lists every run's log evidence."""
     traces = [fpass.finish() for fpass in passes]
     evidence = [t.log_evidence for t in traces]
-    best = int(np.argmax(evidence))
+    best = most_evident(evidence)
     if len(passes) > 1:
         traces[best].restarts = evidence
     return traces[best], passes[best].gait
@@ -383,7 +389,7 @@ def _restarts_meta(trace: PassTrace) -> dict | None:
     """Each run's log evidence and which was kept (None: one run)."""
     if trace.restarts is None:
         return None
-    return {"log_evidence": [round(e, 3) for e in trace.restarts], "kept": int(np.argmax(trace.restarts))}
+    return {"log_evidence": [round(e, 3) for e in trace.restarts], "kept": most_evident(trace.restarts)}
 
 
 @dataclass(eq=False)
