@@ -245,8 +245,9 @@ class GaitTracker:
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
         first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view)
         kept, evidence = None, []
-        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), unit="frame",
-                  disable=not self.progress) as bar:
+        first_label = "alg1" if self.algorithm in ("alg1", "alg2") else "alg3"
+        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc=f"track {first_label}",
+                  unit="frame", disable=not self.progress) as bar:
             for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
                 frames = first if i == 0 or camera is None else \
                     prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view)
