@@ -89,7 +89,7 @@ def _view_prior_meta(frames: PreparedFrames) -> dict | None:
 
 
 def restart_generators(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
-    """The generators of ``n`` independent passes: ``rng`` itself for one (a single pass draws
+    """The generators of ``n`` independent runs: ``rng`` itself for one (a single run draws
     what it always drew), else ``n`` seeded from ``rng``'s stream."""
     if n == 1:
         return [rng]
@@ -99,6 +99,16 @@ def restart_generators(rng: np.random.Generator, n: int) -> list[np.random.Gener
 def most_evident(evidence: list[float]) -> int:
     """The index of the run with the most log evidence (the first of equals; NaN counts as none)."""
     return int(np.argmax(np.nan_to_num(np.asarray(evidence, float), nan=-np.inf)))
+
+
+def keep_most_evident(traces: list[PassTrace]) -> int:
+    """Of independent runs' last passes, the index of the one kept (:func:`most_evident`); with
+    several, its ``restarts`` lists every run's log evidence."""
+    evidence = [t.log_evidence for t in traces]
+    best = most_evident(evidence)
+    if len(traces) > 1:
+        traces[best].restarts = evidence
+    return best
 
 
 def check_random_state(seed: int | np.random.Generator | None) -> np.random.Generator:
@@ -244,20 +254,14 @@ class GaitTracker:
         runs = restart_generators(rng, self.n_init)
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
         first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view)
-        kept, evidence = None, []
-        first_label = "alg1" if self.algorithm in ("alg1", "alg2") else "alg3"
-        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc=f"track {first_label}",
-                  unit="frame", disable=not self.progress) as bar:
+        done = []  # per run: its last pass, gait modes and frames
+        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
+                  disable=not self.progress) as bar:
             for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
                 frames = first if i == 0 or camera is None else \
                     prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view)
-                trace, modes = self._passes(self._context(app, observation.fps, r), frames, bar)
-                evidence.append(trace.log_evidence)
-                if not evidence[:-1] or len(evidence) - 1 == most_evident(evidence):
-                    kept = trace, modes, frames
-        trace, self.modes_, frames = kept
-        if len(runs) > 1:
-            trace.restarts = evidence
+                done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
+        trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
         return self._result(observation, trace, frames)
 
@@ -367,23 +371,14 @@ class GaitTracker:
         del self._live
         if live.passes[0].first is None:
             raise DualgaitInputError(live.source, "no usable silhouette in any frame")
-        trace, gait = kept_pass(live.passes)
+        traces = [fpass.finish() for fpass in live.passes]
+        best = keep_most_evident(traces)
+        trace, gait = traces[best], live.passes[best].gait
         self.modes_ = gait.modes if gait.modes is not None else GaitModes.uniform(self.settings.n_modes)
         self.trace_ = trace
         masks = np.stack(live.masks)
         observation = Observation(masks, live.fps, live.preparer.flags, live.source)
         return self._result(observation, trace, live.preparer.frames(masks))
-
-
-def kept_pass(passes: list[FilterPass]) -> tuple[PassTrace, GaitStrategy]:
-    """Of independent live runs, the finished trace with the most evidence (the first of equals)
-    and its gait strategy; ``restarts`` on the trace lists every run's log evidence."""
-    traces = [fpass.finish() for fpass in passes]
-    evidence = [t.log_evidence for t in traces]
-    best = most_evident(evidence)
-    if len(passes) > 1:
-        traces[best].restarts = evidence
-    return traces[best], passes[best].gait
 
 
 def _restarts_meta(trace: PassTrace) -> dict | None:
