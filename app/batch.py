@@ -37,6 +37,7 @@ class TrackSettings:
     focal: float | None = None  # pixels, of the fitted camera without a calibration (default: assumed)
     static_camera: bool = False  # a folder's masks come from a camera that does not move
     restarts: int = DEFAULT_RESTARTS  # independent runs of the tracker, the most evident kept
+    elevation: float | None = None  # how far an uncalibrated camera looks down, degrees (None: level)
 
     def tracker(self, model, progress: bool = False):
         """The :class:`GaitTracker` these settings describe."""
@@ -45,7 +46,7 @@ class TrackSettings:
 
         init = dict(init_phase=np.radians(self.init[0]), init_view_deg=self.init[1]) if self.init else {}
         return GaitTracker(model, algorithm=self.algorithm, n_particles=self.particles, n_init=self.restarts,
-                           random_state=self.seed, progress=progress, **init)
+                           elevation_deg=self.elevation, random_state=self.seed, progress=progress, **init)
 
     def check(self) -> None:
         if self.particles < 10:
@@ -54,6 +55,8 @@ class TrackSettings:
             raise DualgaitInputError(None, "--restarts must be an integer >= 1")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise DualgaitInputError(None, "--fps must be a positive number")
+        if self.elevation is not None and not (math.isfinite(self.elevation) and abs(self.elevation) <= 85):
+            raise DualgaitInputError(None, "--elevation must be within +-85 deg")
         if self.init is not None and not all(math.isfinite(v) for v in self.init):
             raise DualgaitInputError(None, "--init takes two finite angles in degrees")
 

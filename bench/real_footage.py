@@ -22,7 +22,8 @@ the better match decides the side, and CASIA-B's 0 (camera in front), 90
 
 Composites (CMU walks over the real videos and empty backgrounds made from
 them, static cameras at 0/20/40 deg elevation, 0 and 3 distractors, one model
-per left-out CMU subject, characters not in the model) are rendered by
+per left-out CMU subject trained at the case's elevation, characters not in
+the model) are rendered by
 ``dualgait render sequence --background`` and tracked from their video and
 from the subject's clean silhouettes.
 
@@ -496,7 +497,7 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
 
     The video goes through ``dualgait people``'s path (:func:`track.people.find_people`) and the
     subject is chosen as ``track --roi --roi-frame`` does, by its box in the first frame it is
-    seen whole;
+    seen whole, and tracked as ``track --elevation`` (the case's) tracks it;
     the clean masks (``frames/``, straight from the renderer) are tracked as a folder. Both are
     uncalibrated; the clean masks also calibrated (the render's camera), for reference. ERR-I is
     the subject's (the truth's ``joints``, on the frames the person covers); a frame's silhouette
@@ -531,7 +532,8 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     roi_frame, roi = subject_roi(people_box, visible, cut)
     for label in ("video", "clean", "clean_cal"):
         tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
-                              n_init=settings.restarts, random_state=settings.seed)
+                              n_init=settings.restarts, elevation_deg=float(case["elevation"]),
+                              random_state=settings.seed)  # as track --elevation says it
         try:
             if label == "video":
                 people = find_people(seq / "video.mp4", progress=False)
@@ -587,24 +589,25 @@ def _composite_one(task: tuple) -> dict:
 def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Path, quick: bool,
                    workers: int = 1) -> list[dict]:
     """Every composite case (in ``workers`` processes), with one cached model per left-out CMU
-    subject: 4 shipped characters in training, the other 2 walk in the composites."""
+    subject and camera elevation (trained at the case's, as the README says to train for a
+    surveillance camera): 4 shipped characters in training, the other 2 walk in the composites."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
 
     chars = default_characters()
     train_chars, test_chars = chars[:4], chars[4:]
-    config = RenderConfig(views=tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views),
-                          n_poses=settings.n_poses)
+    views = tuple(float(v) for v in np.arange(settings.views) * 360.0 / settings.views)
     cases = composite_cases(data, cache, settings, quick)
     model_paths = {}
-    for subject in sorted({c["walk"].split("_")[0] for c in cases}):
+    for subject, elevation in sorted({(c["walk"].split("_")[0], c["elevation"]) for c in cases}):
         walks = usable_walks([data / "cmu_walk" / f"{w}.bvh" for w in settings.walks
                               if not w.startswith(subject + "_")], settings.n_poses)
-        _, path = cached_model(walks, train_chars, config, cache, f"cmu-without-{subject}")
-        model_paths[subject] = str(path)
-    tasks = [(c, model_paths[c["walk"].split("_")[0]], test_chars[k % len(test_chars)], cache, data,
-              settings, sheets) for k, c in enumerate(cases)]
+        config = RenderConfig(views=views, n_poses=settings.n_poses, elevation=float(elevation))
+        name = f"cmu-without-{subject}" + (f"-e{elevation:g}" if elevation else "")
+        model_paths[subject, elevation] = str(cached_model(walks, train_chars, config, cache, name)[1])
+    tasks = [(c, model_paths[c["walk"].split("_")[0], c["elevation"]], test_chars[k % len(test_chars)],
+              cache, data, settings, sheets) for k, c in enumerate(cases)]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             return list(tqdm(pool.map(_composite_one, tasks), total=len(tasks), desc="composites",

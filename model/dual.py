@@ -68,6 +68,8 @@ class DualGaitModel:
     visual_order: np.ndarray  # the visual gait coefficients' own shortest tour (before Eq. 9)
     visual_manifold: ClosedCurve  # Eq. 9: through the visual coefficients in the kinematic tour
     gait_map: RBFGaitMap  # Eq. 10
+    elevation_deg: float | None = None  # the training cameras' elevation (None: a file saved before
+    # models recorded it)
 
     @property
     def kinematic_order(self) -> np.ndarray:
@@ -112,7 +114,8 @@ class DualGaitModel:
                 "appearance_shape": list(self.appearance_shape), "form": sp.form,
                 "unit_m": sp.unit_m, "canonical_map": self.canonical_map,
                 "joint_names": list(sp.skeleton.names),
-                "joint_channels": [" ".join(c) for c in sp.skeleton.channels]}
+                "joint_channels": [" ".join(c) for c in sp.skeleton.channels],
+                "elevation_deg": self.elevation_deg}
         parts = {"view_manifold": self.view_manifold.to_arrays(),
                  "kinematic_manifold": self.kinematic_manifold.to_arrays(),
                  "visual_manifold": self.visual_manifold.to_arrays(), "gait_map": gm.to_arrays()}
@@ -300,4 +303,5 @@ def _assemble(meta: dict, arrays: dict[str, np.ndarray]) -> DualGaitModel:
                          ClosedCurve.from_arrays(_part(arrays, "kinematic_manifold")),
                          arrays["visual_order"],
                          ClosedCurve.from_arrays(_part(arrays, "visual_manifold")),
-                         RBFGaitMap.from_arrays(_part(arrays, "gait_map"), **meta["gait_map"]))
+                         RBFGaitMap.from_arrays(_part(arrays, "gait_map"), **meta["gait_map"]),
+                         meta.get("elevation_deg"))

@@ -108,7 +108,8 @@ def fit_dual_model(data: TrainingSet, *, gaits: Sequence[str] | int | None = Non
                           kinematic_manifold=kinematic,
                           visual_order=shortest_gait_tour(vggm.gait_coefs_),
                           visual_manifold=enforce_topology(vggm.gait_coefs_, kinematic.order),
-                          gait_map=RBFGaitMap().fit(vggm.gait_coefs_, kggm.gait_coefs_))
+                          gait_map=RBFGaitMap().fit(vggm.gait_coefs_, kggm.gait_coefs_),
+                          elevation_deg=float(data.manifest["config"].get("elevation", 0.0)))
     steps.update()
     steps.close()
     return model

@@ -141,3 +141,52 @@ def test_which_sequence_cameras_stay_put():
     assert static_camera(record(SequenceCamera(camera_at=(0.0, 1.5, 6.0))))
     assert not static_camera(record(SequenceCamera(view_deg=60.0, orbit_deg_s=30.0)))
     assert not static_camera(None) and not static_camera({"settings": {}})
+
+
+def elevated_crossing(view_deg: float, elevation_deg: float, ground=(1.5, 8.0), speed=1.3, seconds=3.0,
+                      seed=0):
+    """As :func:`crossing`, from a camera looking down ``elevation_deg`` at the walker's hip where
+    the walk starts (ground X, Z metres): the box is the projected head to feet, the centre the
+    projected hip, bobbing 2 cm with each step, both with 1 px of noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * FPS)) / FPS
+    p0 = np.array(ground)
+    heading = _rotate(-p0 / np.linalg.norm(p0), -view_deg)
+    pos = p0 + speed * t[:, None] * heading
+    to_camera = -pos / np.linalg.norm(pos, axis=1, keepdims=True)
+    true = np.degrees(np.arctan2(heading[0] * to_camera[:, 1] - heading[1] * to_camera[:, 0],
+                                 (heading * to_camera).sum(axis=1))) % 360
+    e = np.radians(elevation_deg)
+    eye = np.array([0.0, 0.9 + np.linalg.norm(p0) * np.tan(e), 0.0])
+    fwd, up = np.array([0.0, -np.sin(e), np.cos(e)]), np.array([0.0, np.cos(e), np.sin(e)])
+
+    def project(y: float) -> np.ndarray:
+        d = np.column_stack([pos[:, 0], np.full(len(t), y), pos[:, 1]]) - eye
+        z = d @ fwd
+        return np.column_stack([FOCAL * d[:, 0] / z + SIZE[0] / 2, SIZE[1] / 2 - FOCAL * (d @ up) / z])
+
+    bob = 0.02 * np.cos(4 * np.pi * t / 1.1)
+    head, hip, feet = project(STATURE), project(0.9 + bob), project(0.0)
+    noise = rng.normal(0, 1.0, (len(t), 3))
+    return hip + noise[:, :2], feet[:, 1] - head[:, 1] + noise[:, 2], true
+
+
+@pytest.mark.parametrize("view", [30.0, 60.0, 150.0, 210.0, 330.0])
+def test_an_elevated_camera_s_image_motion_gives_the_view_with_its_elevation(view):
+    """From 40 deg above, a walker coming closer is foreshortened more, which hides their growth:
+    taken for level the prior leans towards side-on by 15-60 deg; told the elevation (5 deg off,
+    the focal length 20 % off) it reads the path on the ground within 10 deg."""
+    centres, h, true = elevated_crossing(view, 40.0)
+    ok = np.ones(len(h), bool)
+    told, sigma = motion_view(centres, h, ok, FPS, SIZE, focal=1.2 * FOCAL, elevation_deg=35.0)
+    level, _ = motion_view(centres, h, ok, FPS, SIZE, focal=1.2 * FOCAL)
+    err_told = np.abs(angle_diff(told, true, 360.0))
+    err_level = np.abs(angle_diff(level, true, 360.0))
+    assert np.median(err_told) < 10.0 and np.median(err_level) > np.median(err_told) + 5.0
+    assert np.mean(err_told <= 2 * sigma) > 0.9  # the spread covers the error
+
+
+def test_motion_view_refuses_an_elevation_beyond_85_deg():
+    centres, h, _ = crossing(60.0)
+    with pytest.raises(ValueError, match="elevation_deg"):
+        motion_view(centres, h, np.ones(len(h), bool), FPS, SIZE, elevation_deg=90.0)

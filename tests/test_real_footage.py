@@ -83,9 +83,10 @@ def _composite_layout(seq, tracking_sequence, n=60):
     """A sequence folder of the agreed ``render sequence --background`` layout, made from the first
     ``n`` frames of a plain rendered sequence: the walker in a flat colour over a textured scene
     (video.mp4), masks/, and truth.npz with per-frame ``visible``. The walker is shifted across the
-    image (and the cameras' principal points with it), as a static camera sees it cross."""
+    image (and the cameras' principal points with it), as a static camera sees it cross: right to
+left, as a camera that sees the walker's left side (views 60-100 deg) sees them."""
     files = sorted((tracking_sequence / "frames").glob("*.png"))[:n]
-    shift = np.linspace(-200, 200, n).round().astype(int)
+    shift = np.linspace(200, -200, n).round().astype(int)  # right to left: the walker's left side seen
     masks = [np.roll(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127, dx, axis=1)
              for p, dx in zip(files, shift)]
     for sub in ("frames", "masks"):
@@ -119,13 +120,13 @@ def _composite_layout(seq, tracking_sequence, n=60):
 
 
 def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_sequence, tmp_path):
-    case = {"walk": "07_03", "background": tmp_path / "scene.png", "elevation": 20.0, "distractors": 0,
-            "seed": 5, "view": 60.0, "size": (640, 480), "focal": 640.0, "distance": 6.8}
-    seq = tmp_path / "cache" / "composites" / f"07_03_scene_e20_d0-s5-v{bench.COMPOSITE_RENDERS}"
+    case = {"walk": "07_03", "background": tmp_path / "scene.png", "elevation": 0.0, "distractors": 0,
+            "seed": 5, "view": 60.0, "size": (640, 480), "focal": 640.0, "distance": 6.8}  # as the layout
+    seq = tmp_path / "cache" / "composites" / f"07_03_scene_e0_d0-s5-v{bench.COMPOSITE_RENDERS}"
     _composite_layout(seq, tracking_sequence)
     row = bench.run_composite(case, tracking_model[0], Path("char.glb"), tmp_path / "cache", tmp_path,
                               bench.QUICK, tmp_path / "sheets")
-    for flag in ("render sequence", "--static-view 60.0", "--elevation 20", "--background", "--seed 5",
+    for flag in ("render sequence", "--static-view 60.0", "--elevation 0", "--background", "--seed 5",
                  "--distractors 0", "--size 640 480"):
         assert flag in row["command"], flag
     assert row["frames"] == len(list((seq / "frames").glob("*.png")))
@@ -133,8 +134,8 @@ def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_
     assert row["used"] >= row["used_clean"] - 3 and row["used_clean"] >= 0.5 * row["frames"]
     assert row["bad_iou"] <= 0.05 * row["visible"]  # a flat walker on a textured scene is found
     assert 0 < row["err1_clean"] < 150 and 0 < row["err1_video"] < 150
-    assert abs(row["err1_video"] - row["err1_clean"]) < 30  # nearly the same silhouettes
-    assert 0 <= row["mirror_deg"] <= row["raw_deg"]
+    assert row["err1_video"] < 1.3 * row["err1_clean"]  # nearly the same silhouettes: 17.8, 18.9 mm
+    assert 0 <= row["mirror_deg"] <= row["raw_deg"] <= 15  # the image motion agrees with the view: 5 deg
     assert row["switches"] == 0 and row["subject_share"] == 1.0  # one walker, followed throughout
     assert row["used_unoccluded"] >= 0.8 * row["unoccluded"] > 0
-    assert (tmp_path / "sheets" / "composite_07_03_scene_e20_d0.png").is_file()
+    assert (tmp_path / "sheets" / "composite_07_03_scene_e0_d0.png").is_file()

@@ -272,8 +272,10 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     out = tmp_path / "result"
     assert main(["track", str(model_path), str(tracking_sequence / "frames"), "--out", str(out),
                  "--camera", str(tracking_sequence / "truth.npz"), "--particles", "150", "--restarts", "2",
-                 "--quiet"]) == 0
-    assert "frames/s" in capsys.readouterr().out
+                 "--elevation", "40", "--quiet"]) == 0
+    said = capsys.readouterr()
+    assert "frames/s" in said.out
+    assert "trained at 0 deg elevation and the camera looks down 40 deg" in said.err  # the 0 deg model
     for name in ("result.npz", "estimated.bvh", "latents.csv", "plots/latents.png", "plots/sjd.png",
                  "silhouettes/00000.png"):
         assert (out / name).is_file(), name
@@ -299,6 +301,7 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
     (["track", "MODEL", "nowhere.txt", "--out", "OUT"], "nowhere.txt"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--particles", "2"], "--particles"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--restarts", "0"], "--restarts"),
+    (["track", "MODEL", "FRAMES", "--out", "OUT", "--elevation", "100"], "--elevation"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--fps", "-5"], "--fps"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--init", "nan", "90"], "--init"),
     (["track", "MODEL", "FRAMES", "--out", "OUT", "--camera", "BADCAM"], "badcam.npz"),
@@ -370,3 +373,21 @@ def test_result_kinematics_are_the_gait_posterior_mean_over_a_window(tracking_mo
     np.testing.assert_allclose(got[1], per_frame[:3].mean(0), rtol=0, atol=1e-3 * scale)
     edge = (2 * per_frame[0] + per_frame[1]) / 3  # the first frame repeated at the edge
     np.testing.assert_allclose(got[0], edge, rtol=0, atol=1e-3 * scale)
+
+
+def test_a_model_records_the_elevation_it_was_trained_at(tracking_model, tmp_path):
+    from dualgait.cli.track import elevation_note
+    from dualgait.model.dual import load_model
+
+    model, path = tracking_model
+    assert model.elevation_deg == 0.0 and load_model(path).elevation_deg == 0.0
+    with np.load(path) as f:  # a file saved before models recorded it
+        arrays = dict(f)
+    meta = json.loads(str(arrays["meta"]))
+    del meta["elevation_deg"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "old.npz", **arrays)
+    assert load_model(tmp_path / "old.npz").elevation_deg is None
+    assert elevation_note("m.npz", 0.0, 15.0) is None  # within the tolerance
+    assert "--elevation 30" in elevation_note("m.npz", 0.0, 30.0)
+    assert "does not record" in elevation_note("m.npz", None, 30.0)

@@ -50,6 +50,8 @@ class BackgroundSettings:
     relearn_rate: float = 0.2
     weak_sigmas: float = 5.0  # weak foreground: a colour this many noise sigmas off the background
     weak_floor: float = 16.0  # ... and at least this many levels (block noise of compressed video)
+    full_median_frames: int = 25  # of those, this many at full size for the full-size background ...
+    full_median_bytes: float = 2e8  # ... at most this much memory of them (a 4K video: fewer)
 
 
 def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
@@ -145,11 +147,13 @@ class Prepass:
     scale: float
     background: np.ndarray  # working-size BGR median
     samples: list[np.ndarray]  # the working-size frames it is the median of
+    full_background: np.ndarray | None = None  # full-size BGR median (None: the working size is full)
 
 
 def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSettings(),
             fps: float | None = None) -> Prepass:
-    """Read the video once: refuse a moving camera, and take the median background."""
+    """Read the video once: refuse a moving camera, and take the median background (at the
+    working size, and at full size from fewer frames when the working size is smaller)."""
     capture, rate, announced, size = open_video(path)
     capture.release()
     rate = fps or rate or 30.0
@@ -158,13 +162,18 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     reg_scale = settings.registration_side / size[0]
     reg = (settings.registration_side, max(1, round(size[1] * reg_scale)))
     stride = max(1, -(-announced // settings.median_frames))
-    grays, sample, at, n = [], [], [], 0
+    n_full = int(min(settings.full_median_frames, settings.full_median_bytes // (3 * size[0] * size[1])))
+    full_stride = stride * max(1, -(-settings.median_frames // max(n_full, 1)))
+    grays, sample, at, full, full_at, n = [], [], [], [], [], 0
     for n, frame in enumerate(video_frames(path), start=1):
         small = shrink(frame, reg)
         grays.append(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32))
         if (n - 1) % stride == 0:
             sample.append(shrink(frame, work))
             at.append(n - 1)
+        if scale < 1 and n_full >= 3 and (n - 1) % full_stride == 0:
+            full.append(frame)
+            full_at.append(n - 1)
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")
     gap = max(1, round(settings.registration_gap_s * rate))
@@ -172,10 +181,21 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
     # the background is seeded under the light of the first frames: up to the first sudden change
     light = np.log(np.array([g.mean() + 1.0 for g in grays]))
     jumps = np.flatnonzero(np.abs(np.diff(light)) > settings.lighting_jump)
-    first = [im for im, i in zip(sample, at) if not len(jumps) or i <= jumps[0]]
-    seeds = first if len(first) >= 3 else sample
+    def first_light(frames: list[np.ndarray], where: list[int]) -> list[np.ndarray]:
+        first = [im for im, i in zip(frames, where) if not len(jumps) or i <= jumps[0]]
+        return first if len(first) >= 3 else frames
+
+    seeds = first_light(sample, at)
     background = np.median(np.stack(seeds), axis=0).astype(np.uint8)
-    return Prepass(max(n, announced), float(rate), size, scale, background, seeds)
+    full_background = full_median(first_light(full, full_at)) if full else None
+    return Prepass(max(n, announced), float(rate), size, scale, background, seeds, full_background)
+
+
+def full_median(frames: list[np.ndarray]) -> np.ndarray:
+    """The per-pixel median (the lower one of an even count) of equal-sized uint8 frames, in their
+    dtype (a float median of a video's frames at full size would take gigabytes)."""
+    k = (len(frames) - 1) // 2
+    return np.partition(np.stack(frames), k, axis=0)[k]
 
 
 def channel_quartiles(image: np.ndarray, step: int = 4) -> np.ndarray:

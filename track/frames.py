@@ -60,16 +60,17 @@ class PreparedFrames:
 
 
 def motion_view_prior(observation: Observation, centres: np.ndarray, heights: np.ndarray,
-                      valid: np.ndarray, settings: MotionViewSettings
+                      valid: np.ndarray, settings: MotionViewSettings, elevation_deg: float = 0.0
                       ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """The uncalibrated view prior of a static camera's image motion (:mod:`track.imagemotion`):
-    per frame its view and spread (deg), or None when the footage's camera is not known static."""
+    """The uncalibrated view prior of a static camera's image motion (:mod:`track.imagemotion`),
+    the camera looking down ``elevation_deg``: per frame its view and spread (deg), or None when
+    the footage's camera is not known static."""
     origin = observation.origin
     if origin is None or not origin.static_camera or observation.precropped:
         return None, None
     offsets = np.asarray(origin.offsets, float).reshape(len(centres), 2)
     return motion_view(centres + offsets, heights, valid, observation.fps, tuple(origin.size),
-                       settings=settings)
+                       settings=settings, elevation_deg=elevation_deg)
 
 
 def signed_crop(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, height: float) -> np.ndarray:
@@ -84,11 +85,13 @@ def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, he
 
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                    rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings(),
-                   motion: MotionViewSettings | None = None) -> PreparedFrames:
+                   motion: MotionViewSettings | None = None, elevation_deg: float | None = None
+                   ) -> PreparedFrames:
     """Crop and project every usable frame; with ``camera`` localize the hip first (two passes).
 
     Without one, and with ``motion``, footage from a static camera gets the view prior of the
-    walker's image motion (:func:`motion_view_prior`).
+    walker's image motion (:func:`motion_view_prior`), from a camera looking down
+    ``elevation_deg`` (None: level).
     """
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
@@ -108,7 +111,8 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     else:
         centres, heights = extent_crops(masks, valid, geo.hip_ratio, geo.height_ratio)
         if motion is not None:
-            view_prior, view_sigma = motion_view_prior(observation, centres, heights, valid, motion)
+            view_prior, view_sigma = motion_view_prior(observation, centres, heights, valid, motion,
+                                                       elevation_deg or 0.0)
     valid &= np.isfinite(heights)
     if not valid.any():
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")

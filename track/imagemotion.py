@@ -9,7 +9,13 @@ the image. Over a window of about a gait cycle, the silhouette's relative growth
 ``v cos(theta) / d``, and its column's rate, turned into an angular rate about the camera,
 ``omega``, is ``-v sin(theta) / d`` (dualgait's view 90 deg sees the walker's left side, and the
 walker crosses the image right to left); off the image's axis (at azimuth phi) the box height
-follows the depth rather than the range, so ``g`` loses ``tan(phi) * omega`` first. Hence
+follows the depth rather than the range, so ``g`` loses ``tan(phi) * omega`` first. A camera
+looking down sees the walker foreshortened more as they come closer, which hides much of the
+growth (from 40 deg, a walker seen at 30 deg reads as 75); where its elevation is known (at
+least ``ground_elevation_deg``), the hip's image row gives instead its distance on the ground
+(the ray's depression below the horizon, ``e + atan((row - cy) / f)``, against the camera's height
+above the hip) and its column the side, so the walker's path on the ground, up to scale, gives the
+view: the heading against the direction to the camera (:func:`ground_view`). Level, it is
 ``theta = atan2(-omega, g)``: the focal length
 needed for ``omega`` is the user's or else a guess (:func:`track.placement.default_focal`) whose
 error only stretches theta away from 0 and 180 deg, never across them.
@@ -48,10 +54,15 @@ class MotionViewSettings:
     min_speed: float = 0.25
     """Slower than this (statures per second, about 0.4 m/s; walking is 0.6-1), no prior: a
     walker standing still, or a camera that follows the walker."""
+    ground_elevation_deg: float = 10.0
+    """From this known elevation up, the view comes from the walker's path on the ground."""
+    min_depression_deg: float = 2.0
+    """A hip seen less than this below the horizon gives no distance from its row."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("window_s", "floor_deg", "max_deg", "min_speed"):
+        for name in ("window_s", "floor_deg", "max_deg", "min_speed", "ground_elevation_deg",
+                     "min_depression_deg"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, not {value!r}")
@@ -84,14 +95,17 @@ def local_slopes(t: np.ndarray, y: np.ndarray, valid: np.ndarray, half: int
 
 def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps: float,
                 image_size: tuple[int, int], focal: float | None = None,
-                settings: MotionViewSettings = MotionViewSettings()) -> tuple[np.ndarray, np.ndarray]:
+                settings: MotionViewSettings = MotionViewSettings(),
+                elevation_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The view (deg) a static camera's image motion implies per frame, and its spread (deg).
 
     ``centres`` (F, 2) and ``heights`` (F,) are the silhouette's crop centre and height in the
     camera's full image of ``image_size`` (w, h) pixels, ``focal`` its focal length in pixels
-    (None: :func:`track.placement.default_focal`); frames not ``valid`` are skipped. NaN
-    where there is no prior (see the module docstring).
+    (None: :func:`track.placement.default_focal`), ``elevation_deg`` how far it looks down;
+    frames not ``valid`` are skipped. NaN where there is no prior (see the module docstring).
     """
+    if not (np.isfinite(elevation_deg) and abs(elevation_deg) <= 85.0):
+        raise ValueError(f"elevation_deg must be within +-85, not {elevation_deg!r}")
     settings.validate()
     valid = valid & np.isfinite(heights) & (np.nan_to_num(heights) > 0) & np.isfinite(centres).all(axis=1)
     n_frames = len(heights)
@@ -110,14 +124,46 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
     with np.errstate(invalid="ignore", divide="ignore"):  # windows without two usable frames: NaN
         g = g - u / focal * omega  # the box height goes with depth, not range: off the axis, turning
         # about the camera changes it too (d log Z / dt = d log r / dt - tan(phi) d phi / dt)
-        theta = np.arctan2(-omega, g)
-        meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
         speed = np.hypot(vx, g * focal) / np.where(valid, heights, np.nan)  # statures per second
         k = settings.focal_factor
-        focal_spread = np.abs(angle_diff(np.arctan2(-omega * k, g), np.arctan2(-omega / k, g))) / 2
+        if elevation_deg >= settings.ground_elevation_deg:  # looking down: the path on the ground
+            def at(f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                return ground_view(centres, valid, t, half, image_size, f, elevation_deg, settings)
+
+            theta, meas, n = at(focal)
+            focal_spread = np.abs(angle_diff(at(focal * k)[0], at(focal / k)[0])) / 2
+        else:
+            theta = np.arctan2(-omega, g)
+            meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
+            focal_spread = np.abs(angle_diff(np.arctan2(-omega * k, g), np.arctan2(-omega / k, g))) / 2
     sigma = np.degrees(np.sqrt(meas ** 2 + focal_spread ** 2 + np.radians(settings.floor_deg) ** 2))
     ok = valid & (n >= settings.min_frames) & np.isfinite(sigma) & (sigma <= settings.max_deg) & \
         (np.nan_to_num(speed) >= settings.min_speed)
     out[0][ok] = np.degrees(theta[ok]) % 360.0
     out[1][ok] = sigma[ok]
     return out
+
+
+def ground_view(centres: np.ndarray, valid: np.ndarray, t: np.ndarray, half: int,
+                image_size: tuple[int, int], focal: float, elevation_deg: float,
+                settings: MotionViewSettings = MotionViewSettings()
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame, the view (rad) of a walker whose hip a camera looking down ``elevation_deg``
+    sees at ``centres`` (F, 2), from their path on the ground over ``half`` frames each side, its
+    standard error (rad) and the frames it rests on (see the module docstring). In camera heights
+    above the hip, the hip is ``1 / tan(a)`` ahead and ``(col - cx) / f * cos(a - e) / sin(a)``
+    aside, ``a`` the ray's depression below the horizon."""
+    e = np.radians(elevation_deg)
+    depression = e + np.arctan((centres[:, 1] - image_size[1] / 2.0) / focal)
+    valid = valid & (depression > np.radians(settings.min_depression_deg))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ahead = np.where(valid, 1.0 / np.tan(depression), 0.0)
+        aside = np.where(valid, (centres[:, 0] - image_size[0] / 2.0) / focal
+                         * np.cos(depression - e) / np.sin(depression), 0.0)
+        vx, vx_se, n = local_slopes(t, aside, valid, half)
+        vz, vz_se, _ = local_slopes(t, ahead, valid, half)
+        cx, cz = -aside, -ahead  # towards the camera
+        theta = np.arctan2(vx * cz - vz * cx, vx * cx + vz * cz)
+        meas = np.sqrt(vx * vx * vz_se ** 2 + vz * vz * vx_se ** 2) / (vx * vx + vz * vz)
+    theta[~valid], n[~valid] = np.nan, 0
+    return theta, meas, n

@@ -3,7 +3,8 @@
 :func:`find_people` reads a video twice: :func:`track.background.prepass`
 refuses a moving camera and seeds the background; then every frame's
 foreground (shadows and lighting changes removed) is cut into person-sized
-candidates (fragments of one body, e.g. split by a post, are joined), and
+candidates (fragments of one body, e.g. split by a post, are joined), each cut
+out again at the video's full size (:mod:`track.refine`), and
 :class:`track.association.MultiPersonTracker` follows them. A followed track
 is kept as a person when it is upright, of a size plausible for its image
 row (a ground model, height against foot row, fitted on all tracks), walks
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +47,7 @@ from dualgait.track.background import (
     video_frames,
 )
 from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
+from dualgait.track.refine import FullSizeCutter, RefineSettings
 
 HIST_SIZE = int(np.prod(HIST_BINS))
 
@@ -70,23 +73,29 @@ class PeopleSettings:
     grow_up: float = 0.05  # ... above its head,
     grow_feet: float = 0.12  # ... and not in its lowest rows (a cast shadow lies at the feet)
     sheet_frames: int = 4
+    refine: RefineSettings | None = RefineSettings()  # None: the working masks, scaled up
     background: BackgroundSettings = BackgroundSettings()
     association: AssociationSettings = AssociationSettings()
 
 
 @dataclass(frozen=True)
 class PackedMask:
-    """A boolean crop stored as bits (a long video's silhouettes stay small in memory)."""
+    """A boolean crop stored as deflated bits: a long video's full-size silhouettes, a few hundred
+    bytes each, stay small in memory (as bits alone, a 1080p walker's take 20 KB a frame).
+    ``origin``: the full-size frame's pixel (x, y) at its top left, or None for a working-size
+    crop of its person's box."""
 
     shape: tuple[int, int]
-    bits: np.ndarray
+    bits: bytes
+    origin: tuple[int, int] | None = None
 
     @classmethod
-    def pack(cls, mask: np.ndarray) -> "PackedMask":
-        return cls(mask.shape, np.packbits(mask, axis=None))
+    def pack(cls, mask: np.ndarray, origin: tuple[int, int] | None = None) -> "PackedMask":
+        return cls(mask.shape, zlib.compress(np.packbits(mask, axis=None).tobytes(), 1), origin)
 
     def unpack(self) -> np.ndarray:
-        return np.unpackbits(self.bits, count=self.shape[0] * self.shape[1]).reshape(self.shape).astype(bool)
+        bits = np.frombuffer(zlib.decompress(self.bits), np.uint8)
+        return np.unpackbits(bits, count=self.shape[0] * self.shape[1]).reshape(self.shape).astype(bool)
 
 
 @dataclass
@@ -100,7 +109,7 @@ class Person:
     flags: list[list[str]]
     hog_share: float
     crops: list[np.ndarray] = field(default_factory=list, repr=False)  # BGR, for the contact sheet
-    masks: list[PackedMask | None] = field(default_factory=list, repr=False)  # working-size, per frame
+    masks: list[PackedMask | None] = field(default_factory=list, repr=False)  # per frame (see PackedMask)
 
     @property
     def usable(self) -> np.ndarray:
@@ -134,16 +143,25 @@ class Person:
                            for f, b, vel, g, fl in zip(self.frames, self.boxes, self.velocity,
                                                        self.height_rate(fps), self.flags)]}
 
-    def box_sizes(self) -> np.ndarray:
-        """(n, 2) whole-pixel width and height of each frame's box."""
-        return np.maximum(1, np.round(self.boxes[:, 2:])).astype(int)
+    def silhouette_boxes(self) -> np.ndarray:
+        """(n, 4) whole-pixel x, y, w, h of each frame's silhouette in the video: where it was cut
+        out at full size, else its box."""
+        out = np.column_stack([np.round(self.boxes[:, :2]), np.maximum(1, np.round(self.boxes[:, 2:]))])
+        for i, m in enumerate(self.masks):
+            if m is not None and m.origin is not None:
+                out[i] = (*m.origin, m.shape[1], m.shape[0])
+        return out.astype(int)
 
     def silhouette(self, i: int) -> np.ndarray | None:
-        """The person's mask in frame ``i`` (of :attr:`frames`) at full size, the shape of its box."""
-        if self.masks[i] is None:
+        """The person's mask in frame ``i`` (of :attr:`frames`) at full size, the shape of its
+        :meth:`silhouette_boxes` box."""
+        m = self.masks[i]
+        if m is None:
             return None
-        bw, bh = self.box_sizes()[i]
-        return cv2.resize(self.masks[i].unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
+        if m.origin is not None:  # cut out at full size
+            return m.unpack()
+        bw, bh = self.silhouette_boxes()[i, 2:]
+        return cv2.resize(m.unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
                           interpolation=cv2.INTER_LINEAR) > 127
 
     def frame_mask(self, i: int, size: tuple[int, int]) -> np.ndarray:
@@ -151,7 +169,7 @@ class Person:
         out = np.zeros((size[1], size[0]), bool)
         sil = self.silhouette(i)
         if sil is not None:
-            x0, y0 = np.round(self.boxes[i, :2]).astype(int)
+            x0, y0 = self.silhouette_boxes()[i, :2]
             paste(out, sil, int(x0), int(y0))
         return out
 
@@ -219,20 +237,21 @@ class People:
     def observation(self, person_id: int) -> Observation:
         """One person's silhouettes from their first to last frame, in a window that follows them.
 
-        The window's size is fixed (the person's largest usable box with a
-        margin); each silhouette is placed with its feet at the same spot,
-        so the uncalibrated tracker crops it by its extent as usual. Flagged
-        frames are empty and carry the reason; ``origin`` says where each
-        window lies in the video.
+        The window's size is fixed (the person's largest usable silhouette
+        box with a margin); each silhouette is placed with its feet at the
+        same spot, so the uncalibrated tracker crops it by its extent as
+        usual. Flagged frames are empty and carry the reason; ``origin`` says
+        where each window lies in the video.
         """
         p = self.person(person_id)
         ok = p.usable
-        ref = p.boxes[ok] if ok.any() else p.boxes
+        boxes = p.silhouette_boxes()
+        ref = boxes[ok] if ok.any() else boxes
         wh, ww = int(np.ceil(ref[:, 3].max() * 1.25)) + 8, int(np.ceil(max(ref[:, 2].max(),
                                                                             0.8 * ref[:, 3].max()) * 1.4)) + 8
         masks = np.zeros((len(p.frames), wh, ww), dtype=bool)
         flags: dict[int, str] = {}
-        sizes = p.box_sizes()
+        sizes = boxes[:, 2:]
         corners = np.column_stack([ww // 2 - sizes[:, 0] // 2, wh - 4 - sizes[:, 1]])
         for i in range(len(p.frames)):
             if p.flags[i] or p.masks[i] is None:
@@ -242,7 +261,7 @@ class People:
             if (why := check_silhouette(masks[i])) is not None:
                 flags[i] = why
         origin = ImageSource(self.source, "video", tuple(self.size), p.frames.copy(),
-                             p.boxes[:, :2] - corners, video_rotation_deg(self.source),
+                             boxes[:, :2] - corners, video_rotation_deg(self.source),
                              np.column_stack([p.boxes[:, :2], p.boxes[:, :2] + p.boxes[:, 2:]]),
                              static_camera=True)  # find_people refuses a moving camera
         return Observation(masks, self.fps, flags, f"{self.source} (person {person_id})", origin=origin)
@@ -445,6 +464,8 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     bg = BackgroundModel(pre.background, pre.fps, s.background, pre.samples)
     mot = MultiPersonTracker(pre.fps, s.association)
     hog = _hog()
+    cutter = None if pre.full_background is None or s.refine is None else \
+        FullSizeCutter(pre.full_background, bg.reference_quartiles_, scale, s.refine)
     crop_every = max(1, round(s.crop_every_s * pre.fps))
     sheet_at = set(np.linspace(0, max(pre.n_frames - 1, 0), s.sheet_frames + 2).round().astype(int)[1:-1])
     det_masks: list[list[PackedMask]] = []
@@ -459,6 +480,12 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
         boxes = np.array([b for b, _ in found]).reshape(-1, 4)
         hists = np.array([colour_histogram(small[int(b[1]):int(b[1] + b[3]), int(b[0]):int(b[0] + b[2])], c)
                           for b, c in found]).reshape(len(found), HIST_SIZE)
+        if cutter is not None and found:  # the silhouettes at full size; the boxes stay as found
+            cutter.frame(frame, quartiles)
+            packed = [PackedMask.pack(m, (int(b[0]), int(b[1]))) for b, m in
+                      (cutter.cut(b, c) for b, c in found)]
+        else:
+            packed = [PackedMask.pack(c) for _, c in found]
         edge = ((boxes[:, 0] <= s.edge_px) | (boxes[:, 1] <= s.edge_px)
                 | (boxes[:, 0] + boxes[:, 2] >= work[0] - s.edge_px)
                 | (boxes[:, 1] + boxes[:, 3] >= work[1] - s.edge_px))
@@ -466,7 +493,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
         if lit:
             lighting.append(n)
         mot.step(n, boxes / scale, hists, flags, [FLAG_LIGHTING] if lit else None)
-        det_masks.append([PackedMask.pack(c) for _, c in found])
+        det_masks.append(packed)
         if n % crop_every == 0:
             for j, (b, _) in enumerate(found):
                 det_crops[n, j] = _full_crop(frame, b / scale)

@@ -142,6 +142,10 @@ class GaitTracker:
         Without a calibrated camera, footage from a static camera (a video, or a folder said to
         be) gets the view prior its walker's image motion implies (an extension,
         :mod:`track.imagemotion`); None: no such prior.
+    elevation_deg : float or None
+        Without a calibrated camera, how far the camera looks down (deg): the image motion's
+        prior sees the walker's approach along the tilted axis. None: level. (Train the model
+        for it too: ``render training --elevation``.)
     init_phase, init_view_deg : float, optional
         A rough initial pose (rad) and view (deg); without them the first usable frame is
         searched over pose, view and the training gaits.
@@ -177,6 +181,7 @@ class GaitTracker:
                  noise: DynamicsNoise = DynamicsNoise(), sjd: SJDSettings = SJDSettings(),
                  hip_filter: HipFilterSettings = HipFilterSettings(),
                  motion_view: MotionViewSettings | None = MotionViewSettings(),
+                 elevation_deg: float | None = None,
                  init_phase: float | None = None, init_view_deg: float | None = None,
                  n_init: int = DEFAULT_RESTARTS,
                  random_state: int | np.random.Generator | None = None, progress: bool = False):
@@ -188,6 +193,7 @@ class GaitTracker:
         self.sjd = sjd
         self.hip_filter = hip_filter
         self.motion_view = motion_view
+        self.elevation_deg = elevation_deg
         self.init_phase = init_phase
         self.init_view_deg = init_view_deg
         self.n_init = n_init
@@ -217,6 +223,10 @@ class GaitTracker:
             if not isinstance(self.motion_view, MotionViewSettings):
                 raise ValueError("motion_view must be a MotionViewSettings or None")
             self.motion_view.validate()
+        if self.elevation_deg is not None and not (isinstance(self.elevation_deg, (int, float, np.number))
+                                                   and np.isfinite(self.elevation_deg)
+                                                   and abs(self.elevation_deg) <= 85):
+            raise ValueError(f"elevation_deg must be within +-85 deg, not {self.elevation_deg!r}")
         if (self.init_phase is None) != (self.init_view_deg is None):
             raise ValueError("init_phase and init_view_deg go together: give both or neither")
         if self.init_phase is not None and not np.isfinite([self.init_phase, self.init_view_deg]).all():
@@ -253,13 +263,15 @@ class GaitTracker:
         app = AppearanceModel(self.model, self.settings.sigma)
         runs = restart_generators(rng, self.n_init)
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
-        first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view)
+        first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
+                               self.elevation_deg)
         done = []  # per run: its last pass, gait modes and frames
         with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
                   disable=not self.progress) as bar:
             for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
                 frames = first if i == 0 or camera is None else \
-                    prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view)
+                    prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view,
+                                   self.elevation_deg)
                 done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
@@ -307,7 +319,8 @@ class GaitTracker:
                 "stature_m": hip_track.stature if hip_track is not None else None,
                 "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
                 if self.algorithm in ("alg3", "alg4") else None,
-                "hypotheses": _hypotheses_meta(trace), "view_prior": _view_prior_meta(frames)}
+                "hypotheses": _hypotheses_meta(trace), "view_prior": _view_prior_meta(frames),
+                "elevation_deg": self.elevation_deg}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
         image = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -55,6 +56,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a folder of masks comes from a camera that does not move: without --camera "
                    "the walker's image motion then guides the view (videos and sequences rendered "
                    "with a static camera: always)")
+    p.add_argument("--elevation", type=v.float_in(-85, 85), default=None, metavar="DEG",
+                   help="how far the camera looks down (deg), without --camera: the image motion's "
+                        "view prior allows for it, and a model trained for another elevation is "
+                        "pointed out (render training --elevation makes one for this camera)")
     p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
@@ -139,12 +144,32 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
     return 0
 
 
+ELEVATION_TOLERANCE_DEG = 15.0
+"""A model trained this far from the camera's elevation is pointed out: on the real-footage
+composites a 0 deg model tracked 20 deg cameras as well as a 20 deg model, and 40 deg ones
+worse than a 40 deg model (``bench/real_footage.py``)."""
+
+
+def elevation_note(model: str, trained_deg: float | None, camera_deg: float) -> str | None:
+    """One line when ``model``, trained at ``trained_deg``, is not made for a camera looking down
+    ``camera_deg``; None when it is."""
+    if trained_deg is None:
+        return (f"note: {model} does not record the elevation it was trained at (saved before models "
+                f"did); for a camera looking down {camera_deg:g} deg, render training --elevation "
+                f"{camera_deg:g}")
+    if abs(trained_deg - camera_deg) <= ELEVATION_TOLERANCE_DEG:
+        return None
+    return (f"note: {model} was trained at {trained_deg:g} deg elevation and the camera looks down "
+            f"{camera_deg:g} deg: a model trained for it (render training --elevation {camera_deg:g}) "
+            "tracks better")
+
+
 def settings_of(args: argparse.Namespace):
     from dualgait.batch import TrackSettings
 
     return TrackSettings(args.algorithm, args.particles, args.seed, args.camera, args.fps,
                          args.subtractor, tuple(args.init) if args.init else None, args.focal,
-                         args.static_camera, args.restarts)
+                         args.static_camera, args.restarts, args.elevation)
 
 
 def run_track(args: argparse.Namespace) -> int:
@@ -157,6 +182,11 @@ def run_track(args: argparse.Namespace) -> int:
         import_ray()  # before any work: without Ray, one line naming the extra
     settings = settings_of(args)
     settings.check()
+    if args.elevation is not None:
+        from dualgait.model.dual import load_model
+
+        if (note := elevation_note(args.model, load_model(args.model).elevation_deg, args.elevation)):
+            print(note, file=sys.stderr)
     choose = args.person is not None or args.all_people or args.roi
     if len(args.input) > 1:
         if choose:
