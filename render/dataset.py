@@ -179,7 +179,7 @@ def local_runner(workers: int = 1) -> ShardRunner:
 
         if workers > 1 and len(tasks) > 1:
             ctx = get_context("spawn" if tasks[0].config.backend == "bpy" else "fork")
-            with process_pool(workers, ctx) as pool:
+            with process_pool(workers, ctx, {Path(t.path).parent for t in tasks}) as pool:
                 for task, digest in zip(tasks, pool.map(render_shard_file, tasks, chunksize=1)):
                     yield task, digest, None
         else:

@@ -9,7 +9,9 @@ import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Iterable, Iterator
+
+from dualgait.render.io import sweep_temps
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
@@ -26,11 +28,12 @@ def die_with_parent(parent: int) -> None:
 
 
 @contextmanager
-def process_pool(workers: int, context: multiprocessing.context.BaseContext
-                 ) -> Iterator[ProcessPoolExecutor]:
+def process_pool(workers: int, context: multiprocessing.context.BaseContext,
+                 writes_into: Iterable[str | os.PathLike] = ()) -> Iterator[ProcessPoolExecutor]:
     """A :class:`ProcessPoolExecutor` of ``workers`` processes that die with this one; if the
     block fails or is interrupted (an exception, SIGINT, the CLI's SIGTERM) the pending work is
-    cancelled and the workers are killed at once, not waited for."""
+    cancelled and the workers are killed at once, not waited for, and what their writes in the
+    folders ``writes_into`` left half-done is removed (:func:`render.io.sweep_temps`)."""
     before = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=die_with_parent,
                                initargs=(os.getpid(),))
@@ -41,5 +44,7 @@ def process_pool(workers: int, context: multiprocessing.context.BaseContext
         for proc in set(multiprocessing.active_children()) - before:
             proc.kill()
             proc.join(5)
+        for folder in set(writes_into):
+            sweep_temps(folder)
         raise
     pool.shutdown(wait=True)

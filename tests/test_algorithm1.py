@@ -281,6 +281,8 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
     [
         ({"n_particles": 2}, "n_particles"),
         ({"n_init": 0}, "n_init"),
+        ({"elevation_deg": 90.0}, "elevation_deg"),
+        ({"elevation_deg": True}, "elevation_deg"),
         ({"algorithm": "alg9"}, "algorithm"),
         ({"random_state": -1}, "random_state"),
         ({"init_phase": 1.0}, "init_phase"),

@@ -5,6 +5,7 @@ mixing two renders are refused. The cases come from bench/kill.py, which runs mo
 from __future__ import annotations
 
 import importlib.util
+import multiprocessing
 import os
 import shutil
 import signal
@@ -94,6 +95,31 @@ def test_sigterm_tears_the_pool_down_in_one_line(runs, tmp_path):
     assert [line for line in err.splitlines() if line.startswith("dualgait:")] == ["dualgait: terminated"]
     assert kill.orphans_after(proc.pid) == [] and kill.temporaries(tmp_path) == []
     assert not (tmp_path / "t" / "manifest.json").exists()
+
+
+def _write_slowly(folder: str) -> None:
+    from dualgait.render.io import atomic_path
+
+    with atomic_path(Path(folder) / "shard.npz") as tmp:
+        tmp.write_bytes(b"half a shard")
+        time.sleep(60)
+
+
+def test_a_failed_pool_removes_what_its_killed_workers_half_wrote(tmp_path):
+    """The block fails (a full disk in the main process, say) while a worker is writing: the
+    worker is killed at once, and its temporary goes with it."""
+    from dualgait.render.io import TEMP_SUFFIX
+    from dualgait.render.workers import process_pool
+
+    with pytest.raises(RuntimeError, match="the main process failed"):
+        with process_pool(1, multiprocessing.get_context("fork"), [tmp_path]) as pool:
+            pool.submit(_write_slowly, str(tmp_path))
+            deadline = time.monotonic() + 30
+            while not list(tmp_path.glob(f"*{TEMP_SUFFIX}")) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert list(tmp_path.glob(f"*{TEMP_SUFFIX}"))  # the worker is mid-write
+            raise RuntimeError("the main process failed")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_sweep_removes_only_dead_processes_temporaries(tmp_path):

@@ -155,3 +155,48 @@ def test_a_packed_mask_is_small_and_comes_back_whole():
     assert np.array_equal(packed.unpack(), mask)
     assert len(packed.bits) < mask.size / 8 / 2  # deflated: well under the bits alone
     assert PackedMask.pack(np.zeros((0, 7), bool)).unpack().shape == (0, 7)
+
+
+def test_dark_grey_clothes_above_the_feet_are_no_shadow():
+    """Grey trousers over grey pavement are the background only darker, as a shadow is: within
+    the person and above the feet they stay."""
+    rng = np.random.default_rng(4)
+    background = np.full((FULL[1], FULL[0], 3), 128, np.uint8) + rng.integers(0, 3, (FULL[1], FULL[0], 1),
+                                                                              dtype=np.uint8)
+    truth = _walker_mask(*FULL, x=360, foot=900, height=120, stride=0.5)
+    frame = background.copy()
+    frame[truth] = (40, 40, 200)
+    legs = truth.copy()
+    legs[:900 - int(0.47 * 120)] = False
+    frame[legs] = (background[legs] * 0.69).astype(np.uint8)  # mid-grey: 88 on 128
+    cut = _pasted(*_cut(frame, background, truth), truth.shape)
+    above_feet = legs.copy()
+    above_feet[900 - int(0.12 * 120):] = False
+    assert (cut & above_feet).sum() > 0.9 * above_feet.sum()
+    assert _iou(cut, truth) > 0.85  # 0.87: the grey feet go as shadow (0.70 when the whole band's did)
+
+
+def test_the_full_size_frames_stay_few_when_the_video_hides_its_length(tmp_path, monkeypatch):
+    """A video whose header gives no frame count is sampled at every frame; the full-size copies
+    kept for the median still stay within ``full_median_frames``."""
+    import dualgait.track.background as bg
+
+    path = tmp_path / "v.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25, (640, 360))
+    scene = _scene(np.random.default_rng(5), 640, 360)
+    for _ in range(40):
+        writer.write(scene)
+    writer.release()
+    real_open, seen = bg.open_video, []
+
+    def no_count(p):
+        capture, fps, _, size = real_open(p)
+        return capture, fps, 0, size
+
+    monkeypatch.setattr(bg, "open_video", no_count)
+    monkeypatch.setattr(bg, "full_median", lambda frames: seen.append(len(frames)) or frames[0])
+    settings = bg.BackgroundSettings(full_median_frames=5)
+    pre = bg.prepass(path, settings)
+    assert pre.full_background is not None and 3 <= seen[0] <= 5
+    seen.clear()
+    assert bg.prepass(path, settings, full_size=False).full_background is None and not seen

@@ -280,6 +280,7 @@ def test_track_and_evaluate_commands(tracking_model, tracking_sequence, tmp_path
                  "silhouettes/00000.png"):
         assert (out / name).is_file(), name
     result = load_result(out)
+    assert result.meta["elevation_deg"] == 40.0  # given to the tracker (with a camera, no prior uses it)
     bvh = read_bvh(out / "estimated.bvh")
     assert bvh.n_frames == result.n_frames and bvh.fps == pytest.approx(30.0)
     assert result.calibrated and np.isfinite(result.hip3d).all()

@@ -50,8 +50,9 @@ class BackgroundSettings:
     relearn_rate: float = 0.2
     weak_sigmas: float = 5.0  # weak foreground: a colour this many noise sigmas off the background
     weak_floor: float = 16.0  # ... and at least this many levels (block noise of compressed video)
-    full_median_frames: int = 25  # of those, this many at full size for the full-size background ...
-    full_median_bytes: float = 2e8  # ... at most this much memory of them (a 4K video: fewer)
+    full_median_frames: int = 25  # at most this many frames at full size for the full-size background ...
+    full_median_bytes: float = 2e8  # ... holding at most this much (a 4K video: fewer; their median
+    # takes about twice as much again)
 
 
 def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
@@ -147,13 +148,15 @@ class Prepass:
     scale: float
     background: np.ndarray  # working-size BGR median
     samples: list[np.ndarray]  # the working-size frames it is the median of
-    full_background: np.ndarray | None = None  # full-size BGR median (None: the working size is full)
+    full_background: np.ndarray | None = None  # full-size BGR median (None: not asked for, the
+    # working size is the full size, or frames too large for three of them in full_median_bytes)
 
 
 def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSettings(),
-            fps: float | None = None) -> Prepass:
+            fps: float | None = None, full_size: bool = True) -> Prepass:
     """Read the video once: refuse a moving camera, and take the median background (at the
-    working size, and at full size from fewer frames when the working size is smaller)."""
+    working size, and with ``full_size`` at full size from fewer frames when the working size is
+    smaller)."""
     capture, rate, announced, size = open_video(path)
     capture.release()
     rate = fps or rate or 30.0
@@ -171,9 +174,11 @@ def prepass(path: str | os.PathLike, settings: BackgroundSettings = BackgroundSe
         if (n - 1) % stride == 0:
             sample.append(shrink(frame, work))
             at.append(n - 1)
-        if scale < 1 and n_full >= 3 and (n - 1) % full_stride == 0:
+        if full_size and scale < 1 and n_full >= 3 and (n - 1) % full_stride == 0:
             full.append(frame)
             full_at.append(n - 1)
+            if len(full) > n_full:  # more frames than announced: keep every other one, twice as sparse
+                full, full_at, full_stride = full[::2], full_at[::2], 2 * full_stride
     if not sample:
         raise DualgaitInputError(path, "video has no readable frames")
     gap = max(1, round(settings.registration_gap_s * rate))

@@ -127,10 +127,11 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
         speed = np.hypot(vx, g * focal) / np.where(valid, heights, np.nan)  # statures per second
         k = settings.focal_factor
         if elevation_deg >= settings.ground_elevation_deg:  # looking down: the path on the ground
-            def at(f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-                return ground_view(centres, valid, t, half, image_size, f, elevation_deg, settings)
+            def at(f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                return ground_view(centres, heights, valid, t, half, image_size, f, elevation_deg,
+                                   settings)
 
-            theta, meas, n = at(focal)
+            theta, meas, n, speed = at(focal)
             focal_spread = np.abs(angle_diff(at(focal * k)[0], at(focal / k)[0])) / 2
         else:
             theta = np.arctan2(-omega, g)
@@ -144,15 +145,17 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
     return out
 
 
-def ground_view(centres: np.ndarray, valid: np.ndarray, t: np.ndarray, half: int,
-                image_size: tuple[int, int], focal: float, elevation_deg: float,
+def ground_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, t: np.ndarray,
+                half: int, image_size: tuple[int, int], focal: float, elevation_deg: float,
                 settings: MotionViewSettings = MotionViewSettings()
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per frame, the view (rad) of a walker whose hip a camera looking down ``elevation_deg``
-    sees at ``centres`` (F, 2), from their path on the ground over ``half`` frames each side, its
-    standard error (rad) and the frames it rests on (see the module docstring). In camera heights
-    above the hip, the hip is ``1 / tan(a)`` ahead and ``(col - cx) / f * cos(a - e) / sin(a)``
-    aside, ``a`` the ray's depression below the horizon."""
+    sees at ``centres`` (F, 2), ``heights`` (F,) pixels tall, from their path on the ground over
+    ``half`` frames each side; its standard error (rad), the frames it rests on, and the walker's
+    speed (statures per second) (see the module docstring). In camera heights above the hip, the
+    hip is ``1 / tan(a)`` ahead and ``(col - cx) / f * cos(a - e) / sin(a)`` aside, ``a`` the
+    ray's depression below the horizon, and the depth along the camera's axis is
+    ``cos(a - e) / sin(a)``."""
     e = np.radians(elevation_deg)
     depression = e + np.arctan((centres[:, 1] - image_size[1] / 2.0) / focal)
     valid = valid & (depression > np.radians(settings.min_depression_deg))
@@ -165,5 +168,7 @@ def ground_view(centres: np.ndarray, valid: np.ndarray, t: np.ndarray, half: int
         cx, cz = -aside, -ahead  # towards the camera
         theta = np.arctan2(vx * cz - vz * cx, vx * cx + vz * cz)
         meas = np.sqrt(vx * vx * vz_se ** 2 + vz * vz * vx_se ** 2) / (vx * vx + vz * vz)
-    theta[~valid], n[~valid] = np.nan, 0
-    return theta, meas, n
+        stature = heights / focal * np.cos(depression - e) / np.sin(depression)  # in camera heights
+        speed = np.hypot(vx, vz) / stature
+    theta[~valid], n[~valid], speed[~valid] = np.nan, 0, np.nan
+    return theta, meas, n, speed

@@ -143,24 +143,28 @@ class Person:
                            for f, b, vel, g, fl in zip(self.frames, self.boxes, self.velocity,
                                                        self.height_rate(fps), self.flags)]}
 
+    def silhouette_box(self, i: int) -> tuple[int, int, int, int]:
+        """Whole-pixel x, y, w, h of frame ``i``'s silhouette in the video: where it was cut out
+        at full size, else its box."""
+        m = self.masks[i]
+        if m is not None and m.origin is not None:
+            return (*m.origin, m.shape[1], m.shape[0])
+        x, y, w, h = self.boxes[i]
+        return round(x), round(y), max(1, round(w)), max(1, round(h))
+
     def silhouette_boxes(self) -> np.ndarray:
-        """(n, 4) whole-pixel x, y, w, h of each frame's silhouette in the video: where it was cut
-        out at full size, else its box."""
-        out = np.column_stack([np.round(self.boxes[:, :2]), np.maximum(1, np.round(self.boxes[:, 2:]))])
-        for i, m in enumerate(self.masks):
-            if m is not None and m.origin is not None:
-                out[i] = (*m.origin, m.shape[1], m.shape[0])
-        return out.astype(int)
+        """(n, 4) :meth:`silhouette_box` of every frame."""
+        return np.array([self.silhouette_box(i) for i in range(len(self.frames))], int).reshape(-1, 4)
 
     def silhouette(self, i: int) -> np.ndarray | None:
         """The person's mask in frame ``i`` (of :attr:`frames`) at full size, the shape of its
-        :meth:`silhouette_boxes` box."""
+        :meth:`silhouette_box`."""
         m = self.masks[i]
         if m is None:
             return None
         if m.origin is not None:  # cut out at full size
             return m.unpack()
-        bw, bh = self.silhouette_boxes()[i, 2:]
+        bw, bh = self.silhouette_box(i)[2:]
         return cv2.resize(m.unpack().astype(np.uint8) * 255, (int(bw), int(bh)),
                           interpolation=cv2.INTER_LINEAR) > 127
 
@@ -169,8 +173,8 @@ class Person:
         out = np.zeros((size[1], size[0]), bool)
         sil = self.silhouette(i)
         if sil is not None:
-            x0, y0 = self.silhouette_boxes()[i, :2]
-            paste(out, sil, int(x0), int(y0))
+            x0, y0 = self.silhouette_box(i)[:2]
+            paste(out, sil, x0, y0)
         return out
 
     def height_rate(self, fps: float, window_s: float = 1.0) -> np.ndarray:
@@ -458,7 +462,9 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     from tqdm import tqdm
 
     s = settings
-    pre = prepass(path, s.background, fps)
+    if s.refine is not None:
+        s.refine.validate()
+    pre = prepass(path, s.background, fps, full_size=s.refine is not None)
     scale = pre.scale
     work = pre.background.shape[1::-1]
     bg = BackgroundModel(pre.background, pre.fps, s.background, pre.samples)

@@ -11,7 +11,8 @@ working model is), thresholded by the frame's own noise, within a band of a
 working pixel or two around the working mask (what MOG2 decided stays
 decided: a parked car, a shadow, the next person), with the pixels that are
 the background only darker (a cast shadow: same chromaticity, less light)
-left out. Where that finds much less than the working mask (clothes the
+left out at the feet and around the person (within it, dark grey clothes look
+the same). Where that finds much less than the working mask (clothes the
 colour of the scene), the working mask, scaled up, is kept.
 """
 
@@ -40,7 +41,10 @@ class RefineSettings:
     shadow_range: tuple[float, float] = (0.5, 0.92)
     """A pixel whose every channel keeps this share of the background's brightness ..."""
     shadow_chroma: float = 0.08
-    """... with channel ratios this close to each other is a cast shadow (MOG2's test)."""
+    """... with channel ratios this close to each other is a cast shadow (MOG2's test) ..."""
+    shadow_rows: float = 0.12
+    """... in the working mask's lowest rows of this share or outside it: above the feet, a pixel
+    like that within the person is dark grey clothing (as :attr:`PeopleSettings.grow_feet`)."""
     min_share: float = 0.6
     """A cut-out with less than this share of the scaled-up working mask's area is not trusted:
     the scaled-up working mask is kept."""
@@ -49,7 +53,7 @@ class RefineSettings:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("band_px", "sigmas", "floor", "shadow_chroma"):
+        for name in ("band_px", "sigmas", "floor", "shadow_chroma", "shadow_rows"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"{name} must be a positive number, not {getattr(self, name)!r}")
         lo, hi = self.shadow_range
@@ -111,23 +115,28 @@ def cut_out(frame: np.ndarray, quartiles: np.ndarray, reference_quartiles: np.nd
     ``box`` and ``guide`` are the candidate's working-size box and mask crop, ``scale`` the
     working size over the full size, ``threshold`` the colour difference (levels) that is
     foreground. The mask is the foreground within ``band_px`` working pixels of the scaled-up
-    guide, not shadow-like (:func:`shadow_like`), closed, its holes filled, its parts touching
-    the guide kept; the guide scaled up where that keeps less than ``min_share`` of it.
+    guide, not shadow-like (:func:`shadow_like`) in the guide's lowest ``shadow_rows`` or outside
+    it, closed, its holes filled, its parts touching the guide kept; the guide scaled up where
+    that keeps less than ``min_share`` of it.
     """
     h_full, w_full = frame.shape[:2]
-    x0, y0 = int(np.floor(box[0] / scale)), int(np.floor(box[1] / scale))
-    x1 = min(w_full, int(np.ceil((box[0] + box[2]) / scale)))
-    y1 = min(h_full, int(np.ceil((box[1] + box[3]) / scale)))
+    x0, y0 = round(box[0] / scale), round(box[1] / scale)
+    w, h = max(1, round(box[2] / scale)), max(1, round(box[3] / scale))
     band = int(np.ceil(settings.band_px / scale))
-    rx0, ry0, rx1, ry1 = max(0, x0 - band), max(0, y0 - band), min(w_full, x1 + band), min(h_full, y1 + band)
-    scaled = np.zeros((ry1 - ry0, rx1 - rx0), np.uint8)
-    scaled[y0 - ry0:y1 - ry0, x0 - rx0:x1 - rx0] = cv2.resize(
-        guide.astype(np.uint8) * 255, (x1 - x0, y1 - y0), interpolation=cv2.INTER_LINEAR) > 127
+    rx0, ry0 = max(0, x0 - band), max(0, y0 - band)
+    rx1, ry1 = min(w_full, x0 + w + band), min(h_full, y0 + h + band)
+    up = cv2.resize(guide.astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_LINEAR) > 127
+    scaled = np.zeros((ry1 - ry0, rx1 - rx0), np.uint8)  # the guide at full size, cropped to the image
+    gx0, gy0 = max(x0, 0), max(y0, 0)
+    gx1, gy1 = min(x0 + w, w_full), min(y0 + h, h_full)
+    scaled[gy0 - ry0:gy1 - ry0, gx0 - rx0:gx1 - rx0] = up[gy0 - y0:gy1 - y0, gx0 - x0:gx1 - x0]
     allowed = cv2.dilate(scaled, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1,) * 2))
     pixels = relit(frame[ry0:ry1, rx0:rx1], quartiles, reference_quartiles)
     under = background[ry0:ry1, rx0:rx1]
-    fg = (np.abs(pixels - under).max(axis=2) > threshold) & allowed.astype(bool) & \
-        ~shadow_like(pixels, under, settings)
+    feet = np.zeros(len(scaled), bool)  # a cast shadow lies at the feet; above them, shadow-like
+    feet[max(0, int(y0 + (1 - settings.shadow_rows) * h) - ry0):] = True  # is dark grey clothing
+    shadow = shadow_like(pixels, under, settings) & (feet[:, None] | ~scaled.astype(bool))
+    fg = (np.abs(pixels - under).max(axis=2) > threshold) & allowed.astype(bool) & ~shadow
     fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_CLOSE, _K3)
     fg = _filled(fg)
     n, parts = cv2.connectedComponents(fg, connectivity=8)
@@ -136,8 +145,8 @@ def cut_out(frame: np.ndarray, quartiles: np.ndarray, reference_quartiles: np.nd
     if body.sum() < settings.min_share * scaled.sum():
         body = scaled.astype(bool)
     ys, xs = np.flatnonzero(body.any(axis=1)), np.flatnonzero(body.any(axis=0))
-    if not len(ys):  # an empty guide: nothing to cut
-        return np.array([x0, y0, x1 - x0, y1 - y0], float), np.zeros((y1 - y0, x1 - x0), bool)
+    if not len(ys):  # nothing found, and an empty guide to fall back on
+        return np.array([gx0, gy0, gx1 - gx0, gy1 - gy0], float), np.zeros((gy1 - gy0, gx1 - gx0), bool)
     crop = body[ys[0]:ys[-1] + 1, xs[0]:xs[-1] + 1]
     return np.array([rx0 + xs[0], ry0 + ys[0], crop.shape[1], crop.shape[0]], float), crop
 

@@ -143,9 +143,10 @@ class GaitTracker:
         be) gets the view prior its walker's image motion implies (an extension,
         :mod:`track.imagemotion`); None: no such prior.
     elevation_deg : float or None
-        Without a calibrated camera, how far the camera looks down (deg): the image motion's
-        prior sees the walker's approach along the tilted axis. None: level. (Train the model
-        for it too: ``render training --elevation``.)
+        How far the camera looks down (deg). Without a calibrated camera, and from
+        ``motion_view.ground_elevation_deg`` down, the image motion's prior reads the walker's
+        path on the ground (:func:`track.imagemotion.ground_view`); None: level. Recorded in
+        the result's meta. (Train the model for it too: ``render training --elevation``.)
     init_phase, init_view_deg : float, optional
         A rough initial pose (rad) and view (deg); without them the first usable frame is
         searched over pose, view and the training gaits.
@@ -223,9 +224,9 @@ class GaitTracker:
             if not isinstance(self.motion_view, MotionViewSettings):
                 raise ValueError("motion_view must be a MotionViewSettings or None")
             self.motion_view.validate()
-        if self.elevation_deg is not None and not (isinstance(self.elevation_deg, (int, float, np.number))
-                                                   and np.isfinite(self.elevation_deg)
-                                                   and abs(self.elevation_deg) <= 85):
+        if self.elevation_deg is not None and (isinstance(self.elevation_deg, bool) or not (
+                isinstance(self.elevation_deg, (int, float, np.integer, np.floating))
+                and np.isfinite(self.elevation_deg) and abs(self.elevation_deg) <= 85)):
             raise ValueError(f"elevation_deg must be within +-85 deg, not {self.elevation_deg!r}")
         if (self.init_phase is None) != (self.init_view_deg is None):
             raise ValueError("init_phase and init_view_deg go together: give both or neither")
@@ -320,7 +321,7 @@ class GaitTracker:
                 "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
                 if self.algorithm in ("alg3", "alg4") else None,
                 "hypotheses": _hypotheses_meta(trace), "view_prior": _view_prior_meta(frames),
-                "elevation_deg": self.elevation_deg}
+                "elevation_deg": None if self.elevation_deg is None else float(self.elevation_deg)}
         if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
             meta["seed"] = int(self.random_state)
         image = None
