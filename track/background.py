@@ -221,6 +221,14 @@ def relit(image: np.ndarray, quartiles: np.ndarray, target: np.ndarray) -> np.nd
     return out.reshape(image.shape)
 
 
+def noise_threshold(diff: np.ndarray, sigmas: float, floor: float) -> float:
+    """The colour difference (levels) above which a pixel is foreground: ``sigmas`` times the
+    noise of ``diff``, a frame's difference from the background where most pixels are background
+    (its median, as a normal's sigma), or ``floor``, whichever is more."""
+    noise = 1.4826 * float(np.median(diff))
+    return max(floor, sigmas * noise)
+
+
 class BackgroundModel:
     """MOG2 seeded with a background image; :meth:`apply` gives foreground and a lighting flag.
 
@@ -271,8 +279,7 @@ class BackgroundModel:
         lit = relit(self.reference_, self.reference_quartiles_, q)
         diff = cv2.absdiff(frame.astype(np.float32), lit)
         diff = diff.max(axis=2) if diff.ndim == 3 else diff
-        noise = 1.4826 * float(np.median(diff[::4, ::4]))
-        weak = (diff > max(s.weak_floor, s.weak_sigmas * noise)).astype(np.uint8)
+        weak = (diff > noise_threshold(diff[::4, ::4], s.weak_sigmas, s.weak_floor)).astype(np.uint8)
         return cv2.morphologyEx(weak, cv2.MORPH_OPEN, _K3).astype(bool)
 
     def apply(self, frame: np.ndarray, quartiles: np.ndarray | None = None) -> tuple[np.ndarray, bool]:

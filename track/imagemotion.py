@@ -114,10 +114,35 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
         return out
     t = np.arange(n_frames) / fps
     half = max(1, int(round(settings.window_s * fps / 2)))
+    focal = default_focal(image_size) if focal is None else float(focal)
+    k = settings.focal_factor
+    if elevation_deg >= settings.ground_elevation_deg:  # looking down: the path on the ground
+        def at(f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            return ground_view(centres, heights, valid, t, half, image_size, f, elevation_deg, settings)
+
+        theta, meas, n, speed = at(focal)
+        focal_spread = np.abs(angle_diff(at(focal * k)[0], at(focal / k)[0])) / 2
+    else:
+        theta, meas, n, speed, focal_spread = level_view(centres, heights, valid, t, half, image_size,
+                                                         focal, k)
+    sigma = np.degrees(np.sqrt(meas ** 2 + focal_spread ** 2 + np.radians(settings.floor_deg) ** 2))
+    ok = valid & (n >= settings.min_frames) & np.isfinite(sigma) & (sigma <= settings.max_deg) & \
+        (np.nan_to_num(speed) >= settings.min_speed)
+    out[0][ok] = np.degrees(theta[ok]) % 360.0
+    out[1][ok] = sigma[ok]
+    return out
+
+
+def level_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, t: np.ndarray,
+               half: int, image_size: tuple[int, int], focal: float, focal_factor: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame, the view (rad) a level camera's image motion implies, ``atan2(-omega, g)`` over
+    ``half`` frames each side (see the module docstring); its standard error (rad), the frames it
+    rests on, the walker's speed (statures per second) and the spread (rad) of a focal length
+    ``focal_factor`` off either way."""
     x = np.where(valid, centres[:, 0], 0.0)
     g, g_se, n = local_slopes(t, np.log(np.where(valid, heights, 1.0)), valid, half)
     vx, vx_se, _ = local_slopes(t, x, valid, half)
-    focal = default_focal(image_size) if focal is None else float(focal)
     u = x - image_size[0] / 2.0
     to_angle = focal / (focal ** 2 + u ** 2)  # d atan(u / f) / du
     omega, omega_se = vx * to_angle, vx_se * to_angle
@@ -125,24 +150,11 @@ def motion_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, fps
         g = g - u / focal * omega  # the box height goes with depth, not range: off the axis, turning
         # about the camera changes it too (d log Z / dt = d log r / dt - tan(phi) d phi / dt)
         speed = np.hypot(vx, g * focal) / np.where(valid, heights, np.nan)  # statures per second
-        k = settings.focal_factor
-        if elevation_deg >= settings.ground_elevation_deg:  # looking down: the path on the ground
-            def at(f: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-                return ground_view(centres, heights, valid, t, half, image_size, f, elevation_deg,
-                                   settings)
-
-            theta, meas, n, speed = at(focal)
-            focal_spread = np.abs(angle_diff(at(focal * k)[0], at(focal / k)[0])) / 2
-        else:
-            theta = np.arctan2(-omega, g)
-            meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
-            focal_spread = np.abs(angle_diff(np.arctan2(-omega * k, g), np.arctan2(-omega / k, g))) / 2
-    sigma = np.degrees(np.sqrt(meas ** 2 + focal_spread ** 2 + np.radians(settings.floor_deg) ** 2))
-    ok = valid & (n >= settings.min_frames) & np.isfinite(sigma) & (sigma <= settings.max_deg) & \
-        (np.nan_to_num(speed) >= settings.min_speed)
-    out[0][ok] = np.degrees(theta[ok]) % 360.0
-    out[1][ok] = sigma[ok]
-    return out
+        theta = np.arctan2(-omega, g)
+        meas = np.sqrt(g * g * omega_se ** 2 + omega * omega * g_se ** 2) / (g * g + omega * omega)
+        k = focal_factor
+        spread = np.abs(angle_diff(np.arctan2(-omega * k, g), np.arctan2(-omega / k, g))) / 2
+    return theta, meas, n, speed, spread
 
 
 def ground_view(centres: np.ndarray, heights: np.ndarray, valid: np.ndarray, t: np.ndarray,

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from dualgait.track.background import relit
+from dualgait.track.background import noise_threshold, relit
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -88,7 +88,7 @@ class FullSizeCutter:
         k = s.noise_step
         diff = np.abs(relit(frame[::k, ::k], quartiles, self.reference_quartiles)
                       - self.background[::k, ::k]).max(axis=2)
-        self._threshold = max(s.floor, s.sigmas * 1.4826 * float(np.median(diff)))
+        self._threshold = noise_threshold(diff, s.sigmas, s.floor)
 
     def cut(self, box: np.ndarray, guide: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The full-size box (x, y, w, h) and mask crop of a candidate whose working-size box is

@@ -182,10 +182,12 @@ def run_track(args: argparse.Namespace) -> int:
         import_ray()  # before any work: without Ray, one line naming the extra
     settings = settings_of(args)
     settings.check()
-    if args.elevation is not None:
-        from dualgait.model.dual import load_model
+    from dualgait.model.dual import load_model
 
-        if (note := elevation_note(args.model, load_model(args.model).elevation_deg, args.elevation)):
+    model = None  # loaded here when this process needs it; a batch's jobs load their own
+    if args.elevation is not None:
+        model = load_model(args.model)
+        if (note := elevation_note(args.model, model.elevation_deg, args.elevation)):
             print(note, file=sys.stderr)
     choose = args.person is not None or args.all_people or args.roi
     if len(args.input) > 1:
@@ -203,9 +205,8 @@ def run_track(args: argparse.Namespace) -> int:
         if args.ray is not None:
             raise DualgaitInputError(source, "--ray tracks a batch of inputs; a video's people are "
                                      "tracked here")
-        from dualgait.model.dual import load_model
-
-        model = load_model(args.model)
+        if model is None:
+            model = load_model(args.model)
         return run_people_track(args, lambda: settings.tracker(model, not args.quiet))
     if args.ray is not None:
         from dualgait.cluster import ClusterSettings, connected, run_on_cluster
