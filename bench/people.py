@@ -7,7 +7,8 @@ Times :func:`track.people.find_people` (both passes: camera check and
 background seed, then foreground, candidates, Kalman/Hungarian association
 and person confirmation) on the video at its full size, the best of
 ``--repeats`` runs, and the tracker (alg3) on the person with the most usable
-frames, and prints both rates and their ratio: the two share the machine in
+frames (at the camera's elevation as the people measure it, :mod:`track.horizon`, as
+``track`` does without ``--elevation``), and prints both rates and their ratio: the two share the machine in
 the same run, so the ratio holds when other work slows both. The issue asks
 for >= 30 frames/s of people detection on vtest.avi on 2 cores.
 
@@ -16,7 +17,7 @@ cadence (steps/min, from the phase's rate: a gait cycle is two steps), the
 median estimated view and the view their image motion suggests
 (:mod:`track.imagemotion`, which the tracker also uses as a view prior) are printed:
 a check of consistency, not ground truth. Without ``--model`` a small model is
-fitted as tests/conftest.py does (8 default gaits x 3 characters).
+fitted as tests/conftest.py does (8 default gaits x 3 characters), at the measured elevation.
 """
 
 from __future__ import annotations
@@ -40,14 +41,15 @@ from dualgait.track.tracker import GaitTracker  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def small_model(workdir: Path):
+def small_model(workdir: Path, elevation: float = 0.0):
+    """The small model of tests/conftest.py, trained at ``elevation`` deg."""
     from dualgait.assets import default_motions
     from dualgait.model.fit import fit_dual_model
     from dualgait.render.characters import default_characters
-    from dualgait.render.dataset import load_training, render_training
+    from dualgait.render.dataset import RenderConfig, load_training, render_training
 
-    render_training(default_motions()[:8], default_characters()[:3], workdir / "train", workers=2,
-                    progress=False)
+    render_training(default_motions()[:8], default_characters()[:3], workdir / "train",
+                    RenderConfig(elevation=elevation), workers=2, progress=False)
     return fit_dual_model(load_training(workdir / "train"), progress=False)
 
 
@@ -60,12 +62,14 @@ def cadence_steps_min(result) -> float:
     return float(abs(rate) / (2 * np.pi) * 2 * 60)
 
 
-def view_from_image_motion(person, fps: float, size: tuple[int, int]) -> float:
+def view_from_image_motion(person, fps: float, size: tuple[int, int], elevation: float | None) -> float:
     """The view (deg) a walker's image motion suggests (:func:`track.imagemotion.motion_view` on
-    their boxes, as the tracker's prior): its circular mean over their frames, NaN if none."""
+    their boxes, as the tracker's prior, for a camera looking down ``elevation`` deg, None: level):
+    its circular mean over their frames, NaN if none."""
     centres = np.column_stack([person.boxes[:, 0] + person.boxes[:, 2] / 2,
                                person.boxes[:, 1] + person.boxes[:, 3] / 2])
-    view, _ = motion_view(centres, person.boxes[:, 3], person.usable, fps, size)
+    view, _ = motion_view(centres, person.boxes[:, 3], person.usable, fps, size,
+                          elevation_deg=elevation or 0.0)
     ok = np.isfinite(view)
     return circular_mean(view[ok], period=360.0) if ok.any() else float("nan")
 
@@ -92,22 +96,27 @@ def main() -> None:
           f"{len(people.people)} people, {len(people.lighting_frames)} lighting-change frames")
     print(f"people detection + association: {people_fps:.1f} frames/s (best of {args.repeats})")
 
+    measured = people.camera_elevation
+    elevation = None if measured is None else round(measured.elevation_deg, 1)
+    print("camera elevation as the people measure it: " + (
+        "none (level)" if measured is None else f"{elevation:g} deg (+-{measured.spread_deg:.1f})"))
     from dualgait.model.dual import load_model
-    with tempfile.TemporaryDirectory() as tmp:
-        model = load_model(args.model) if args.model else small_model(Path(tmp))
+    with tempfile.TemporaryDirectory() as tmp:  # without --model, one trained for the camera
+        model = load_model(args.model) if args.model else small_model(Path(tmp), elevation or 0.0)
     chosen = select_people(people, all_people=args.all_people)
     rates, rows = [], []
     for person in chosen:
         obs = people.observation(person.id)
         if obs.valid.sum() < 10:
             continue
-        tracker = GaitTracker(model, algorithm="alg3", n_particles=args.particles, random_state=args.seed)
+        tracker = GaitTracker(model, algorithm="alg3", n_particles=args.particles, random_state=args.seed,
+                              elevation_deg=elevation)  # as track without --elevation
         t0 = time.perf_counter()
         result = tracker.track(obs)
         rates.append(result.n_frames / (time.perf_counter() - t0))
         motion = person.image_motion(people.fps)
         view = circular_mean(result.view_deg[result.valid], period=360.0)
-        expected = view_from_image_motion(person, people.fps, people.size)
+        expected = view_from_image_motion(person, people.fps, people.size, elevation)
         rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result), view, expected,
                      motion["direction"]))
     tracker_fps = float(np.mean(rates))

@@ -491,14 +491,18 @@ def identity_switches(labels: np.ndarray) -> int:
     return int((np.diff(labels) != 0).sum()) if len(labels) > 1 else 0
 
 
-def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path, data: Path,
-                  settings: BenchSettings, sheets: Path) -> dict:
+def run_composite(case: dict, models: dict[float, DualGaitModel], character: Path, cache: Path,
+                  data: Path, settings: BenchSettings, sheets: Path) -> dict:
     """Render a case; track the subject in its video as a user would and its clean masks; score.
 
     The video goes through ``dualgait people``'s path (:func:`track.people.find_people`) and the
     subject is chosen as ``track --roi --roi-frame`` does, by its box in the first frame it is
-    seen whole, and tracked as ``track --elevation`` (the case's) tracks it;
-    the clean masks (``frames/``, straight from the renderer) are tracked as a folder. Both are
+    seen whole, and tracked as ``track --elevation`` (the case's) tracks it, with the model of
+    ``models`` (by the elevation each was trained at) trained at it; where the people in the scene
+    measure the camera's elevation (:mod:`track.horizon`), also as ``track`` without
+    ``--elevation`` tracks it, with the model trained nearest the measured elevation (a user who
+    trains for it). The clean masks (``frames/``, straight from the renderer) are tracked as a
+    folder, at the case's elevation with its model. All are
     uncalibrated; the clean masks also calibrated (the render's camera), for reference. ERR-I is
     the subject's (the truth's ``joints``, on the frames the person covers); a frame's silhouette
     is wrong where its IoU with the subject's visible true mask (``masks/``) is below 0.7, counted
@@ -530,18 +534,27 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     extracted = np.zeros((len(visible), size[1], size[0]), bool)
     scores, person, switches, subject_share = {}, None, np.nan, np.nan
     roi_frame, roi = subject_roi(people_box, visible, cut)
-    for label in ("video", "clean", "clean_cal"):
-        tracker = GaitTracker(model, algorithm=settings.algorithm, n_particles=settings.particles,
-                              n_init=settings.restarts, elevation_deg=float(case["elevation"]),
-                              random_state=settings.seed)  # as track --elevation says it
+    measured = None
+    for label in ("video", "video_measured", "clean", "clean_cal"):
+        elevation = trained = float(case["elevation"])
         try:
             if label == "video":
                 people = find_people(seq / "video.mp4", progress=False)
+                measured = people.camera_elevation
                 person = people.person_in(roi, roi_frame)
                 for i, f in enumerate(person.frames):
                     extracted[f] = person.frame_mask(i, size)
                 labels = identity_labels(person, people_box)
                 switches, subject_share = identity_switches(labels), float(np.mean(labels == 0))
+            elif label == "video_measured":
+                if measured is None or person is None:
+                    continue
+                elevation = round(measured.elevation_deg, 1)
+                trained = min(models, key=lambda e: abs(e - elevation))
+            tracker = GaitTracker(models[trained], algorithm=settings.algorithm,
+                                  n_particles=settings.particles, n_init=settings.restarts,
+                                  elevation_deg=elevation, random_state=settings.seed)
+            if label.startswith("video"):
                 result = tracker.track(people.observation(person.id))
             else:
                 result = tracker.track(clean, camera=camera if label == "clean_cal" else None)
@@ -568,6 +581,8 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
     return {"case": name, "seed": case["seed"], "command": "dualgait " + " ".join(argv),
             "roi": [round(v) for v in roi], "roi_frame": roi_frame,
             "err1_video": scores["video"]["err1"], "err1_clean": scores["clean"]["err1"],
+            "err1_video_measured": scores.get("video_measured", {}).get("err1", np.nan),
+            "raw_video_measured": scores.get("video_measured", {}).get("raw", np.nan),
             "err1_clean_cal": scores["clean_cal"]["err1"],
             "used": scores["video"]["used"], "used_clean": scores["clean"]["used"],
             "frames": len(clean.masks), "unoccluded": int(unoccluded.sum()),
@@ -575,15 +590,20 @@ def run_composite(case: dict, model: DualGaitModel, character: Path, cache: Path
             "bad_iou": int(((ious < 0.7) & seen).sum()), "visible": int(seen.sum()),
             "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"],
             "raw_clean": scores["clean"]["raw"],
+            "elevation": float(case["elevation"]),
+            "elevation_est": np.nan if measured is None else measured.elevation_deg,
+            "elevation_spread": np.nan if measured is None else measured.spread_deg,
             "failed": "; ".join(f"{k}: {v['failed']}" for k, v in scores.items() if "failed" in v)}
 
 
 def _composite_one(task: tuple) -> dict:
-    case, model_path, character, cache, data, settings, sheets = task
-    if model_path not in _MODELS:
-        model = load_model(model_path)
-        _MODELS[model_path] = model, AppearanceModel(model, TrackerSettings().sigma)
-    return run_composite(case, _MODELS[model_path][0], character, cache, data, settings, sheets)
+    case, model_paths, character, cache, data, settings, sheets = task
+    for path in model_paths.values():
+        if path not in _MODELS:
+            model = load_model(path)
+            _MODELS[path] = model, AppearanceModel(model, TrackerSettings().sigma)
+    models = {e: _MODELS[path][0] for e, path in model_paths.items()}
+    return run_composite(case, models, character, cache, data, settings, sheets)
 
 
 def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Path, quick: bool,
@@ -606,8 +626,12 @@ def run_composites(data: Path, cache: Path, settings: BenchSettings, sheets: Pat
         config = RenderConfig(views=views, n_poses=settings.n_poses, elevation=float(elevation))
         name = f"cmu-without-{subject}" + (f"-e{elevation:g}" if elevation else "")
         model_paths[subject, elevation] = str(cached_model(walks, train_chars, config, cache, name)[1])
-    tasks = [(c, model_paths[c["walk"].split("_")[0], c["elevation"]], test_chars[k % len(test_chars)],
-              cache, data, settings, sheets) for k, c in enumerate(cases)]
+    def subject_models(case: dict) -> dict[float, str]:  # the case's subject's, by elevation
+        return {float(e): path for (subject, e), path in model_paths.items()
+                if subject == case["walk"].split("_")[0]}
+
+    tasks = [(c, subject_models(c), test_chars[k % len(test_chars)], cache, data, settings, sheets)
+             for k, c in enumerate(cases)]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             return list(tqdm(pool.map(_composite_one, tasks), total=len(tasks), desc="composites",
@@ -711,11 +735,12 @@ def composite_report(rows: list[dict] | None) -> list[str]:
               row("ERR-I video <= 1.15 x clean", ratio <= 1.15, count, "every case"),
               row("unoccluded frames used, median share", used, lambda v: f"{np.median(v):.0%}", ">= 90 %"),
               row("no identity switch", switches == 0, count, "every case"),
-              row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"), ""]
+              row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"), "",
+              elevation_summary(rows), ""]
     lines += ["| case | seed | roi (frame: x y w h) | ERR-I video (mm) | ERR-I clean (mm) | "
               "ERR-I clean cal (mm) | frames used (clean) | unoccluded used | switches (subject share) | "
-              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | view raw clean | refused | "
-              "command |", "|" + "---|" * 15]
+              "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | view raw clean | "
+              "elevation measured (deg; ERR-I video at it, mm) | refused | command |", "|" + "---|" * 16]
     for r in rows:
         roi = f"{r['roi_frame']}: {' '.join(str(v) for v in r['roi'])}"
         lines.append(f"| {r['case']} | {r['seed']} | {roi} | {_f(r['err1_video'], '{:.0f}')} | "
@@ -725,8 +750,44 @@ def composite_report(rows: list[dict] | None) -> list[str]:
                      f"{_f(r['switches'], '{:.0f}')} ({_f(r['subject_share'], '{:.0%}')}) | "
                      f"{r['bad_iou']}/{r['visible']:.0f} | {_f(r['raw_deg'], '{:.0f}')} | "
                      f"{_f(r['mirror_deg'], '{:.0f}')} | {_f(r['raw_clean'], '{:.0f}')} | "
+                     f"{_f(r.get('elevation_est'), '{:.1f}')} +- {_f(r.get('elevation_spread'), '{:.1f}')} "
+                     f"({_f(r.get('err1_video_measured'), '{:.0f}')}) | "
                      f"{r.get('failed') or ''} | `{r['command']}` |")
     return lines + [""]
+
+
+def elevation_summary(rows: list[dict]) -> str:
+    """How well the people in each composite measured its camera's elevation (track.horizon)."""
+    true = np.array([r["elevation"] for r in rows], float)
+    est = np.array([r.get("elevation_est", np.nan) for r in rows], float)
+    found = np.isfinite(est)
+    err = np.abs(est[found] - true[found])
+    if not found.any():
+        return f"The camera's elevation, as the people in the scene measure it: in none of {len(rows)} cases."
+    empty = np.array(["_empty_" in r["case"] for r in rows])
+    parts = [f"The camera's elevation, as the people in the scene measure it (`track/horizon.py`, the "
+             f"focal length assumed): measured in {int(found.sum())} of {len(rows)} cases (level "
+             f"assumed in the others), off by {np.median(err):.1f} deg in median, within 5 deg in "
+             f"{int((err <= 5).sum())} and within 10 deg in {int((err <= 10).sum())}"]
+    for label, sel in (("empty scenes", empty),
+                       ("scenes with their own pedestrians (whose camera is not the rendered one)", ~empty)):
+        e = np.abs(est[sel & found] - true[sel & found])
+        if len(e):
+            parts.append(f"{label}: {len(e)} measured of {int(sel.sum())}, median {np.median(e):.1f} deg off")
+    given, measured = (np.array([r.get(k, np.nan) for r in rows], float)
+                       for k in ("err1_video", "err1_video_measured"))
+    both = np.isfinite(given) & np.isfinite(measured)
+    text = "; ".join(parts) + "."
+    if both.sum() >= 2:
+        d = np.log(measured[both] / given[both])
+        raw_g, raw_m = (np.nan_to_num(np.array([r.get(k, np.nan) for r in rows], float)[both], nan=180.0)
+                        for k in ("raw_deg", "raw_video_measured"))
+        text += (f" Tracked at the measured elevation (the model trained nearest it) instead of the "
+                 f"given one, on the {int(both.sum())} cases with both: the subject's video ERR-I "
+                 f"median {np.median(measured[both]):.1f} mm against {np.median(given[both]):.1f}, "
+                 f"a paired log difference of {d.mean():+.3f} +- {d.std(ddof=1) / np.sqrt(len(d)):.3f}; "
+                 f"view raw within 15 deg {int((raw_m <= 15).sum())} against {int((raw_g <= 15).sum())}.")
+    return text
 
 
 def _cpu_seconds() -> float:

@@ -235,8 +235,8 @@ def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracki
 
 def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
     """``n_init`` runs live: each frame's estimate is the run with the most evidence so far, and
-    the finished result the one :meth:`track` keeps (seed 1: the lead changes hands five times
-    and the second run ends ahead)."""
+    the finished result the one :meth:`track` keeps, the run that ends ahead (seed 1: the lead
+    changes hands; which run ends ahead moves with the libraries' floating point)."""
     from dualgait.track.observe import from_folder
 
     model, _ = tracking_model
@@ -246,7 +246,7 @@ def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
     estimates = [live.step(m) for m in masks]
     online = live.finish()
     restarts = offline.meta["restarts"]
-    assert online.meta["restarts"] == restarts and restarts["kept"] == 1
+    assert online.meta["restarts"] == restarts
     for name in ("phase", "view_deg", "shape_weights", "gait_angle", "joints"):
         np.testing.assert_array_equal(getattr(online, name), getattr(offline, name), err_msg=name)
     runs = []  # the two runs live on their own
@@ -255,7 +255,7 @@ def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
         runs.append([(single.step(m), single._live.passes[0].state.evidence.max()) for m in masks])
         single.finish()
     lead = [int(np.argmax([r[t][1] for r in runs])) for t in range(len(masks))]
-    assert set(lead) == {0, 1}
+    assert set(lead) == {0, 1} and restarts["kept"] == lead[-1]
     for t, e in enumerate(estimates):
         assert (e.phase, e.view_deg) == (runs[lead[t]][t][0].phase, runs[lead[t]][t][0].view_deg), t
 

@@ -163,6 +163,50 @@ def test_people_command_writes_json_and_contact_sheet(crossing, tmp_path, capsys
     assert sheet is not None and sheet.shape[0] > H  # frames and one strip per person
 
 
+def test_people_measure_the_camera_elevation_and_track_uses_it(tracking_model, tmp_path, capsys):
+    """Three walkers at different distances from a camera whose horizon lies at row 40: their
+    heights fall with their feet's rows as (foot - 40) x 0.6, which the people path reads as the
+    camera's elevation (atan(120 / f), 19 deg at the assumed focal length); ``track`` tracks at it
+    and says that the 0 deg model is not made for it; the level crossing measures none."""
+    from dualgait.track.placement import default_focal
+
+    rng = np.random.default_rng(1)
+    scene, frames = _scene(rng), []
+    for i in range(60):
+        f = scene.copy()
+        for k, foot in enumerate((150, 220, 300)):
+            _walker(f, 30 + 150 * k + 2.5 * i, foot, int(0.6 * (foot - 40)), i * 0.6 + k,
+                    (40 + 70 * k, 40, 200 - 60 * k))
+        frames.append(f)
+    path = _write(tmp_path / "elevated.avi", frames)
+    _, model_path = tracking_model
+    out = tmp_path / "all"
+    assert main(["track", str(model_path), str(path), "--out", str(out), "--all-people",
+                 "--particles", "20", "--algorithm", "alg1", "--quiet"]) == 0
+    said = capsys.readouterr()
+    expected = np.degrees(np.arctan((H / 2 - 40) / default_focal((W, H))))
+    measured = json.loads((out / "people.json").read_text())["camera_elevation"]
+    # the boxes of drawn figures are a few pixels off the formula: within 3 deg of it
+    assert measured["elevation_deg"] == pytest.approx(expected, abs=3.0) and measured["people"] == 3
+    assert f"camera elevation {round(measured['elevation_deg'], 1):g} deg" in said.out
+    assert "trained at 0 deg elevation" in said.err
+    from dualgait.track.result import load_result
+    result = load_result(out / "person_1")
+    assert result.meta["elevation_deg"] == pytest.approx(measured["elevation_deg"], abs=0.06)
+    assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "level"), "--person", "1",
+                 "--elevation", "0", "--particles", "20", "--algorithm", "alg1", "--quiet"]) == 0
+    assert load_result(tmp_path / "level").meta["elevation_deg"] == 0.0  # the user's word wins
+    assert "camera elevation" not in capsys.readouterr().out
+
+
+def test_a_level_crossing_measures_no_elevation(crossing, tmp_path, capsys):
+    path, people = crossing
+    assert people.camera_elevation is None  # two walkers' feet on rows 12 px apart
+    assert main(["people", str(path), "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    assert "the people do not measure it" in capsys.readouterr().out
+    assert json.loads((tmp_path / "p" / "people.json").read_text())["camera_elevation"] is None
+
+
 def test_lighting_change_is_flagged_and_no_person(tmp_path):
     path = _crossing(tmp_path, lighting_at=30)
     people = find_people(path, progress=False)
@@ -330,6 +374,16 @@ def test_vtest_people_are_on_the_ground_not_the_building(vtest):
         on_facade = (np.median(foot) < 95) & (310 < np.median(cx) < 600)
         assert not on_facade, p.id
         assert 25 <= p.pixel_height <= 180
+
+
+def test_vtest_people_measure_a_camera_looking_down(vtest):
+    """vtest.avi looks down at a plaza from a first floor: the horizon lies above the farthest
+    ground it sees (the facade's base, row 95), and the people measure 10-45 deg with a spread
+    that the assumed focal length dominates."""
+    e = vtest.camera_elevation
+    assert e is not None and e.n_people == len(vtest.people)
+    assert 10 <= e.elevation_deg <= 45 and e.horizon_row < 95
+    assert e.jackknife_deg < 2.0 < e.focal_spread_deg <= e.spread_deg <= 12.0
 
 
 def test_demo_videos(shared_data):

@@ -124,8 +124,8 @@ def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_
             "seed": 5, "view": 60.0, "size": (640, 480), "focal": 640.0, "distance": 6.8}  # as the layout
     seq = tmp_path / "cache" / "composites" / f"07_03_scene_e0_d0-s5-v{bench.COMPOSITE_RENDERS}"
     _composite_layout(seq, tracking_sequence)
-    row = bench.run_composite(case, tracking_model[0], Path("char.glb"), tmp_path / "cache", tmp_path,
-                              bench.QUICK, tmp_path / "sheets")
+    row = bench.run_composite(case, {0.0: tracking_model[0]}, Path("char.glb"), tmp_path / "cache",
+                              tmp_path, bench.QUICK, tmp_path / "sheets")
     for flag in ("render sequence", "--static-view 60.0", "--elevation 0", "--background", "--seed 5",
                  "--distractors 0", "--size 640 480"):
         assert flag in row["command"], flag
@@ -138,4 +138,7 @@ def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_
     assert 0 <= row["mirror_deg"] <= row["raw_deg"] <= 15  # the image motion agrees with the view: 5 deg
     assert row["switches"] == 0 and row["subject_share"] == 1.0  # one walker, followed throughout
     assert row["used_unoccluded"] >= 0.8 * row["unoccluded"] > 0
+    # one walker crossing at one distance: no elevation measured, so no second track
+    assert np.isnan(row["elevation_est"]) and np.isnan(row["err1_video_measured"])
+    assert row["elevation"] == 0.0
     assert (tmp_path / "sheets" / "composite_07_03_scene_e0_d0.png").is_file()

@@ -46,6 +46,7 @@ from dualgait.track.background import (
     shrink,
     video_frames,
 )
+from dualgait.track.horizon import CameraElevation, HorizonSettings, estimate_elevation
 from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
 from dualgait.track.refine import FullSizeCutter, RefineSettings
 
@@ -74,6 +75,7 @@ class PeopleSettings:
     grow_feet: float = 0.12  # ... and not in its lowest rows (a cast shadow lies at the feet)
     sheet_frames: int = 4
     refine: RefineSettings | None = RefineSettings()  # None: the working masks, scaled up
+    horizon: HorizonSettings = HorizonSettings()  # the camera's elevation from the people
     background: BackgroundSettings = BackgroundSettings()
     association: AssociationSettings = AssociationSettings()
 
@@ -200,6 +202,8 @@ class People:
     ground: tuple[float, float]  # height = a + b * foot row (full-size pixels)
     sheet_frames: list[tuple[int, np.ndarray]] = field(default_factory=list, repr=False)
     others: list[Person] = field(default_factory=list, repr=False)  # followed, not taken for people
+    camera_elevation: CameraElevation | None = None  # how far the camera looks down, as the people
+    # measure it (track.horizon); None where the scene does not decide it
 
     def ids(self) -> list[int]:
         return [p.id for p in self.people]
@@ -275,6 +279,7 @@ class People:
                 "n_frames": self.n_frames, "lighting_frames": self.lighting_frames,
                 "ground": {"height_px": "a + b * foot_row", "a": round(self.ground[0], 3),
                            "b": round(self.ground[1], 5)},
+                "camera_elevation": None if self.camera_elevation is None else self.camera_elevation.record(),
                 "people": [p.record(self.fps) for p in self.people]}
 
     def save(self, out: str | os.PathLike) -> None:
@@ -457,8 +462,9 @@ def fit_ground(bottoms: np.ndarray, heights: np.ndarray, image_height: int,
 
 
 def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettings(),
-                fps: float | None = None, progress: bool = True) -> People:
-    """Everyone who walks through a static-camera video, each under one identity."""
+                fps: float | None = None, progress: bool = True, focal: float | None = None) -> People:
+    """Everyone who walks through a static-camera video, each under one identity, and how far
+    the camera looks down as they measure it (``focal``: its focal length in pixels, if known)."""
     from tqdm import tqdm
 
     s = settings
@@ -521,7 +527,20 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     for new_id, p in enumerate(others, start=len(people) + 1):
         p.id = new_id
     return People(str(path), pre.fps, pre.size, max(n + 1, pre.n_frames), scale, people, lighting,
-                  ground, sheet, others)
+                  ground, sheet, others, people_elevation(people, pre.fps, pre.size, focal, s.horizon))
+
+
+def people_elevation(people: list[Person], fps: float, size: tuple[int, int], focal: float | None,
+                     settings: HorizonSettings) -> CameraElevation | None:
+    """The camera's elevation from the listed people's usable boxes
+    (:func:`track.horizon.estimate_elevation`)."""
+    boxes = [p.boxes[p.usable] for p in people]
+    if not boxes:
+        return None
+    b = np.concatenate(boxes)
+    ids = np.concatenate([np.full(len(x), p.id) for x, p in zip(boxes, people)])
+    t = np.concatenate([p.frames[p.usable] / fps for p in people])
+    return estimate_elevation(b[:, 1] + b[:, 3], b[:, 3], ids, t, size, focal, settings)
 
 
 def _walked(t: Track) -> float:
@@ -596,6 +615,8 @@ def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.n
                 cv2.rectangle(img, (x, y), (x + w, y + h), _colour(p.id), 2)
                 _label(img, str(p.id), (x, max(14, y - 4)), _colour(p.id))
         _label(img, f"frame {n}", (6, 20), (255, 255, 255))
+        if people.camera_elevation is not None:
+            _horizon(img, people.camera_elevation, people.scale)
         tiles.append(img)
     width = sum(t.shape[1] for t in tiles[:2]) if tiles else 640
     rows = [np.hstack(tiles[i:i + 2]) if len(tiles[i:i + 2]) == 2 else
@@ -617,6 +638,21 @@ def contact_sheet(people: People, strip: int = 8, crop_height: int = 96) -> np.n
         rows = [np.full((60, width, 3), 40, np.uint8)]
         _label(rows[0], "no people found", (6, 36), (255, 255, 255))
     return np.vstack(rows)
+
+
+def _horizon(img: np.ndarray, e: CameraElevation, scale: float) -> None:
+    """The horizon the people measure, dashed across a working-size frame, or a note at its foot
+    where it lies outside."""
+    text = f"camera {e.elevation_deg:.0f} deg down +-{e.spread_deg:.0f}"
+    row = int(round(e.horizon_row * scale))
+    size = min(0.5, img.shape[1] / 900)
+    if 0 <= row < img.shape[0]:
+        for x in range(0, img.shape[1], 16):
+            cv2.line(img, (x, row), (min(x + 8, img.shape[1] - 1), row), (0, 255, 255), 1)
+        _label(img, f"horizon: {text}", (6, max(34, row - 4)), (0, 255, 255), size)
+    else:
+        _label(img, f"{text}, horizon {'above' if row < 0 else 'below'}", (6, img.shape[0] - 8),
+               (0, 255, 255), size)
 
 
 def select_people(people: People, person_id: int | None = None,

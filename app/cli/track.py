@@ -59,7 +59,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--elevation", type=v.float_in(-85, 85), default=None, metavar="DEG",
                    help="how far the camera looks down (deg), without --camera: the image motion's "
                         "view prior allows for it, and a model trained for another elevation is "
-                        "pointed out (render training --elevation makes one for this camera)")
+                        "pointed out (render training --elevation makes one for this camera); "
+                        "default for a video: as its people measure it (see `dualgait people`), "
+                        "else level")
     p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
@@ -88,8 +90,12 @@ def add_people_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --roi: the video frame (from 0) the region is drawn on")
 
 
-def run_people_track(args: argparse.Namespace, tracker_for) -> int:
-    """``track`` on a video: find its people, track the chosen ones, one result folder each."""
+def run_people_track(args: argparse.Namespace, model, settings) -> int:
+    """``track`` on a video: find its people, track the chosen ones with ``model`` and the
+    tracker ``settings``, one result folder each. Without ``--elevation`` the camera's elevation
+    is the one the people measure, where they do."""
+    from dataclasses import replace
+
     from dualgait.render.errors import DualgaitInputError
     from dualgait.render.io import atomic_write_text
     from dualgait.track.people import find_people, select_people
@@ -101,8 +107,16 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
         raise DualgaitInputError(None, "--roi needs finite X Y and a positive W H")
     if args.roi_frame is not None and roi is None:
         raise DualgaitInputError(None, "--roi-frame goes with --roi")
-    people = find_people(args.input[0], fps=args.fps, progress=not args.quiet)
+    people = find_people(args.input[0], fps=args.fps, progress=not args.quiet, focal=args.focal)
     chosen = select_people(people, args.person, roi, args.all_people, args.roi_frame)
+    elevation, measured = args.elevation, people.camera_elevation
+    if elevation is None and measured is not None:
+        elevation = round(measured.elevation_deg, 1)
+        print(f"camera elevation {elevation:g} deg (+-{measured.spread_deg:.0f}), as the people in the "
+              "scene measure it; --elevation DEG sets it")
+    if elevation is not None and (note := elevation_note(args.model, model.elevation_deg, elevation)):
+        print(note, file=sys.stderr)
+    settings = replace(settings, elevation=elevation)
     if args.person is None and roi is None and not args.all_people:
         print(f"tracking person {chosen[0].id} of {len(people.people)} (the most usable frames; "
               "see `dualgait people`, choose with --person ID)")
@@ -116,7 +130,7 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
         if obs.valid.sum() < 2:
             print(f"person {person.id}: fewer than 2 usable frames, not tracked")
             continue
-        tracker = tracker_for()
+        tracker = settings.tracker(model, not args.quiet)
         t0 = time.perf_counter()
         result = tracker.track(obs)
         secs = time.perf_counter() - t0
@@ -126,7 +140,7 @@ def run_people_track(args: argparse.Namespace, tracker_for) -> int:
                             "person": person.id, "first_frame": record["first_frame"],
                             "image_motion": record["image_motion"]})
         tracked.append((person, obs, result, record, secs))
-    place_results([r for _, _, r, _, _ in tracked], args.focal, people.ground)  # one camera, one ground
+    place_results([r for _, _, r, _, _ in tracked], args.focal, measured)  # one camera, one ground
     for person, obs, result, record, secs in tracked:
         where = out / f"person_{person.id}" if args.all_people else out
         result.save(where)
@@ -183,31 +197,27 @@ def run_track(args: argparse.Namespace) -> int:
     settings = settings_of(args)
     settings.check()
     from dualgait.model.dual import load_model
+    from dualgait.track.observe import VIDEO_SUFFIXES
 
-    model = None  # loaded here when this process needs it; a batch's jobs load their own
-    if args.elevation is not None:
-        model = load_model(args.model)
-        if (note := elevation_note(args.model, model.elevation_deg, args.elevation)):
-            print(note, file=sys.stderr)
     choose = args.person is not None or args.all_people or args.roi
+    source = Path(args.input[0])
+    is_video = source.suffix.lower() in VIDEO_SUFFIXES and not source.is_dir()
+    people_path = len(args.input) == 1 and is_video and args.camera is None
+    if args.elevation is not None and not people_path:  # the people path says it with its own
+        if (note := elevation_note(args.model, load_model(args.model).elevation_deg, args.elevation)):
+            print(note, file=sys.stderr)
     if len(args.input) > 1:
         if choose:
             raise DualgaitInputError(None, "--person, --all-people and --roi take one video")
         return run_batch(args, settings)
-    from dualgait.track.observe import VIDEO_SUFFIXES
-
-    source = Path(args.input[0])
-    is_video = source.suffix.lower() in VIDEO_SUFFIXES and not source.is_dir()
-    if (not is_video or args.camera) and choose:
+    if not people_path and choose:
         raise DualgaitInputError(source, "--person, --all-people and --roi need a video input "
                                  "and no --camera")
-    if is_video and args.camera is None:  # a video's people, found and followed
+    if people_path:  # a video's people, found and followed
         if args.ray is not None:
             raise DualgaitInputError(source, "--ray tracks a batch of inputs; a video's people are "
                                      "tracked here")
-        if model is None:
-            model = load_model(args.model)
-        return run_people_track(args, lambda: settings.tracker(model, not args.quiet))
+        return run_people_track(args, load_model(args.model), settings)
     if args.ray is not None:
         from dualgait.cluster import ClusterSettings, connected, run_on_cluster
 
