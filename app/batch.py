@@ -95,7 +95,7 @@ def track_input(job: TrackJob) -> dict:
     if camera is None:
         from dualgait.track.placement import place_results
 
-        place_results([result], s.focal)
+        place_results([result], s.focal, None if s.elevation is None else (s.elevation, 0.0))
     result.meta.update({"model": str(Path(job.model).resolve()), "seed": s.seed,
                         "camera": str(Path(camera_path).resolve()) if camera_path else None,
                         "seconds": round(secs, 3)})

@@ -104,11 +104,25 @@ def test_a_scene_that_does_not_decide_it_gives_none():
     rng = np.random.default_rng(5)
     rows, heights, labels, times = scene_boxes(20.0, 6.0, 700.0, rng)
     assert estimate_elevation(rows[labels == 0][:20], heights[labels == 0][:20], labels[labels == 0][:20],
-                              times[labels == 0][:20], SIZE) is None  # one stretch of one person
+                              times[labels == 0][:20], SIZE) is None  # 0.8 s: two steps of one person
     flat = np.full(200, 400.0)  # everyone's feet on one row
     assert estimate_elevation(flat, np.full(200, 100.0), np.arange(200) % 5, np.arange(200) / FPS,
                               SIZE) is None
     assert estimate_elevation(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), SIZE) is None
+
+
+def test_boxes_that_disagree_or_a_camera_beyond_the_range_give_none():
+    rng = np.random.default_rng(2)
+    rows, heights, labels, times = scene_boxes(30.0, 6.0, 700.0, rng)
+    heights_nan = heights.copy()
+    heights_nan[::7] = np.nan  # unusable boxes are left out, not fitted
+    assert estimate_elevation(rows, heights_nan, labels, times, SIZE, 700.0).jackknife_deg < 2.0
+    # statures a further 0.75-1.25 x apart person by person (children among adults): each person
+    # left out moves the fit by degrees, a jackknife over 10 deg, no estimate
+    mixed = heights * np.array([0.75, 1.0, 1.2, 0.8, 1.25, 1.0])[labels]
+    assert estimate_elevation(rows, mixed, labels, times, SIZE, 700.0) is None
+    capped = HorizonSettings(elevation_range_deg=(-10.0, 20.0))  # the best fit at the range's end
+    assert estimate_elevation(rows, heights, labels, times, SIZE, 700.0, capped) is None
 
 
 def test_settings_are_validated():
@@ -117,3 +131,8 @@ def test_settings_are_validated():
                            settings=HorizonSettings(elevation_range_deg=(40.0, 10.0)))
     with pytest.raises(ValueError, match="focal"):
         estimate_elevation(np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1), SIZE, focal=-1.0)
+    with pytest.raises(ValueError, match="3 grid points"):
+        estimate_elevation(np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1), SIZE,
+                           settings=HorizonSettings(elevation_step_deg=200.0))
+    with pytest.raises(ValueError, match="as long as each other"):
+        estimate_elevation(np.zeros(3), np.ones(2), np.zeros(3), np.zeros(3), SIZE)

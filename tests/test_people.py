@@ -195,7 +195,11 @@ def test_people_measure_the_camera_elevation_and_track_uses_it(tracking_model, t
     assert result.meta["elevation_deg"] == pytest.approx(measured["elevation_deg"], abs=0.06)
     assert main(["track", str(model_path), str(path), "--out", str(tmp_path / "level"), "--person", "1",
                  "--elevation", "0", "--particles", "20", "--algorithm", "alg1", "--quiet"]) == 0
-    assert load_result(tmp_path / "level").meta["elevation_deg"] == 0.0  # the user's word wins
+    level = load_result(tmp_path / "level")
+    assert level.meta["elevation_deg"] == 0.0  # the user's word wins, for the tracker ...
+    # ... and for the camera fitted to place the estimate: pulled towards level (6 deg against 13
+    # with the measured 19 as its prior, on a smaller model)
+    assert abs(level.meta["placement"]["pitch_deg"]) < abs(result.meta["placement"]["pitch_deg"]) - 5
     assert "camera elevation" not in capsys.readouterr().out
 
 

@@ -24,10 +24,11 @@ on a grid, in log height with a truncated square loss (a box merged with
 someone or cut to a part is an outlier, not a pull), and says how well the
 scene decides it: a jackknife over the people (over a person's steps,
 ``group_s`` seconds each, for one or two) and the spread of the focal length
-being ``focal_factor`` off either way, which the people cannot tell: they
-fix the horizon's row, and a longer lens sees that row at a smaller angle.
-Feet over too few of the image's rows, under ``min_groups`` steps of walk or
-too wide a jackknife give no estimate.
+being ``focal_factor`` off either way (refitted with such a lens), which the
+people cannot tell: a longer lens sees the horizon's row at a smaller angle.
+Feet over too few of the image's rows, under ``min_groups`` steps of walk,
+too wide a jackknife or a best fit at the searched range's end give no
+estimate.
 """
 
 from __future__ import annotations
@@ -80,13 +81,16 @@ class HorizonSettings:
         if not (np.isfinite(lo) and np.isfinite(hi) and -85 <= lo < hi <= 85):
             raise ValueError(f"elevation_range_deg must be an increasing pair within +-85, not "
                              f"{self.elevation_range_deg!r}")
+        if not (np.isfinite(self.elevation_step_deg) and 0 < 2 * self.elevation_step_deg <= hi - lo):
+            raise ValueError(f"elevation_step_deg must give the range at least 3 grid points, not "
+                             f"{self.elevation_step_deg!r}")
         lo, hi = self.camera_height_range
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
             raise ValueError(f"camera_height_range must be an increasing pair of positive statures, "
                              f"not {self.camera_height_range!r}")
         if not (np.isfinite(self.depth) and 0 <= self.depth < 1):
             raise ValueError(f"depth must be a number of statures in [0, 1), not {self.depth!r}")
-        for name in ("elevation_step_deg", "outlier_log", "min_row_spread", "group_s", "max_jackknife_deg"):
+        for name in ("outlier_log", "min_row_spread", "group_s", "max_jackknife_deg"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, not {value!r}")
@@ -145,9 +149,10 @@ def box_height_px(foot_row: np.ndarray, elevation: np.ndarray, camera_height: np
 
 def _fit(rows: np.ndarray, heights: np.ndarray, groups: np.ndarray, n_groups: int,
          size: tuple[int, int], focal: float, s: HorizonSettings
-         ) -> tuple[float, float, np.ndarray]:
-    """The best (elevation rad, camera height) on the grid, and the best elevation without each
-    group in turn (the jackknife's replicates)."""
+         ) -> tuple[float, bool, float, np.ndarray]:
+    """The best elevation (rad) on the grid, whether it lies at the searched range's end (the
+    truth may lie beyond), the best camera height, and the best elevation without each group
+    in turn (the jackknife's replicates)."""
     elevations = np.radians(np.arange(s.elevation_range_deg[0], s.elevation_range_deg[1] + 1e-9,
                                       s.elevation_step_deg))
     cams = np.geomspace(*s.camera_height_range, s.camera_height_steps)
@@ -164,7 +169,8 @@ def _fit(rows: np.ndarray, heights: np.ndarray, groups: np.ndarray, n_groups: in
     without = (total[..., None] - by_group).min(axis=1)  # (E, groups): each replicate's profile
     profiles = np.column_stack([total.min(axis=1), without])
     best = _parabola_min(profiles, elevations)
-    return float(best[0]), float(cams[j]), best[1:]
+    at_end = int(np.argmin(profiles[:, 0])) in (0, len(elevations) - 1)
+    return float(best[0]), at_end, float(cams[j]), best[1:]
 
 
 def _parabola_min(profiles: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -200,10 +206,13 @@ def estimate_elevation(foot_rows: np.ndarray, heights: np.ndarray, person: np.nd
     settings.validate()
     if focal is not None and not (np.isfinite(focal) and focal > 0):
         raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
-    rows, heights, t = (np.asarray(v, float) for v in (foot_rows, heights, time_s))
+    rows, heights, t = (np.asarray(v, float).ravel() for v in (foot_rows, heights, time_s))
+    if not len(rows) == len(heights) == len(t) == np.size(person):
+        raise ValueError(f"foot_rows, heights, person and time_s must be as long as each other, not "
+                         f"{len(rows)}, {len(heights)}, {np.size(person)} and {len(t)}")
     ok = np.isfinite(rows) & np.isfinite(heights) & (heights > 0) & np.isfinite(t)
     rows, heights = rows[ok], heights[ok]
-    labels = np.unique(np.asarray(person)[ok], return_inverse=True)[1].ravel()
+    labels = np.unique(np.asarray(person).ravel()[ok], return_inverse=True)[1].ravel()
     stretch = np.column_stack([labels, np.floor(t[ok] / settings.group_s)])
     stretches = np.unique(stretch, axis=0, return_inverse=True)[1].ravel()
     keep = _thinned(stretches, settings.boxes_per_group)
@@ -215,18 +224,20 @@ def estimate_elevation(foot_rows: np.ndarray, heights: np.ndarray, person: np.nd
             np.ptp(rows) < settings.min_row_spread * image_size[1]:
         return None
     f = default_focal(image_size) if focal is None else float(focal)
-    elevation, camera_height, replicates = _fit(rows, heights, groups, n_groups, image_size, f, settings)
+    elevation, at_end, camera_height, replicates = _fit(rows, heights, groups, n_groups, image_size, f,
+                                                        settings)
     jack = float(np.degrees(np.sqrt((n_groups - 1) / n_groups
                                     * np.sum((replicates - replicates.mean()) ** 2))))
-    above = f * np.tan(elevation)  # the horizon's rows above the image centre
-    if focal is None:  # the people fix the horizon's row; a lens k x longer sees it at a smaller angle
+    if jack > settings.max_jackknife_deg or at_end:
+        return None
+    if focal is None:  # refitted with a lens k x longer and shorter (at most to the range's ends)
         k = settings.focal_factor
-        focal_spread = float(np.degrees(abs(np.arctan2(above, f / k) - np.arctan2(above, f * k))) / 2)
+        longer, shorter = (_fit(rows, heights, groups, n_groups, image_size, f * m, settings)[0]
+                           for m in (k, 1 / k))
+        focal_spread = float(np.degrees(abs(shorter - longer)) / 2)
     else:
         focal_spread = 0.0
-    if jack > settings.max_jackknife_deg:
-        return None
     spread = float(np.hypot(jack, focal_spread))
     return CameraElevation(float(np.degrees(elevation)), spread, jack, focal_spread, camera_height,
-                           float(image_size[1] / 2.0 - above), f, focal is not None,
+                           float(image_size[1] / 2.0 - f * np.tan(elevation)), f, focal is not None,
                            len(rows), n_people, n_groups)

@@ -470,6 +470,9 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     s = settings
     if s.refine is not None:
         s.refine.validate()
+    s.horizon.validate()
+    if focal is not None and not (np.isfinite(focal) and focal > 0):
+        raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
     pre = prepass(path, s.background, fps, full_size=s.refine is not None)
     scale = pre.scale
     work = pre.background.shape[1::-1]

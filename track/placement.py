@@ -7,9 +7,10 @@ fits one static perspective camera to them (a focal length assumed from the
 image size or given; the principal point at the image centre; no roll or
 yaw): its height above the ground and its pitch are the least-squares fit of
 each measured hip, put at the depth its pixel height implies, onto the
-estimate's hip height, with a prior on the camera height and, where the people
-in the scene measure the camera's elevation (:mod:`track.horizon`), on the
-pitch. Several people share one camera and one ground plane.
+estimate's hip height, with a prior on the camera height and, where the
+user gives the camera's elevation or the people in the scene measure it
+(:mod:`track.horizon`), on the pitch. Several people share one camera and one
+ground plane.
 :func:`place` then walks the estimate on that ground: the hip on its image
 point at the (smoothed) depth, the heading the one at which the camera sees
 the estimated view angle.
@@ -18,16 +19,13 @@ the estimated view angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 from dualgait.render.silhouette import silhouette_extent
 from dualgait.track.observe import ImageSource
 from dualgait.track.result import ANKLE_HEIGHT_M, TrackResult, to_world
 from scipy.ndimage import gaussian_filter1d
-
-if TYPE_CHECKING:  # track.horizon takes its focal length guess from here
-    from dualgait.track.horizon import CameraElevation
 
 
 @dataclass(frozen=True)
@@ -39,7 +37,7 @@ class PlacementSettings:
     camera_height_sd_m: float = 0.5  # ... within this
     hip_sd_m: float = 0.05  # how well one frame's hip height fits
     pitch_range_deg: tuple[float, float] = (-30.0, 80.0)  # searched, 0.25 deg apart
-    horizon_sd_deg: float = 3.0  # the people's elevation sets the pitch at least this loosely
+    horizon_sd_deg: float = 3.0  # a pitch prior holds at least this loosely
     depth_smoothing_s: float = 0.5  # a walker's depth changes smoothly
     end_fit_s: float = 0.5  # before the first and after the last measured frame the walker keeps the
     # velocity of this long a stretch of measured frames ...
@@ -113,12 +111,13 @@ def _depths(result: TrackResult, focal: float, hip_ratio: float) -> np.ndarray:
 
 
 def fit_camera(results: Sequence[TrackResult], size: tuple[int, int], focal: float | None = None,
-               elevation: CameraElevation | None = None,
+               pitch_prior: tuple[float, float] | None = None,
                settings: PlacementSettings = PlacementSettings()) -> FittedCamera:
     """The static camera that stands every result's estimate on its person (see the module docstring).
 
-    ``elevation``, as the people in the scene measure it at this focal length, is a prior on the
-    pitch: as firm as its jackknife says, never firmer than ``horizon_sd_deg``.
+    ``pitch_prior`` (deg, its spread in deg) is the camera's elevation where known: the user's
+    word (spread 0) or as the people in the scene measure it at this focal length (its jackknife);
+    it holds never more firmly than ``horizon_sd_deg``.
     """
     if focal is not None and not (np.isfinite(focal) and focal > 0):
         raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
@@ -140,9 +139,9 @@ def fit_camera(results: Sequence[TrackResult], size: tuple[int, int], focal: flo
     wq, wh = 1.0 / settings.hip_sd_m ** 2, 1.0 / settings.camera_height_sd_m ** 2
     height = (wq * q.sum(axis=1) + wh * settings.camera_height_m) / (wq * len(z) + wh)
     cost = wq * ((q - height[:, None]) ** 2).sum(axis=1) + wh * (height - settings.camera_height_m) ** 2
-    if elevation is not None:
-        sd = np.radians(np.hypot(settings.horizon_sd_deg, elevation.jackknife_deg))
-        cost = cost + ((pitch - np.radians(elevation.elevation_deg)) / sd) ** 2
+    if pitch_prior is not None:
+        sd = np.radians(np.hypot(settings.horizon_sd_deg, pitch_prior[1]))
+        cost = cost + ((pitch - np.radians(pitch_prior[0])) / sd) ** 2
     best = int(np.argmin(cost))
     R = pitched_rotation(pitch[best])
     centre = np.array([0.0, height[best], 0.0])
@@ -208,7 +207,7 @@ def place(result: TrackResult, camera: FittedCamera,
 
 
 def place_results(results: Sequence[TrackResult], focal: float | None = None,
-                  elevation: CameraElevation | None = None,
+                  pitch_prior: tuple[float, float] | None = None,
                   settings: PlacementSettings = PlacementSettings()) -> FittedCamera | None:
     """One camera for the results of one footage (those with image measures), each placed by it;
     None when none has them."""
@@ -216,7 +215,7 @@ def place_results(results: Sequence[TrackResult], focal: float | None = None,
     if not measured:
         return None
     size = tuple(int(v) for v in measured[0].meta["source"]["size"])
-    camera = fit_camera(measured, size, focal, elevation, settings)
+    camera = fit_camera(measured, size, focal, pitch_prior, settings)
     for r in measured:
         place(r, camera, settings)
     return camera

@@ -48,7 +48,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=v.fps, default=None, help="frame rate (default: the video's, or 30)")
     p.add_argument("--focal", type=v.positive_float, default=None, metavar="PX",
                    help="without --camera: the focal length (pixels) of the camera fitted to put the "
-                   "estimate on the person (default: assumed, a phone's 26 mm-equivalent lens)")
+                   "estimate on the person, and for the elevation a video's people measure "
+                   "(default: assumed, a phone's 26 mm-equivalent lens)")
     p.add_argument("--subtractor", choices=("mog2", "knn"), default="mog2",
                    help="background subtraction for a video with --camera (default mog2; "
                    "without --camera a video's people are found as by `dualgait people`)")
@@ -60,8 +61,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="how far the camera looks down (deg), without --camera: the image motion's "
                         "view prior allows for it, and a model trained for another elevation is "
                         "pointed out (render training --elevation makes one for this camera); "
-                        "default for a video: as its people measure it (see `dualgait people`), "
-                        "else level")
+                        "default for one video without --camera: as its people measure it (see "
+                        "`dualgait people`), else level")
     p.add_argument("--init", type=v.angle, nargs=2, default=None, metavar=("PHASE_DEG", "VIEW_DEG"),
                    help="a rough initial pose phase and view; default: search")
     add_ray_argument(p, "a batch: one Ray task per input; --out must be a folder every node sees")
@@ -140,7 +141,9 @@ def run_people_track(args: argparse.Namespace, model, settings) -> int:
                             "person": person.id, "first_frame": record["first_frame"],
                             "image_motion": record["image_motion"]})
         tracked.append((person, obs, result, record, secs))
-    place_results([r for _, _, r, _, _ in tracked], args.focal, measured)  # one camera, one ground
+    prior = (args.elevation, 0.0) if args.elevation is not None else \
+        None if measured is None else (measured.elevation_deg, measured.jackknife_deg)
+    place_results([r for _, _, r, _, _ in tracked], args.focal, prior)  # one camera, one ground
     for person, obs, result, record, secs in tracked:
         where = out / f"person_{person.id}" if args.all_people else out
         result.save(where)
