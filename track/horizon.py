@@ -36,7 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dualgait.track.placement import default_focal
+from dualgait.track.placement import check_focal, default_focal
 
 
 @dataclass(frozen=True)
@@ -108,8 +108,6 @@ class CameraElevation:
 
     elevation_deg: float
     """How far the camera looks down (its pitch), degrees."""
-    spread_deg: float
-    """Its uncertainty: the jackknife's and the focal guess's, in quadrature."""
     jackknife_deg: float
     focal_spread_deg: float
     camera_height: float
@@ -122,6 +120,11 @@ class CameraElevation:
     n_people: int
     n_groups: int
     """The jackknife's groups: the people, or one or two people's stretches of walk."""
+
+    @property
+    def spread_deg(self) -> float:
+        """The elevation's uncertainty: the jackknife's and the focal guess's, in quadrature."""
+        return float(np.hypot(self.jackknife_deg, self.focal_spread_deg))
 
     def record(self) -> dict:
         """The estimate as ``people.json`` keeps it."""
@@ -204,8 +207,7 @@ def estimate_elevation(foot_rows: np.ndarray, heights: np.ndarray, person: np.nd
     :func:`track.placement.default_focal`). None when the scene does not decide it (see the
     module docstring)."""
     settings.validate()
-    if focal is not None and not (np.isfinite(focal) and focal > 0):
-        raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
+    check_focal(focal)
     rows, heights, t = (np.asarray(v, float).ravel() for v in (foot_rows, heights, time_s))
     if not len(rows) == len(heights) == len(t) == np.size(person):
         raise ValueError(f"foot_rows, heights, person and time_s must be as long as each other, not "
@@ -237,7 +239,6 @@ def estimate_elevation(foot_rows: np.ndarray, heights: np.ndarray, person: np.nd
         focal_spread = float(np.degrees(abs(shorter - longer)) / 2)
     else:
         focal_spread = 0.0
-    spread = float(np.hypot(jack, focal_spread))
-    return CameraElevation(float(np.degrees(elevation)), spread, jack, focal_spread, camera_height,
+    return CameraElevation(float(np.degrees(elevation)), jack, focal_spread, camera_height,
                            float(image_size[1] / 2.0 - f * np.tan(elevation)), f, focal is not None,
                            len(rows), n_people, n_groups)

@@ -48,6 +48,7 @@ from dualgait.track.background import (
 )
 from dualgait.track.horizon import CameraElevation, HorizonSettings, estimate_elevation
 from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
+from dualgait.track.placement import check_focal
 from dualgait.track.refine import FullSizeCutter, RefineSettings
 
 HIST_SIZE = int(np.prod(HIST_BINS))
@@ -471,8 +472,7 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
     if s.refine is not None:
         s.refine.validate()
     s.horizon.validate()
-    if focal is not None and not (np.isfinite(focal) and focal > 0):
-        raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
+    check_focal(focal)
     pre = prepass(path, s.background, fps, full_size=s.refine is not None)
     scale = pre.scale
     work = pre.background.shape[1::-1]

@@ -76,6 +76,12 @@ def default_focal(size: tuple[int, int], settings: PlacementSettings = Placement
     return settings.focal_per_long_side * max(size)
 
 
+def check_focal(focal: float | None) -> None:
+    """Raise ``ValueError`` unless ``focal`` is None (assumed) or a positive number of pixels."""
+    if focal is not None and not (np.isfinite(focal) and focal > 0):
+        raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
+
+
 def pitched_rotation(pitch: float) -> np.ndarray:
     """World to camera (OpenCV axes) for a camera looking along +Z, tilted down by ``pitch`` rad."""
     c, s = np.cos(pitch), np.sin(pitch)
@@ -119,8 +125,7 @@ def fit_camera(results: Sequence[TrackResult], size: tuple[int, int], focal: flo
     word (spread 0) or as the people in the scene measure it at this focal length (its jackknife);
     it holds never more firmly than ``horizon_sd_deg``.
     """
-    if focal is not None and not (np.isfinite(focal) and focal > 0):
-        raise ValueError(f"focal must be a positive number of pixels, not {focal!r}")
+    check_focal(focal)
     f = default_focal(size, settings) if focal is None else float(focal)
     cx, cy = size[0] / 2.0, size[1] / 2.0
     hips, z_all, y_all = [], [], []
