@@ -29,6 +29,7 @@ from dualgait.track.gait import FixedGait, RandomWalkGait, SegmentalGait
 from dualgait.track.settings import TrackerSettings
 from dualgait.track.sjd import GaitModes, SJDSettings
 from dualgait.track.tracker import GaitTracker, check_random_state, restart_generators
+from dualgait.track.viewscan import ViewScanSettings
 
 TRUE_PHASE, TRUE_VIEW, TRUE_NU = 1.2, 60.0, 2.0
 
@@ -211,7 +212,8 @@ def test_online_tracking_equals_offline_for_the_same_seed(tracking_model, tracki
     masks = obs.masks[:30].copy()
     masks[3] = False  # a frame without the person, bridged
     for alg in ("alg1", "alg3"):
-        offline = GaitTracker(model, algorithm=alg, n_particles=60, random_state=7).track(masks, fps=30)
+        offline = GaitTracker(model, algorithm=alg, n_particles=60, view_scan=None,  # live has none
+                              random_state=7).track(masks, fps=30)
         live = GaitTracker(model, algorithm=alg, n_particles=60, random_state=7).start(fps=30)
         estimates = [live.step(m) for m in masks]
         online = live.finish()
@@ -241,7 +243,8 @@ def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
 
     model, _ = tracking_model
     masks = from_folder(tracking_sequence / "frames", 30).masks[:30]
-    offline = GaitTracker(model, n_particles=60, n_init=2, random_state=1).track(masks, fps=30)
+    offline = GaitTracker(model, n_particles=60, n_init=2, view_scan=None,  # live has none
+                          random_state=1).track(masks, fps=30)
     live = GaitTracker(model, n_particles=60, n_init=2, random_state=1).start(fps=30)
     estimates = [live.step(m) for m in masks]
     online = live.finish()
@@ -290,6 +293,9 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
         ({"settings": TrackerSettings(n_shape=1)}, "n_shape"),
         ({"settings": TrackerSettings(cycle_s=(2.0, 1.0))}, "cycle_s"),
         ({"noise": "loud"}, "noise"),
+        ({"view_scan": "on"}, "view_scan"),
+        ({"view_scan": ViewScanSettings(sigma_deg=0.0)}, "sigma_deg"),
+        ({"view_scan": ViewScanSettings(frame_step=0)}, "frame_step"),
     ],
 )
 def test_parameters_are_checked_when_tracking_starts(tracking_model, params, match):
@@ -349,14 +355,20 @@ def test_pose_hypotheses_start_as_images_of_each_other_and_resample_apart(app, t
 
 
 def test_a_view_prior_is_a_normal_of_its_own_spread_on_the_table(app, truth):
-    """The calibrated prior's spread is the setting's; the image motion's its own."""
+    """The calibrated prior's spread is the setting's; the image motion's its own; the view
+    scan's is around the view or its mirror (180 - view), whichever is nearer."""
     ctx = _ctx(app, seed=3)
     m = app.given_shape_gait(app.shape_coef(truth[1]), app.gait_coef(TRUE_NU))
     plain = likelihood_table(ctx, truth[0], m, None)
+    dv = angle_diff(app.view_grid, 60.0, 360.0)
     for prior, sigma in ((ViewPrior(60.0), ctx.settings.view_prior_deg), (ViewPrior(60.0, 25.0), 25.0)):
-        dv = angle_diff(app.view_grid, 60.0, 360.0)
         np.testing.assert_allclose(likelihood_table(ctx, truth[0], m, prior),
                                    plain - 0.5 * (dv / sigma)[:, None] ** 2)
+    nearer = np.minimum(np.abs(dv), np.abs(angle_diff(app.view_grid, 120.0, 360.0)))
+    both = likelihood_table(ctx, truth[0], m, ViewPrior(60.0, 25.0, mirrored=True))
+    np.testing.assert_allclose(both, plain - 0.5 * (nearer / 25.0)[:, None] ** 2)
+    mirror = int(np.argmin(np.abs(angle_diff(app.view_grid, 120.0, 360.0))))
+    np.testing.assert_allclose(both[mirror], plain[mirror])  # the mirror costs nothing
 
 
 @pytest.mark.parametrize("view", [60.0, 120.0])

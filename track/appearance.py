@@ -350,6 +350,21 @@ class AppearanceModel:
         sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
         return -np.maximum(sq, 0.0) / (obs.y.shape[0] * 2.0 * self.sigma ** 2)
 
+    def pose_view_tables(self, observations: list[Appearance], m: np.ndarray, phase_step: int = 1
+                         ) -> np.ndarray:
+        """:meth:`pose_view_table` of several observations (n, n_view, n_phase / phase_step) on
+        every ``phase_step``-th phase of the grid, the map's part (its Gram matrices' norms)
+        computed once for all of them."""
+        rv, L, rd = m.shape
+        flat = m.reshape(rv * L, rd)
+        y_basis = np.stack([o.y_basis for o in observations]).astype(flat.dtype)
+        products = (y_basis @ flat.T).astype(np.float64).reshape(len(observations), rv, L)
+        h = np.matmul(self.view_table, products)  # (n, n_view, L)
+        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))[:, ::phase_step]
+        y_norm2 = np.array([o.y_norm2 for o in observations])[:, None, None]
+        sq = y_norm2 - 2.0 * h @ self.psi_grid[::phase_step].T + norm2
+        return -np.maximum(sq, 0.0) / (observations[0].y.shape[0] * 2.0 * self.sigma ** 2)
+
     def gait_loglik_table(self, obs: Appearance, qg: np.ndarray) -> np.ndarray:
         """Eq. 13 over the gait grid (n_gait,) for a :meth:`given_view_shape_pose` map."""
         return factored_loglik(obs, self.gait_table, qg, self.sigma)

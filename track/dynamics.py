@@ -33,6 +33,9 @@ class ViewPrior:
 
     deg: float
     sigma_deg: float | None = None
+    mirrored: bool = False
+    """Around the silhouette mirror (180 deg - ``deg``) too: the view of the silhouettes alone
+    (:mod:`track.viewscan`), which cast nearly the same from both."""
 
     @property
     def calibrated(self) -> bool:

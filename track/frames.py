@@ -32,6 +32,13 @@ from dualgait.track.globalmotion import (
 from dualgait.track.imagemotion import MotionViewSettings, motion_view
 from dualgait.track.observe import Observation, check_silhouette
 from dualgait.track.settings import HipFilterSettings
+from dualgait.track.viewscan import ViewScanSettings, scan_path
+
+CALIBRATED = "calibrated camera"
+IMAGE_MOTION = "image motion (static camera)"
+VIEW_SCAN = "view scan (the walk's silhouettes)"
+VIEW_PRIOR_KINDS = (CALIBRATED, IMAGE_MOTION, VIEW_SCAN)
+"""Where a view prior comes from, in the order one is looked for."""
 
 
 @dataclass(eq=False)
@@ -40,11 +47,13 @@ class PreparedFrames:
 
     appearances: list[Appearance | None]
     valid: np.ndarray
-    view_prior: np.ndarray | None = None  # (F,) deg: the calibrated camera's, or the image motion's
+    view_prior: np.ndarray | None = None  # (F,) deg: the calibrated camera's, the image motion's
+    # or the view scan's
     hip_track: HipTrack | None = None
     camera: CameraTrack | None = None
     hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
-    view_prior_sigma: np.ndarray | None = None  # (F,) deg, the image motion's (None: calibrated)
+    view_prior_sigma: np.ndarray | None = None  # (F,) deg, its spread (None: calibrated)
+    view_prior_kind: str | None = None  # one of VIEW_PRIOR_KINDS
 
     @property
     def n_frames(self) -> int:
@@ -56,7 +65,8 @@ class PreparedFrames:
             return None
         if self.view_prior_sigma is None:
             return ViewPrior(float(self.view_prior[t]))
-        return ViewPrior(float(self.view_prior[t]), float(self.view_prior_sigma[t]))
+        return ViewPrior(float(self.view_prior[t]), float(self.view_prior_sigma[t]),
+                         mirrored=self.view_prior_kind == VIEW_SCAN)
 
 
 def motion_view_prior(observation: Observation, centres: np.ndarray, heights: np.ndarray,
@@ -85,13 +95,14 @@ def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, he
 
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                    rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings(),
-                   motion: MotionViewSettings | None = None, elevation_deg: float | None = None
-                   ) -> PreparedFrames:
+                   motion: MotionViewSettings | None = None, elevation_deg: float | None = None,
+                   scan: ViewScanSettings | None = None) -> PreparedFrames:
     """Crop and project every usable frame; with ``camera`` localize the hip first (two passes).
 
     Without one, and with ``motion``, footage from a static camera gets the view prior of the
     walker's image motion (:func:`motion_view_prior`), from a camera looking down
-    ``elevation_deg`` (None: level).
+    ``elevation_deg`` (None: level); other silhouettes, with ``scan``, the walk's scanned view
+    (:func:`scan_walk`), and the crop's sideways offset the scan chose.
     """
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
@@ -121,7 +132,46 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     for t, obs in zip(used, app.observe_many([signed_crop(app, masks[t], centres[t], heights[t])
                                               for t in used])):
         appearances[t] = obs
-    return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma)
+    kind = None if view_prior is None else CALIBRATED if view_sigma is None else IMAGE_MOTION
+    if view_prior is None and scan is not None:
+        found = scan_walk(app, masks, centres, heights, appearances, fps, scan)
+        if found is not None:
+            view_prior, shift = found
+            kind, view_sigma = VIEW_SCAN, np.where(np.isfinite(view_prior), scan.sigma_deg, np.nan)
+            if shift:  # the walk cropped at the offset its scan chose
+                offset = np.column_stack([shift * heights, np.zeros(len(heights))])
+                for t, obs in zip(used, app.observe_many([signed_crop(app, masks[t], centres[t] + offset[t],
+                                                                      heights[t]) for t in used])):
+                    appearances[t] = obs
+    return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma,
+                          kind)
+
+
+def scan_walk(app: AppearanceModel, masks: np.ndarray, centres: np.ndarray, heights: np.ndarray,
+              appearances: list[Appearance | None], fps: float, settings: ViewScanSettings
+              ) -> tuple[np.ndarray, float] | None:
+    """The walk's view from all of its silhouettes (:mod:`track.viewscan`): every
+    ``frame_step``-th usable frame (those with ``appearances``, cropped at ``centres`` and
+    ``heights``) cropped again at each of ``settings.shifts`` (statures, the crop's centre moved
+    sideways), the best view path over them all scanned (:func:`track.viewscan.scan_path`); its
+    path at every frame from the first usable one to the last (NaN elsewhere), and its offset.
+    None with too few frames to score."""
+    settings.validate()
+    usable = np.flatnonzero([a is not None for a in appearances])
+    scored = usable[::max(settings.frame_step, -(-len(usable) // settings.max_frames))]
+    crops = []
+    for shift in settings.shifts:
+        if shift == 0:
+            crops.append([appearances[t] for t in scored])
+        else:
+            offset = np.column_stack([shift * heights[scored], np.zeros(len(scored))])
+            crops.append(app.observe_many([signed_crop(app, masks[t], centres[t] + d, heights[t])
+                                           for t, d in zip(scored, offset)]) if len(scored) else [])
+    found = scan_path(app, crops, scored / float(fps), settings)
+    if found is None:
+        return None
+    path, crop = found
+    return path.at(scored, int(usable[0]), int(usable[-1]), len(masks)), float(settings.shifts[crop])
 
 
 class FramePreparer:

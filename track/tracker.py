@@ -41,6 +41,7 @@ from dualgait.track.settings import (
     TrackerSettings,
 )
 from dualgait.track.sjd import GaitModes, SJDSettings
+from dualgait.track.viewscan import ViewScanSettings
 from scipy.ndimage import uniform_filter1d
 
 ALGORITHMS = ("alg1", "alg2", "alg3", "alg4")
@@ -84,8 +85,7 @@ def _view_prior_meta(frames: PreparedFrames) -> dict | None:
     """Where the view prior came from, and on how many frames (None: there was none)."""
     if frames.view_prior is None:
         return None
-    kind = "calibrated camera" if frames.view_prior_sigma is None else "image motion (static camera)"
-    return {"kind": kind, "frames": int(np.isfinite(frames.view_prior).sum())}
+    return {"kind": frames.view_prior_kind, "frames": int(np.isfinite(frames.view_prior).sum())}
 
 
 def restart_generators(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
@@ -142,6 +142,10 @@ class GaitTracker:
         Without a calibrated camera, footage from a static camera (a video, or a folder said to
         be) gets the view prior its walker's image motion implies (an extension,
         :mod:`track.imagemotion`); None: no such prior.
+    view_scan : ViewScanSettings or None
+        Offline, silhouettes that come with no other view prior (no calibrated camera, no static
+        camera's image motion) get the view the whole walk's silhouettes imply, and its mirror
+        (an extension, :mod:`track.viewscan`); None: none. Live tracking has none.
     elevation_deg : float or None
         How far the camera looks down (deg). Without a calibrated camera, and from
         ``motion_view.ground_elevation_deg`` down, the image motion's prior reads the walker's
@@ -182,6 +186,7 @@ class GaitTracker:
                  noise: DynamicsNoise = DynamicsNoise(), sjd: SJDSettings = SJDSettings(),
                  hip_filter: HipFilterSettings = HipFilterSettings(),
                  motion_view: MotionViewSettings | None = MotionViewSettings(),
+                 view_scan: ViewScanSettings | None = ViewScanSettings(),
                  elevation_deg: float | None = None,
                  init_phase: float | None = None, init_view_deg: float | None = None,
                  n_init: int = DEFAULT_RESTARTS,
@@ -194,6 +199,7 @@ class GaitTracker:
         self.sjd = sjd
         self.hip_filter = hip_filter
         self.motion_view = motion_view
+        self.view_scan = view_scan
         self.elevation_deg = elevation_deg
         self.init_phase = init_phase
         self.init_view_deg = init_view_deg
@@ -224,6 +230,10 @@ class GaitTracker:
             if not isinstance(self.motion_view, MotionViewSettings):
                 raise ValueError("motion_view must be a MotionViewSettings or None")
             self.motion_view.validate()
+        if self.view_scan is not None:
+            if not isinstance(self.view_scan, ViewScanSettings):
+                raise ValueError("view_scan must be a ViewScanSettings or None")
+            self.view_scan.validate()
         if self.elevation_deg is not None and (isinstance(self.elevation_deg, bool) or not (
                 isinstance(self.elevation_deg, (int, float, np.integer, np.floating))
                 and np.isfinite(self.elevation_deg) and abs(self.elevation_deg) <= 85)):
@@ -265,14 +275,14 @@ class GaitTracker:
         runs = restart_generators(rng, self.n_init)
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
         first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
-                               self.elevation_deg)
+                               self.elevation_deg, self.view_scan)
         done = []  # per run: its last pass, gait modes and frames
         with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
                   disable=not self.progress) as bar:
             for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
                 frames = first if i == 0 or camera is None else \
                     prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view,
-                                   self.elevation_deg)
+                                   self.elevation_deg, self.view_scan)
                 done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
@@ -339,7 +349,8 @@ class GaitTracker:
               source: str | None = None) -> "GaitTracker":
         """Begin live tracking (alg1 or alg3): then :meth:`step` each mask and :meth:`finish`.
 
-        The numbers equal :meth:`track`'s on the same frames with the same seed. A ``camera``
+        The numbers equal :meth:`track`'s on the same frames with the same seed and no
+        ``view_scan`` (a prior fitted to the whole walk, which live tracking cannot have). A ``camera``
         (one calibration of a static camera) enables the calibrated crop and view prior with
         the causal hip filter; :meth:`track` localizes the hip with a second, offline pass, so
         its calibrated numbers differ from the live ones. The view prior of a static camera's

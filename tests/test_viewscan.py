@@ -1,0 +1,154 @@
+"""The walk's view scanned over all of its silhouettes (track/viewscan.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dualgait.track.appearance import AppearanceModel
+from dualgait.track.circular import TAU, angle_diff, circular_mean
+from dualgait.track.frames import CALIBRATED, VIEW_SCAN, prepare_frames, scan_walk, signed_crop
+from dualgait.track.globalmotion import extent_crops
+from dualgait.track.observe import from_folder, load_observation
+from dualgait.track.tracker import GaitTracker
+from dualgait.track.viewscan import ScanPath, ViewScanSettings, scan_path, view_path
+
+
+@pytest.fixture(scope="module")
+def app(tracking_model):
+    return AppearanceModel(tracking_model[0])
+
+
+def _mirror_error(estimate, truth) -> np.ndarray:
+    """View error modulo the silhouette mirror (180 deg - view), deg."""
+    return np.minimum(np.abs(angle_diff(estimate, truth, 360.0)),
+                      np.abs(angle_diff(estimate, 180.0 - np.asarray(truth), 360.0)))
+
+
+def test_the_tables_of_many_frames_are_each_frames_table(app):
+    weights = np.full(app.shape_prototypes.shape[0], 1.0 / app.shape_prototypes.shape[0])
+    nu = app.model.gait_angle_of(1)
+    obs = [app.observe(app.synthesize(k * TAU / 7, 40.0 * k, weights, nu)) for k in range(5)]
+    m = app.given_shape_gait(app.shape_coef(weights), app.gait_coef(app.model.gait_angle_of(2)))
+    tables = app.pose_view_tables(obs, m)
+    assert tables.shape == (5, len(app.view_grid), len(app.phase_grid))
+    for o, table in zip(obs, tables):
+        np.testing.assert_allclose(table, app.pose_view_table(o, m), rtol=1e-9, atol=1e-9)
+
+
+def test_the_path_follows_a_turning_view_through_an_outlier_frame():
+    """A view turning at 30 deg/s, its frames' likelihood peaked (4 deg) around it; one frame
+    favours the opposite view by 20 nats. The path stays on the turn, within a grid cell: a
+    180 deg step in 1/15 s costs far more than that frame's evidence."""
+    grid = np.arange(72) * 5.0
+    times = np.arange(40) / 15.0
+    true = 60.0 + 30.0 * times
+    emissions = -0.5 * (angle_diff(grid[None], true[:, None], 360.0) / 4.0) ** 2
+    emissions[20] = np.maximum(emissions[20], 20.0 - 0.5 * (angle_diff(grid, 240.0, 360.0) / 4.0) ** 2)
+    paths, scores = view_path(np.stack([emissions, emissions[:, ::-1]]), times, grid, rate_deg_s=45.0)
+    assert paths.shape == (2, 40) and np.isfinite(scores).all()
+    assert np.abs(angle_diff(grid[paths[0]], true, 360.0)).max() <= 5.0
+    # the second, the views reversed (views 355 - v), found at once: its own path
+    assert np.abs(angle_diff(grid[paths[1]], 355.0 - true, 360.0)).max() <= 5.0
+    np.testing.assert_allclose(scores[0], scores[1])
+
+
+def test_the_scan_follows_an_orbiting_camera(app, tracking_sequence):
+    """The tracking sequence's camera orbits at 20 deg/s (60 to 135 deg): the scanned path is the
+    prior, spread ``sigma_deg``, and follows the orbit within the mirror."""
+    from dualgait.track.evaluate import load_truth
+
+    obs = from_folder(tracking_sequence / "frames", 30)
+    frames = prepare_frames(app, obs, None, np.random.default_rng(0), scan=ViewScanSettings())
+    assert frames.view_prior_kind == VIEW_SCAN
+    ok = np.isfinite(frames.view_prior)
+    assert ok[frames.valid].all()
+    np.testing.assert_array_equal(frames.view_prior_sigma[ok], ViewScanSettings().sigma_deg)
+    prior = frames.view_prior_at(int(np.flatnonzero(ok)[0]))
+    assert prior.mirrored and prior.sigma_deg == ViewScanSettings().sigma_deg
+    error = _mirror_error(frames.view_prior[ok], load_truth(tracking_sequence / "truth.npz").view_deg[ok])
+    assert np.median(error) < 10.0 and error.max() < 25.0  # measured: 6.2 and 16.7
+
+
+def test_too_few_frames_are_no_scan(app, tracking_sequence):
+    frames = prepare_frames(app, from_folder(tracking_sequence / "frames", 30), None,
+                            np.random.default_rng(0))
+    observed, times = frames.appearances[:4], np.arange(4) / 30.0
+    assert scan_path(app, [observed], times, ViewScanSettings(min_frames=5)) is None
+    path, crop = scan_path(app, [observed, observed[::-1]], times, ViewScanSettings(min_frames=4))
+    assert isinstance(path, ScanPath) and crop in (0, 1) and path.view_deg.shape == (4,)
+    with pytest.raises(ValueError, match="every crop"):
+        scan_path(app, [observed, observed[:3]], times, ViewScanSettings(min_frames=4))
+
+
+def test_the_path_covers_the_usable_frames_only():
+    path = ScanPath(np.array([350.0, 370.0, 380.0]), gait=0, log_evidence=0.0)
+    at = path.at(np.array([2, 4, 6]), first=1, last=7, n_frames=10)
+    np.testing.assert_array_equal(np.isnan(at), [True, False, False, False, False, False, False, False,
+                                                 True, True])
+    np.testing.assert_allclose(at[1:8], [350.0, 350.0, 0.0, 10.0, 15.0, 20.0, 20.0])  # wrapped
+
+
+def test_the_crop_offset_the_scan_chooses_recentres_the_walk(app, tracking_sequence):
+    """The sequence's silhouettes cropped a tenth of a stature off centre: of the offsets tried,
+    the scan takes the one that undoes it, and the walk's frames are cropped with it."""
+    obs = from_folder(tracking_sequence / "frames", 30)
+    plain = prepare_frames(app, obs, None, np.random.default_rng(0), scan=ViewScanSettings(shifts=(0.0,)))
+    geo = app.geometry()
+    centres, heights = extent_crops(obs.masks, plain.valid, geo.hip_ratio, geo.height_ratio)
+    moved = centres + np.column_stack([0.1 * heights, np.zeros(len(heights))])
+    offsets = (-0.1, 0.0, 0.1)
+    appearances = [app.observe(signed_crop(app, m, c, h)) if ok else None
+                   for m, c, h, ok in zip(obs.masks, moved, heights, plain.valid)]
+    view, shift = scan_walk(app, obs.masks, moved, heights, appearances, 30.0,
+                            ViewScanSettings(shifts=offsets))
+    assert shift == -0.1
+    ok = np.isfinite(plain.view_prior)
+    np.testing.assert_array_equal(np.isfinite(view), ok)
+    assert np.abs(angle_diff(view[ok], plain.view_prior[ok], 360.0)).max() <= 5.0
+def test_the_result_says_where_its_view_prior_came_from(tracking_model, tracking_sequence):
+    from dualgait.track.globalmotion import load_camera
+
+    model, _ = tracking_model
+    obs = from_folder(tracking_sequence / "frames", 30)
+    masks = obs.masks[:24]
+    scanned = GaitTracker(model, n_particles=40, random_state=0).track(masks, fps=30)
+    assert scanned.meta["view_prior"] == {"kind": VIEW_SCAN, "frames": 24}
+    assert GaitTracker(model, n_particles=40, view_scan=None, random_state=0).track(
+        masks, fps=30).meta["view_prior"] is None
+    camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
+    calibrated = GaitTracker(model, n_particles=40, random_state=0).track(obs, camera=camera)
+    assert calibrated.meta["view_prior"]["kind"] == CALIBRATED
+
+
+def test_the_scan_settles_casiab_walks_the_filter_alone_gets_wrong(shared_data, tracking_model):
+    """Real silhouettes of two CASIA-B subjects at six oblique views (nm-01), tracked with the
+    small test model (alg1, 100 particles): the view modulo the mirror is nearer the truth with
+    the scan and no walk is far off (measured: mean 14.4 deg, worst 27, against 23.1 and 86)."""
+    model, _ = tracking_model
+    root = shared_data / "real" / "casiab"
+    errors = {True: [], False: []}
+    for subject in ("011", "012"):
+        for view in ("036", "054", "072", "108", "126", "144"):
+            obs = load_observation(root / subject / "nm-01" / view)
+            for scan in (True, False):
+                result = GaitTracker(model, algorithm="alg1", n_particles=100, random_state=0,
+                                     view_scan=ViewScanSettings() if scan else None).track(obs)
+                estimate = circular_mean(result.view_deg[result.valid], period=360.0)
+                errors[scan].append(float(_mirror_error(estimate, float(view))))
+    assert np.mean(errors[True]) < 18.0 and max(errors[True]) < 35.0
+    assert np.mean(errors[True]) < np.mean(errors[False]) - 5.0
+
+
+@pytest.mark.parametrize("settings, match", [
+    (ViewScanSettings(rate_deg_s=0.0), "rate_deg_s"),
+    (ViewScanSettings(sigma_deg=float("nan")), "sigma_deg"),
+    (ViewScanSettings(frame_step=0), "frame_step"),
+    (ViewScanSettings(min_frames=True), "min_frames"),
+    (ViewScanSettings(chunk_frames=2.5), "chunk_frames"),
+    (ViewScanSettings(max_frames=0), "max_frames"),
+    (ViewScanSettings(shifts=()), "shifts"),
+    (ViewScanSettings(shifts=(0.0, 0.7)), "shifts"),
+])
+def test_settings_are_checked(app, settings, match):
+    with pytest.raises(ValueError, match=match):
+        scan_path(app, [], np.zeros(0), settings)
