@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, circular_mean
 from dualgait.track.frames import CALIBRATED, VIEW_SCAN, prepare_frames, scan_walk, signed_crop
 from dualgait.track.globalmotion import extent_crops
-from dualgait.track.observe import from_folder, load_observation
+from dualgait.track.observe import Observation, from_folder, load_observation
 from dualgait.track.tracker import GaitTracker
 from dualgait.track.viewscan import ScanPath, ViewScanSettings, scan_path, view_path
 
@@ -16,6 +17,12 @@ from dualgait.track.viewscan import ScanPath, ViewScanSettings, scan_path, view_
 @pytest.fixture(scope="module")
 def app(tracking_model):
     return AppearanceModel(tracking_model[0])
+
+
+def _crops(obs: Observation) -> Observation:
+    """The walk as OpenGait's pretreatment crops it: pre-cropped, height-normalized 64 x 64."""
+    masks = np.stack([opengait_silhouette(m) > 127 for m in obs.masks])
+    return Observation(masks, obs.fps, {}, "crops", precropped=True)
 
 
 def _mirror_error(estimate, truth) -> np.ndarray:
@@ -53,11 +60,15 @@ def test_the_path_follows_a_turning_view_through_an_outlier_frame():
 
 
 def test_the_scan_follows_an_orbiting_camera(app, tracking_sequence):
-    """The tracking sequence's camera orbits at 20 deg/s (60 to 135 deg): the scanned path is the
-    prior, spread ``sigma_deg``, and follows the orbit within the mirror."""
+    """The tracking sequence's camera orbits at 20 deg/s (60 to 135 deg), its frames cropped as
+    OpenGait's: the scanned path is the prior, spread ``sigma_deg``, and follows the orbit within
+    the mirror. The full frames get none."""
     from dualgait.track.evaluate import load_truth
 
-    obs = from_folder(tracking_sequence / "frames", 30)
+    full = from_folder(tracking_sequence / "frames", 30)
+    assert prepare_frames(app, full, None, np.random.default_rng(0),
+                          scan=ViewScanSettings()).view_prior is None
+    obs = _crops(full)
     frames = prepare_frames(app, obs, None, np.random.default_rng(0), scan=ViewScanSettings())
     assert frames.view_prior_kind == VIEW_SCAN
     ok = np.isfinite(frames.view_prior)
@@ -66,7 +77,7 @@ def test_the_scan_follows_an_orbiting_camera(app, tracking_sequence):
     prior = frames.view_prior_at(int(np.flatnonzero(ok)[0]))
     assert prior.mirrored and prior.sigma_deg == ViewScanSettings().sigma_deg
     error = _mirror_error(frames.view_prior[ok], load_truth(tracking_sequence / "truth.npz").view_deg[ok])
-    assert np.median(error) < 10.0 and error.max() < 25.0  # measured: 6.2 and 16.7
+    assert np.median(error) < 10.0 and error.max() < 25.0  # measured: 6.0 and 16.7
 
 
 def test_too_few_frames_are_no_scan(app, tracking_sequence):
@@ -90,31 +101,38 @@ def test_the_path_covers_the_usable_frames_only():
 
 def test_the_crop_offset_the_scan_chooses_recentres_the_walk(app, tracking_sequence):
     """The sequence's silhouettes cropped a tenth of a stature off centre: of the offsets tried,
-    the scan takes the one that undoes it, and the walk's frames are cropped with it."""
+    the scan takes the one that undoes it, and finds the path of the crops as they were."""
     obs = from_folder(tracking_sequence / "frames", 30)
-    plain = prepare_frames(app, obs, None, np.random.default_rng(0), scan=ViewScanSettings(shifts=(0.0,)))
     geo = app.geometry()
-    centres, heights = extent_crops(obs.masks, plain.valid, geo.hip_ratio, geo.height_ratio)
-    moved = centres + np.column_stack([0.1 * heights, np.zeros(len(heights))])
-    offsets = (-0.1, 0.0, 0.1)
-    appearances = [app.observe(signed_crop(app, m, c, h)) if ok else None
-                   for m, c, h, ok in zip(obs.masks, moved, heights, plain.valid)]
-    view, shift = scan_walk(app, obs.masks, moved, heights, appearances, 30.0,
-                            ViewScanSettings(shifts=offsets))
+    centres, heights = extent_crops(obs.masks, obs.valid, geo.hip_ratio, geo.height_ratio)
+
+    def scanned(at: np.ndarray, shifts: tuple[float, ...]) -> tuple[np.ndarray, float]:
+        appearances = [app.observe(signed_crop(app, m, c, h)) if np.isfinite(h) else None
+                       for m, c, h in zip(obs.masks, at, heights)]
+        return scan_walk(app, obs.masks, at, heights, appearances, 30.0, ViewScanSettings(shifts=shifts))
+
+    plain, _ = scanned(centres, (0.0,))
+    view, shift = scanned(centres + np.column_stack([0.1 * heights, np.zeros(len(heights))]),
+                          (-0.1, 0.0, 0.1))
     assert shift == -0.1
-    ok = np.isfinite(plain.view_prior)
+    ok = np.isfinite(plain)
     np.testing.assert_array_equal(np.isfinite(view), ok)
-    assert np.abs(angle_diff(view[ok], plain.view_prior[ok], 360.0)).max() <= 5.0
+    assert ok.sum() > 100 and np.abs(angle_diff(view[ok], plain[ok], 360.0)).max() <= 5.0
+
+
 def test_the_result_says_where_its_view_prior_came_from(tracking_model, tracking_sequence):
     from dualgait.track.globalmotion import load_camera
 
     model, _ = tracking_model
     obs = from_folder(tracking_sequence / "frames", 30)
-    masks = obs.masks[:24]
-    scanned = GaitTracker(model, n_particles=40, random_state=0).track(masks, fps=30)
+    crops = _crops(obs)
+    crops = Observation(crops.masks[:24], 30.0, {}, "crops", precropped=True)
+    scanned = GaitTracker(model, n_particles=40, random_state=0).track(crops)
     assert scanned.meta["view_prior"] == {"kind": VIEW_SCAN, "frames": 24}
     assert GaitTracker(model, n_particles=40, view_scan=None, random_state=0).track(
-        masks, fps=30).meta["view_prior"] is None
+        crops).meta["view_prior"] is None
+    assert GaitTracker(model, n_particles=40, random_state=0).track(  # full frames: none
+        obs.masks[:24], fps=30).meta["view_prior"] is None
     camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
     calibrated = GaitTracker(model, n_particles=40, random_state=0).track(obs, camera=camera)
     assert calibrated.meta["view_prior"]["kind"] == CALIBRATED

@@ -101,8 +101,8 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
 
     Without one, and with ``motion``, footage from a static camera gets the view prior of the
     walker's image motion (:func:`motion_view_prior`), from a camera looking down
-    ``elevation_deg`` (None: level); other silhouettes, with ``scan``, the walk's scanned view
-    (:func:`scan_walk`), and the crop's sideways offset the scan chose.
+    ``elevation_deg`` (None: level); pre-cropped silhouettes (OpenGait's), with ``scan``, the
+    walk's scanned view (:func:`scan_walk`), and the crop's sideways offset the scan chose.
     """
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
@@ -133,7 +133,7 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
                                               for t in used])):
         appearances[t] = obs
     kind = None if view_prior is None else CALIBRATED if view_sigma is None else IMAGE_MOTION
-    if view_prior is None and scan is not None:
+    if view_prior is None and scan is not None and observation.precropped:
         found = scan_walk(app, masks, centres, heights, appearances, fps, scan)
         if found is not None:
             view_prior, shift = found

@@ -143,9 +143,9 @@ class GaitTracker:
         be) gets the view prior its walker's image motion implies (an extension,
         :mod:`track.imagemotion`); None: no such prior.
     view_scan : ViewScanSettings or None
-        Offline, silhouettes that come with no other view prior (no calibrated camera, no static
-        camera's image motion) get the view the whole walk's silhouettes imply, and its mirror
-        (an extension, :mod:`track.viewscan`); None: none. Live tracking has none.
+        Offline, pre-cropped silhouettes (OpenGait's: no image position, so neither a camera nor
+        the image motion gives a view) get the view the whole walk's silhouettes imply, and its
+        mirror (an extension, :mod:`track.viewscan`); None: none. Live tracking has none.
     elevation_deg : float or None
         How far the camera looks down (deg). Without a calibrated camera, and from
         ``motion_view.ground_elevation_deg`` down, the image motion's prior reads the walker's

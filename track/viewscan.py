@@ -26,8 +26,12 @@ tens of degrees a second), so the whole walk decides it:
    (:func:`track.frames.scan_walk`).
 
 On those subjects the tracker then put the view 10.8 deg off in mean, within
-15 deg in 75 % of the walks (49 % without). It needs the whole walk, so live
-tracking has none.
+15 deg in 75 % of the walks (49 % without). It is the prior of pre-cropped
+silhouettes only, which keep no image position for a camera or the image
+motion to give a view: on clean renders of a camera orbiting through the
+side-on view (full frames, the filter alone within 13 deg) the prior let one
+run in three follow the mirror's branch after the crossing, where the view and
+its mirror meet. It needs the whole walk, so live tracking has none.
 """
 
 from __future__ import annotations
