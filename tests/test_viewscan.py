@@ -7,7 +7,7 @@ import pytest
 from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, circular_mean
-from dualgait.track.frames import CALIBRATED, VIEW_SCAN, prepare_frames, scan_walk, signed_crop
+from dualgait.track.frames import CALIBRATED, VIEW_SCAN, prepare_frames, scan_walk, sideways
 from dualgait.track.globalmotion import extent_crops
 from dualgait.track.observe import Observation, from_folder, load_observation
 from dualgait.track.tracker import GaitTracker
@@ -106,14 +106,13 @@ def test_the_crop_offset_the_scan_chooses_recentres_the_walk(app, tracking_seque
     geo = app.geometry()
     centres, heights = extent_crops(obs.masks, obs.valid, geo.hip_ratio, geo.height_ratio)
 
+    usable = np.flatnonzero(np.isfinite(heights))
+
     def scanned(at: np.ndarray, shifts: tuple[float, ...]) -> tuple[np.ndarray, float]:
-        appearances = [app.observe(signed_crop(app, m, c, h)) if np.isfinite(h) else None
-                       for m, c, h in zip(obs.masks, at, heights)]
-        return scan_walk(app, obs.masks, at, heights, appearances, 30.0, ViewScanSettings(shifts=shifts))
+        return scan_walk(app, obs.masks, at, heights, usable, 30.0, ViewScanSettings(shifts=shifts))
 
     plain, _ = scanned(centres, (0.0,))
-    view, shift = scanned(centres + np.column_stack([0.1 * heights, np.zeros(len(heights))]),
-                          (-0.1, 0.0, 0.1))
+    view, shift = scanned(sideways(centres, heights, 0.1), (-0.1, 0.0, 0.1))
     assert shift == -0.1
     ok = np.isfinite(plain)
     np.testing.assert_array_equal(np.isfinite(view), ok)

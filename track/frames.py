@@ -128,45 +128,45 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
     if not valid.any():
         raise DualgaitInputError(observation.source, "no usable silhouette in any frame")
     used = np.flatnonzero(valid)
-    appearances: list[Appearance | None] = [None] * len(masks)
-    for t, obs in zip(used, app.observe_many([signed_crop(app, masks[t], centres[t], heights[t])
-                                              for t in used])):
-        appearances[t] = obs
     kind = None if view_prior is None else CALIBRATED if view_sigma is None else IMAGE_MOTION
     if view_prior is None and scan is not None and observation.precropped:
-        found = scan_walk(app, masks, centres, heights, appearances, fps, scan)
+        found = scan_walk(app, masks, centres, heights, used, fps, scan)
         if found is not None:
             view_prior, shift = found
             kind, view_sigma = VIEW_SCAN, np.where(np.isfinite(view_prior), scan.sigma_deg, np.nan)
-            if shift:  # the walk cropped at the offset its scan chose
-                offset = np.column_stack([shift * heights, np.zeros(len(heights))])
-                for t, obs in zip(used, app.observe_many([signed_crop(app, masks[t], centres[t] + offset[t],
-                                                                      heights[t]) for t in used])):
-                    appearances[t] = obs
+            centres = sideways(centres, heights, shift)  # the walk cropped at the offset its scan chose
+    appearances: list[Appearance | None] = [None] * len(masks)
+    for t, obs in zip(used, observed(app, masks, centres, heights, used)):
+        appearances[t] = obs
     return PreparedFrames(appearances, valid, view_prior, hip_track, camera, geo.hip_ratio, view_sigma,
                           kind)
 
 
+def observed(app: AppearanceModel, masks: np.ndarray, centres: np.ndarray, heights: np.ndarray,
+             frames: np.ndarray) -> list[Appearance]:
+    """The ``frames``' silhouettes cropped at their ``centres`` to their ``heights``, as the filter
+    sees them (projected all at once)."""
+    if not len(frames):
+        return []
+    return app.observe_many([signed_crop(app, masks[t], centres[t], heights[t]) for t in frames])
+
+
+def sideways(centres: np.ndarray, heights: np.ndarray, shift: float) -> np.ndarray:
+    """Crop centres (F, 2) moved ``shift`` statures (``heights``, pixels) to the right."""
+    return centres + np.column_stack([shift * heights, np.zeros(len(heights))])
+
+
 def scan_walk(app: AppearanceModel, masks: np.ndarray, centres: np.ndarray, heights: np.ndarray,
-              appearances: list[Appearance | None], fps: float, settings: ViewScanSettings
-              ) -> tuple[np.ndarray, float] | None:
+              usable: np.ndarray, fps: float, settings: ViewScanSettings) -> tuple[np.ndarray, float] | None:
     """The walk's view from all of its silhouettes (:mod:`track.viewscan`): every
-    ``frame_step``-th usable frame (those with ``appearances``, cropped at ``centres`` and
-    ``heights``) cropped again at each of ``settings.shifts`` (statures, the crop's centre moved
-    sideways), the best view path over them all scanned (:func:`track.viewscan.scan_path`); its
-    path at every frame from the first usable one to the last (NaN elsewhere), and its offset.
-    None with too few frames to score."""
+    ``frame_step``-th of the ``usable`` frames, cropped at ``centres`` and ``heights`` moved
+    sideways by each of ``settings.shifts`` (statures), and the best view path over them all
+    (:func:`track.viewscan.scan_path`); its path at every frame from the first usable one to the
+    last (NaN elsewhere), and its offset. None with too few frames to score."""
     settings.validate()
-    usable = np.flatnonzero([a is not None for a in appearances])
     scored = usable[::max(settings.frame_step, -(-len(usable) // settings.max_frames))]
-    crops = []
-    for shift in settings.shifts:
-        if shift == 0:
-            crops.append([appearances[t] for t in scored])
-        else:
-            offset = np.column_stack([shift * heights[scored], np.zeros(len(scored))])
-            crops.append(app.observe_many([signed_crop(app, masks[t], centres[t] + d, heights[t])
-                                           for t, d in zip(scored, offset)]) if len(scored) else [])
+    crops = [observed(app, masks, sideways(centres, heights, shift), heights, scored)
+             for shift in settings.shifts]
     found = scan_path(app, crops, scored / float(fps), settings)
     if found is None:
         return None
