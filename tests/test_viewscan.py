@@ -92,7 +92,7 @@ def test_too_few_frames_are_no_scan(app, tracking_sequence):
 
 
 def test_the_path_covers_the_usable_frames_only():
-    path = ScanPath(np.array([350.0, 370.0, 380.0]), gait=0, log_evidence=0.0)
+    path = ScanPath(np.array([350.0, 370.0, 380.0]))
     at = path.at(np.array([2, 4, 6]), first=1, last=7, n_frames=10)
     np.testing.assert_array_equal(np.isnan(at), [True, False, False, False, False, False, False, False,
                                                  True, True])

@@ -172,10 +172,7 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | N
     n_shapes = app.shape_prototypes.shape[0]
     speed = rng.uniform(*ctx.speed_range, n)
     logits = s.init_shape_logit * rng.standard_normal((s.n_shape, n_shapes))
-    mean_shape = app.shape_coef(np.full(n_shapes, 1.0 / n_shapes))
-    model = app.model
-    candidates = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
-    maps = app.given_shape_gaits(mean_shape, app.gait_coef(candidates))  # one core read for all
+    candidates, maps = app.training_gait_maps()  # one core read for all
     tables = [likelihood_table(ctx, obs, m, view_prior) for m in maps]
     guessed = ctx.init_phase is not None and ctx.init_view_deg is not None
     k = hypothesis_count(s, n, calibrated=view_prior is not None and view_prior.calibrated) \

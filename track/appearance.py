@@ -314,6 +314,16 @@ class AppearanceModel:
         maps = pairs @ self._by_gait.reshape(rg * rs, -1)  # one product: (n, r_g r_s) by the core
         return maps.reshape(len(gaits), rv, L, rd)
 
+    def training_gait_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The training gaits' angles on the visual manifold (G,) and their :meth:`given_shape_gaits`
+        maps at the mean shape (G, r_v, L, r_d), for a search over every training gait."""
+        angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
+        return angles, self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
+
+    def mean_shape_coef(self) -> np.ndarray:
+        """The shape coefficient of the training characters' mean (equal weights)."""
+        return self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
+
     def given_shape_gait(self, shape: np.ndarray, gait: np.ndarray) -> np.ndarray:
         """The (r_v, L, r_d) map of the core with shape and gait coefficients fixed."""
         return self.fix_shape(self.given_gait(gait), shape).astype(np.float64)
@@ -341,14 +351,7 @@ class AppearanceModel:
         squared norm is ``psi_p^T A_t A_t^T psi_p``, which the Gram matrices ``m_v m_w^T`` of
         the map give without forming any ``A_t``.
         """
-        rv, L, rd = m.shape
-        flat = m.reshape(rv * L, rd)
-        # the products with B^T y and m_v m_w^T in the map's own precision (float32: half the time;
-        # its rounding is ~1e-4 nats of the table), by numpy's BLAS (scipy's would start a second pool)
-        h = self.view_table @ (flat @ obs.y_basis.astype(flat.dtype)).astype(np.float64).reshape(rv, L)
-        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))  # psi_p^T A_t A_t^T psi_p
-        sq = obs.y_norm2 - 2.0 * h @ self.psi_grid.T + norm2
-        return -np.maximum(sq, 0.0) / (obs.y.shape[0] * 2.0 * self.sigma ** 2)
+        return self.pose_view_tables([obs], m)[0]
 
     def pose_view_tables(self, observations: list[Appearance], m: np.ndarray, phase_step: int = 1
                          ) -> np.ndarray:
@@ -357,10 +360,12 @@ class AppearanceModel:
         computed once for all of them."""
         rv, L, rd = m.shape
         flat = m.reshape(rv * L, rd)
+        # the products with B^T y and m_v m_w^T in the map's own precision (float32: half the time;
+        # its rounding is ~1e-4 nats of the table), by numpy's BLAS (scipy's would start a second pool)
         y_basis = np.stack([o.y_basis for o in observations]).astype(flat.dtype)
         products = (y_basis @ flat.T).astype(np.float64).reshape(len(observations), rv, L)
         h = np.matmul(self.view_table, products)  # (n, n_view, L)
-        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))[:, ::phase_step]
+        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))[:, ::phase_step]  # psi^T A A^T psi
         y_norm2 = np.array([o.y_norm2 for o in observations])[:, None, None]
         sq = y_norm2 - 2.0 * h @ self.psi_grid[::phase_step].T + norm2
         return -np.maximum(sq, 0.0) / (observations[0].y.shape[0] * 2.0 * self.sigma ** 2)
@@ -391,7 +396,7 @@ class AppearanceModel:
         view_deg = np.arange(n_views) * 360.0 / n_views
         views = self.model.view_manifold(view_deg)
         psi = self.pose_features(np.arange(n_phases) * TAU / n_phases)
-        shape = self.shape_coef(np.full(len(self.shape_prototypes), 1.0 / len(self.shape_prototypes)))
+        shape = self.mean_shape_coef()
         ratios, offsets = [], []
         basis = self.basis.astype(np.float32)
         for nu in self.model.visual_manifold.knots[::4]:

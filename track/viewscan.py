@@ -89,14 +89,10 @@ class ViewScanSettings:
 
 @dataclass(frozen=True)
 class ScanPath:
-    """The best view path through the scored frames and the gait that explained it best."""
+    """The best view path through the scored frames, over the training gaits."""
 
     view_deg: np.ndarray
     """(n,) the path at the scored frames (deg, unwrapped: it may run past 360)."""
-    gait: int
-    """The training gait whose path scored best."""
-    log_evidence: float
-    """Its path's score: the summed log likelihoods less the steps' cost."""
 
     def at(self, scored: np.ndarray, first: int, last: int, n_frames: int) -> np.ndarray:
         """(n_frames,) the path at every frame from ``first`` to ``last``, interpolated between the
@@ -112,11 +108,7 @@ def view_emissions(app: AppearanceModel, observations: list[Appearance], chunk: 
                    phase_step: int = 1) -> np.ndarray:
     """(G, n, n_view): each observation's log likelihood (Eq. 13) at the best pose of every
     ``phase_step``-th of the grid's, per grid view, for each training gait at the mean shape."""
-    model = app.model
-    n_shapes = app.shape_prototypes.shape[0]
-    mean_shape = app.shape_coef(np.full(n_shapes, 1.0 / n_shapes))
-    gaits = np.array([model.gait_angle_of(g) for g in range(model.n_gaits)])
-    maps = app.given_shape_gaits(mean_shape, app.gait_coef(gaits))  # one core read for all
+    _, maps = app.training_gait_maps()  # one core read for all
     out = np.empty((len(maps), len(observations), len(app.view_grid)))
     for g, m in enumerate(maps):
         for start in range(0, len(observations), chunk):
@@ -170,5 +162,4 @@ def scan_path(app: AppearanceModel, crops: list[list[Appearance]], times_s: np.n
     paths, scores = view_path(emissions.reshape(n_gaits * len(crops), n, -1), times_s, app.view_grid,
                               settings.rate_deg_s)
     best = int(np.argmax(scores))
-    gait, crop = divmod(best, len(crops))
-    return ScanPath(np.unwrap(app.view_grid[paths[best]], period=360.0), gait, float(scores[best])), crop
+    return ScanPath(np.unwrap(app.view_grid[paths[best]], period=360.0)), best % len(crops)
