@@ -11,7 +11,7 @@ from dualgait.cli import main
 from dualgait.render.errors import DualgaitInputError
 from dualgait.track.association import FLAG_EDGE, FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
 from dualgait.track.observe import from_folder, from_video
-from dualgait.track.people import find_people, select_people
+from dualgait.track.people import PeopleSettings, candidates, find_people, select_people, split_merged
 
 W, H, FPS = 480, 320, 20
 
@@ -306,6 +306,106 @@ def test_track_all_people_one_result_each(tracking_model, tmp_path, capsys):
     assert main(["track", str(model_path), str(path), "--out", str(out / "x"), "--person", "1",
                  "--roi", "0", "0", "9", "9"]) == 2  # one way of choosing at a time
     assert "not allowed with argument --person" in capsys.readouterr().err
+
+
+def _side_by_side(gap: float, h: int = 110) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], list[float]]:
+    """Two walkers, their centres ``gap`` heights apart, joined by a hand at arm height: the
+    candidate's box (x, y, w, h) and crop, each walker's own mask in that crop, and their
+    centre columns."""
+    xs, own = [70.0, 70.0 + gap * h], []
+    for x, phase in zip(xs, (0.3, 1.9)):
+        img = np.zeros((160, 260), np.uint8)
+        _walker(img, x, 140, h, phase, 255)
+        own.append(img > 0)
+    hand = np.zeros((160, 260), np.uint8)
+    cv2.line(hand, (int(xs[0]), 140 - int(0.6 * h)), (int(xs[1]), 140 - int(0.6 * h)), 255, 3)
+    mask = own[0] | own[1] | (hand > 0)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    box = np.array([cols[0], rows[0], cols[-1] + 1 - cols[0], rows[-1] + 1 - rows[0]], float)
+    window = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    return box, mask[window], [m[window] for m in own], xs
+
+
+def _in_crop(part: tuple[np.ndarray, np.ndarray], box: np.ndarray) -> np.ndarray:
+    """A part's mask placed back in the candidate's crop of ``box``."""
+    b, c = part
+    out = np.zeros((int(box[3]), int(box[2])), bool)
+    x, y = int(b[0] - box[0]), int(b[1] - box[1])
+    out[y:y + c.shape[0], x:x + c.shape[1]] = c
+    return out
+
+
+def test_two_people_side_by_side_in_one_candidate_are_cut_apart():
+    """A candidate holding two followed people hand in hand is cut at the empty column between
+    them: each part holds all of one walker and nothing of the other, its box trimmed to it."""
+    s, h = PeopleSettings(), 110
+    box, crop, own, xs = _side_by_side(0.55)
+    predicted = np.array([[x - 0.25 * h, box[1], 0.5 * h, h] for x in xs])
+    parts = split_merged([(box, crop)], predicted, s)
+    assert len(parts) == 2
+    for k, (b, c) in enumerate(parts):
+        assert c.shape == (b[3], b[2]) and c.any(axis=0)[[0, -1]].all() and c.any(axis=1)[[0, -1]].all()
+        back = _in_crop((b, c), box)
+        assert (back & own[k]).sum() == own[k].sum() and not (back & own[1 - k]).any()
+    assert sum(c.sum() for _, c in parts) == crop.sum()  # every pixel in one part or the other
+    # one person predicted there, or none of the same size: left whole
+    for pred in (predicted[:1], np.array([predicted[0], [xs[1] - 10, box[1] + 80, 20, 0.3 * h]])):
+        assert len(split_merged([(box, crop)], pred, s)) == 1
+
+
+def test_one_in_front_of_the_other_stays_one_candidate():
+    """Where the two overlap (one walks in front of the other) no column between them is empty:
+    no cut, the association flags the merge."""
+    h = 110
+    box, crop, _, xs = _side_by_side(0.2)
+    predicted = np.array([[x - 0.25 * h, box[1], 0.5 * h, h] for x in xs])
+    assert len(split_merged([(box, crop)], predicted, PeopleSettings())) == 1
+
+
+def test_one_behind_the_other_seen_from_above_stays_two():
+    """Seen from above, a person behind another stands just above them in the image: parts one
+    above the other join as one body (split by a railing) unless two followed people are
+    predicted there, one in each."""
+    img = np.zeros((320, 240), np.uint8)
+    _walker(img, 120, 150, 90, 0.5, 255)  # the one behind: feet at row 150
+    _walker(img, 110, 290, 120, 1.5, 255)  # the nearer one: head from row 170
+    fg = img > 0
+    s = PeopleSettings()
+    assert len(candidates(fg, s)) == 1  # 20 rows apart: within the join gap
+    predicted = np.array([[95, 60, 50, 90], [80, 170, 60, 120]], float)
+    found = candidates(fg, s, predicted=predicted)
+    assert len(found) == 2
+    tops = sorted(int(b[1]) for b, _ in found)
+    assert abs(tops[0] - 60) <= 3 and abs(tops[1] - 170) <= 3
+    assert len(candidates(fg, s, predicted=predicted[:1])) == 1  # one person followed there
+
+
+def test_walkers_side_by_side_keep_their_frames(tmp_path):
+    """Two people who walk apart, then side by side hand in hand, then apart again: each keeps
+    one identity, and the frames they walk joined are theirs, not flagged as merged."""
+    rng = np.random.default_rng(1)
+    scene, frames, n = _scene(rng), [], 80
+    lead = 150 + 3.5 * np.arange(n)
+    gap = np.interp(np.arange(n), [0, 15, 25, 55, 65, n], [130, 130, 70, 70, 130, 130])
+    for i in range(n):
+        f = scene.copy()
+        _walker(f, lead[i], 262, 110, i * 0.6, (40, 40, 200))
+        _walker(f, lead[i] - gap[i], 262, 110, i * 0.6 + 2, (200, 80, 30))
+        if gap[i] <= 75:  # 0.64 of a height apart or closer: hand in hand
+            cv2.line(f, (int(lead[i] - gap[i]), 196), (int(lead[i]), 196), (120, 60, 120), 4)
+        frames.append(f)
+    people = find_people(_write(tmp_path / "together.avi", frames), progress=False)
+    assert len(people.people) == 2
+    for p in people.people:
+        assert p.frames[0] <= 3 and p.frames[-1] >= n - 3
+        joined = (p.frames >= 25) & (p.frames < 55)
+        assert p.usable[joined].mean() >= 0.9, [f for f, fl in zip(p.frames, p.flags) if fl]
+        # one walker wide (legs 0.44 heights apart at most, and half the hand), not two (0.84)
+        assert np.median(p.boxes[joined, 2]) <= 0.75 * 110
+    first = max(people.people, key=lambda p: p.boxes[0, 0])
+    x0, x1 = first.boxes[:, 0], first.boxes[:, 0] + first.boxes[:, 2]
+    ahead, behind = lead[first.frames], lead[first.frames] - gap[first.frames]
+    assert np.all((x0 < ahead) & (ahead < x1) & (x0 > behind))  # the leader stays the leader
 
 
 def test_tracker_rejects_a_bad_rate():

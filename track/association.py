@@ -143,6 +143,17 @@ class MultiPersonTracker:
         self.next_id_ += 1
         return track
 
+    def forecast(self) -> np.ndarray:
+        """(k, 4) boxes (x, y, w, h) where the established people are predicted in the next frame,
+        the state unchanged."""
+        boxes = []
+        for t in self.active_:
+            if t.hits >= self.settings.min_hits:
+                cx, bottom, w, h = (self.F_ @ t.x)[:4]
+                w, h = max(w, 2.0), max(h, 2.0)
+                boxes.append([cx - w / 2, bottom - h, w, h])
+        return np.array(boxes, float).reshape(-1, 4)
+
     def costs(self, boxes: np.ndarray, hists: np.ndarray) -> np.ndarray:
         """Assignment cost of each active person (rows) to each detection (columns); inf: gated."""
         s = self.settings

@@ -3,7 +3,8 @@
 :func:`find_people` reads a video twice: :func:`track.background.prepass`
 refuses a moving camera and seeds the background; then every frame's
 foreground (shadows and lighting changes removed) is cut into person-sized
-candidates (fragments of one body, e.g. split by a post, are joined), each cut
+candidates (fragments of one body, e.g. split by a post, are joined; two people
+the association predicts in one are kept apart, :func:`split_merged`), each cut
 out again at the video's full size (:mod:`track.refine`), and
 :class:`track.association.MultiPersonTracker` follows them. A followed track
 is kept as a person when it is upright, of a size plausible for its image
@@ -37,6 +38,7 @@ from dualgait.track.association import (
     MultiPersonTracker,
     Track,
     colour_histogram,
+    covered,
 )
 from dualgait.track.background import (
     BackgroundModel,
@@ -71,6 +73,10 @@ class PeopleSettings:
     min_seconds: float = 1.0  # shorter tracks are not listed
     crop_every_s: float = 0.5  # a colour crop of each person this often (HOG, contact sheet)
     edge_px: int = 2  # a box this close to the border (working pixels) is cut by the edge
+    split_cover: float = 0.4  # a followed person predicted this much inside a candidate is in it
+    split_valley: float = 0.25  # two people in one are cut apart at a column this empty (of the
+    # fuller column on either side) between their predicted centres ...
+    split_height: float = 0.7  # ... when each part is at least this share of its predicted height
     grow_side: float = 0.15  # a person grows into weak foreground this far (of its height) each side,
     grow_up: float = 0.05  # ... above its head,
     grow_feet: float = 0.12  # ... and not in its lowest rows (a cast shadow lies at the feet)
@@ -343,8 +349,10 @@ def _at_frame(people: list[Person], roi: tuple[float, float, float, float], fram
     return best
 
 
-def _joined_parts(stats: np.ndarray, s: PeopleSettings) -> np.ndarray:
-    """Group label of each part: parts one above the other, or side by side and touching, join."""
+def _joined_parts(stats: np.ndarray, s: PeopleSettings, predicted: np.ndarray | None = None) -> np.ndarray:
+    """Group label of each part: parts one above the other, or side by side and touching, join,
+    unless they lie in two different people's ``predicted`` boxes (one behind the other, seen
+    from above; two side by side)."""
     n = len(stats)
     x, y, w, h = (stats[:, k].astype(float) for k in range(4))
     ox = np.minimum(x[:, None] + w[:, None], x + w) - np.maximum(x[:, None], x)  # column overlap
@@ -353,6 +361,10 @@ def _joined_parts(stats: np.ndarray, s: PeopleSettings) -> np.ndarray:
     above = (ox >= s.join_overlap * np.minimum(w[:, None], w)) & (-oy <= s.join_gap * tall)
     beside = (-ox <= s.side_gap_px) & (oy >= 0.6 * np.minimum(h[:, None], h))
     link = above | beside
+    if predicted is not None and len(predicted) >= 2:
+        share = covered(stats[:, :4].astype(float), predicted)  # (parts, people)
+        owner = np.where(share.max(axis=1) >= 0.5, share.argmax(axis=1), -1)
+        link &= ~((owner[:, None] >= 0) & (owner[None, :] >= 0) & (owner[:, None] != owner[None, :]))
     group = np.arange(n)
     for _ in range(n):  # label propagation: a part takes the smallest label it touches
         new = np.where(link, group[None, :], n).min(axis=1)
@@ -384,10 +396,12 @@ def grow(labels: np.ndarray, members: np.ndarray, weak: np.ndarray, box: tuple[i
     return (nx0, ny0, nx1, ny1), body[ny0 - gy0:ny1 - gy0, nx0 - gx0:nx1 - gx0]
 
 
-def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | None = None
-               ) -> list[tuple[np.ndarray, np.ndarray]]:
+def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | None = None,
+               predicted: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Person-sized foreground regions of a working-size mask: (box x, y, w, h; its mask crop),
-    each grown into the ``weak`` foreground connected to it where given (:func:`grow`)."""
+    each grown into the ``weak`` foreground connected to it where given (:func:`grow`); parts in
+    two of the ``predicted`` people's boxes (working pixels) are not joined
+    (:func:`_joined_parts`)."""
     k3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
     m = cv2.morphologyEx(foreground.astype(np.uint8), cv2.MORPH_OPEN, k3)
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
@@ -395,7 +409,7 @@ def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | Non
     keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= s.min_area * m.size / 4) + 1
     if not len(keep):
         return []
-    group = _joined_parts(stats[keep, :4], s)
+    group = _joined_parts(stats[keep, :4], s, predicted)
     out = []
     for g in np.unique(group):
         members = keep[group == g]
@@ -412,6 +426,61 @@ def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | Non
             crop = np.isin(labels[y0:y1, x0:x1], members)
         out.append((np.array([x0, y0, x1 - x0, y1 - y0], float), crop))
     return out
+
+
+def split_merged(found: list[tuple[np.ndarray, np.ndarray]], predicted: np.ndarray,
+                 s: PeopleSettings) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Candidates (:func:`candidates`) holding two or more people side by side cut apart.
+
+    A candidate in which two or more followed people of about the same height are predicted
+    (``predicted``: their boxes, working pixels) is cut between each two neighbours at the
+    emptiest column between their centres, where that column holds at most ``split_valley``
+    of the fuller column on either side (people touching by a hand, a swinging leg, a bag);
+    each part, trimmed to its foreground, must stand ``split_height`` of its person's predicted
+    height. A candidate that cannot be cut so (one in front of the other) stays whole: the
+    association flags it as a merge.
+    """
+    if len(predicted) < 2 or not found:
+        return found
+    boxes = np.array([b for b, _ in found])
+    inside = covered(predicted, boxes) >= s.split_cover  # (people, candidates)
+    out = []
+    for j, (box, crop) in enumerate(found):
+        pred = predicted[inside[:, j]]
+        if len(pred) >= 2:
+            pred = pred[pred[:, 3] >= 0.6 * pred[:, 3].max()]
+        out.extend(_cut_apart(box, crop, pred[np.argsort(pred[:, 0] + pred[:, 2] / 2)], s)
+                   if len(pred) >= 2 else [(box, crop)])
+    return out
+
+
+def _cut_apart(box: np.ndarray, crop: np.ndarray, pred: np.ndarray, s: PeopleSettings
+               ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The candidate ``box``/``crop`` cut into one part per predicted box (sorted left to right),
+    or kept whole where a cut is not clean (see :func:`split_merged`)."""
+    cols = crop.sum(axis=0).astype(float)
+    centres = pred[:, 0] + pred[:, 2] / 2 - box[0]
+    edges = [0]
+    for a, b in zip(centres[:-1], centres[1:]):
+        lo, hi = max(int(np.ceil(a)), edges[-1] + 1), min(int(np.floor(b)), len(cols) - 2)
+        if hi < lo:
+            return [(box, crop)]
+        span = np.arange(lo, hi + 1)  # the emptiest column, of equals the nearest the middle
+        cut = int(span[np.lexsort((np.abs(span - (a + b) / 2), cols[lo:hi + 1]))[0]])
+        if cols[cut] > s.split_valley * min(cols[edges[-1]:cut].max(), cols[cut + 1:].max()):
+            return [(box, crop)]
+        edges.append(cut + 1)
+    edges.append(len(cols))
+    parts = []
+    for (x0, x1), p in zip(zip(edges[:-1], edges[1:]), pred):
+        part = crop[:, x0:x1]
+        rows, used = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
+        if not len(rows) or rows[-1] + 1 - rows[0] < s.split_height * p[3]:
+            return [(box, crop)]
+        y0, y1, c0, c1 = rows[0], rows[-1] + 1, used[0], used[-1] + 1
+        parts.append((np.array([box[0] + x0 + c0, box[1] + y0, c1 - c0, y1 - y0], float),
+                      part[y0:y1, c0:c1]))
+    return parts
 
 
 def _hog() -> cv2.HOGDescriptor:
@@ -491,7 +560,9 @@ def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettin
         small = shrink(frame, work) if scale < 1 else frame
         quartiles = channel_quartiles(small)  # the frame's light, for both of its models
         foreground, lit = bg.apply(small, quartiles)
-        found = [] if lit else candidates(foreground, s, bg.weak(small, quartiles))
+        ahead = mot.forecast() * scale  # where the people followed are expected, working pixels
+        found = [] if lit else split_merged(candidates(foreground, s, bg.weak(small, quartiles), ahead),
+                                            ahead, s)
         boxes = np.array([b for b, _ in found]).reshape(-1, 4)
         hists = np.array([colour_histogram(small[int(b[1]):int(b[1] + b[3]), int(b[0]):int(b[0] + b[2])], c)
                           for b, c in found]).reshape(len(found), HIST_SIZE)
