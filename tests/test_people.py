@@ -408,6 +408,22 @@ def test_walkers_side_by_side_keep_their_frames(tmp_path):
     assert np.all((x0 < ahead) & (ahead < x1) & (x0 > behind))  # the leader stays the leader
 
 
+def test_forecast_is_where_established_people_are_expected_next():
+    """The association's forecast: the next frame's predicted boxes of the people matched at
+    least ``min_hits`` times, the filters unchanged by asking."""
+    mot = MultiPersonTracker(10.0)
+    hist = np.full((1, 48), 1 / 48, np.float32)
+    for i in range(4):  # one walker moving 5 px a frame to the right
+        mot.step(i, np.array([[100.0 + 5 * i, 50, 20, 60]]), hist, [[]])
+        if i == 1:
+            assert mot.forecast().shape == (0, 4)  # two matches: not yet established
+    state = mot.active_[0].x.copy()
+    (x, y, w, h), = mot.forecast()
+    assert x == pytest.approx(120.0, abs=2.0) and y == pytest.approx(50, abs=1.0)
+    assert (w, h) == (pytest.approx(20, abs=1.0), pytest.approx(60, abs=1.0))
+    assert np.array_equal(mot.active_[0].x, state)
+
+
 def test_tracker_rejects_a_bad_rate():
     with pytest.raises(ValueError, match="fps"):
         MultiPersonTracker(0)
