@@ -37,6 +37,7 @@ class AssociationSettings:
     colour_weight: float = 0.6  # cost per unit of Bhattacharyya distance
     max_cost: float = 1.5  # no match above this cost
     merge_cover: float = 0.6  # a detection covering this share of two predicted boxes merges them
+    same_size: float = 0.6  # ... when the shorter is at least this share of the taller's height
     max_missed_s: float = 2.0  # a person unseen this long is dropped
     min_hits: int = 3  # matches before a new person is kept
     hist_memory: float = 0.9  # weight of the old colour model when a clean view updates it
@@ -194,7 +195,7 @@ class MultiPersonTracker:
         multi = np.zeros(len(boxes), bool)
         for j in np.flatnonzero(held.sum(axis=0) >= 2):
             h = sizes[held[:, j] & established]
-            multi[j] = len(h) >= 2 and np.sort(h)[-2] >= 0.6 * h.max()
+            multi[j] = len(h) >= 2 and np.sort(h)[-2] >= s.same_size * h.max()
         cost = self.costs(boxes, hists)
         rows, cols = (linear_sum_assignment(np.where(np.isinf(cost), 1e6, cost))
                       if cost.size else (np.zeros(0, int), np.zeros(0, int)))

@@ -432,13 +432,13 @@ def split_merged(found: list[tuple[np.ndarray, np.ndarray]], predicted: np.ndarr
                  s: PeopleSettings) -> list[tuple[np.ndarray, np.ndarray]]:
     """Candidates (:func:`candidates`) holding two or more people side by side cut apart.
 
-    A candidate in which two or more followed people of about the same height are predicted
-    (``predicted``: their boxes, working pixels) is cut between each two neighbours at the
-    emptiest column between their centres, where that column holds at most ``split_valley``
-    of the fuller column on either side (people touching by a hand, a swinging leg, a bag);
-    each part, trimmed to its foreground, must stand ``split_height`` of its person's predicted
-    height. A candidate that cannot be cut so (one in front of the other) stays whole: the
-    association flags it as a merge.
+    A candidate in which two or more followed people of about the same height
+    (``association.same_size``) are predicted (``predicted``: their boxes, working pixels) is
+    cut between each two neighbours at the emptiest column between their centres, where that
+    column holds at most ``split_valley`` of the fuller column on either side (people touching
+    by a hand, a swinging leg, a bag); each part, trimmed to its foreground, must stand
+    ``split_height`` of its person's predicted height. A candidate that cannot be cut so (one in
+    front of the other) stays whole: the association flags it as a merge.
     """
     if len(predicted) < 2 or not found:
         return found
@@ -448,7 +448,7 @@ def split_merged(found: list[tuple[np.ndarray, np.ndarray]], predicted: np.ndarr
     for j, (box, crop) in enumerate(found):
         pred = predicted[inside[:, j]]
         if len(pred) >= 2:
-            pred = pred[pred[:, 3] >= 0.6 * pred[:, 3].max()]
+            pred = pred[pred[:, 3] >= s.association.same_size * pred[:, 3].max()]
         out.extend(_cut_apart(box, crop, pred[np.argsort(pred[:, 0] + pred[:, 2] / 2)], s)
                    if len(pred) >= 2 else [(box, crop)])
     return out
