@@ -84,8 +84,13 @@ class Track:
     detections: list[int] = field(default_factory=list)  # index of the frame's detection, -1: none
 
     def box(self) -> np.ndarray:
-        cx, bottom, w, h = self.x[:4]
-        return np.array([cx - w / 2, bottom - h, w, h])
+        return box_of(self.x)
+
+
+def box_of(x: np.ndarray) -> np.ndarray:
+    """The (x, y, w, h) box of a Kalman state (centre column, bottom row, width, height, ...)."""
+    cx, bottom, w, h = x[:4]
+    return np.array([cx - w / 2, bottom - h, w, h])
 
 
 # Process noise, in the person's heights per sqrt(second): box position and size, then the speed
@@ -124,9 +129,14 @@ class MultiPersonTracker:
         self.finished_: list[Track] = []
         self.next_id_ = 1
 
+    def _ahead(self, x: np.ndarray) -> np.ndarray:
+        """The state ``x`` one frame on."""
+        x = self.F_ @ x
+        x[2:4] = np.maximum(x[2:4], 2.0)  # a box keeps a size
+        return x
+
     def _predict(self, t: Track) -> None:
-        t.x = self.F_ @ t.x
-        t.x[2:4] = np.maximum(t.x[2:4], 2.0)  # a box keeps a size
+        t.x = self._ahead(t.x)
         t.P = self.F_ @ t.P @ self.F_.T + _state_noise(t.x[3], 1 / self.fps)
 
     def _update(self, t: Track, box: np.ndarray) -> None:
@@ -147,13 +157,8 @@ class MultiPersonTracker:
     def forecast(self) -> np.ndarray:
         """(k, 4) boxes (x, y, w, h) where the established people are predicted in the next frame,
         the state unchanged."""
-        boxes = []
-        for t in self.active_:
-            if t.hits >= self.settings.min_hits:
-                cx, bottom, w, h = (self.F_ @ t.x)[:4]
-                w, h = max(w, 2.0), max(h, 2.0)
-                boxes.append([cx - w / 2, bottom - h, w, h])
-        return np.array(boxes, float).reshape(-1, 4)
+        return np.array([box_of(self._ahead(t.x)) for t in self.active_
+                         if t.hits >= self.settings.min_hits], float).reshape(-1, 4)
 
     def costs(self, boxes: np.ndarray, hists: np.ndarray) -> np.ndarray:
         """Assignment cost of each active person (rows) to each detection (columns); inf: gated."""
