@@ -34,11 +34,10 @@ from dualgait.track.observe import Observation, check_silhouette
 from dualgait.track.settings import HipFilterSettings
 from dualgait.track.viewscan import ViewScanSettings, scan_path
 
+# where a view prior comes from, looked for in this order
 CALIBRATED = "calibrated camera"
 IMAGE_MOTION = "image motion (static camera)"
 VIEW_SCAN = "view scan (the walk's silhouettes)"
-VIEW_PRIOR_KINDS = (CALIBRATED, IMAGE_MOTION, VIEW_SCAN)
-"""Where a view prior comes from, in the order one is looked for."""
 
 
 @dataclass(eq=False)
@@ -53,7 +52,7 @@ class PreparedFrames:
     camera: CameraTrack | None = None
     hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
     view_prior_sigma: np.ndarray | None = None  # (F,) deg, its spread (None: calibrated)
-    view_prior_kind: str | None = None  # one of VIEW_PRIOR_KINDS
+    view_prior_kind: str | None = None  # CALIBRATED, IMAGE_MOTION or VIEW_SCAN
 
     @property
     def n_frames(self) -> int:
