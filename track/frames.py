@@ -188,6 +188,7 @@ class FramePreparer:
         self.geo = app.geometry()
         self.flags: dict[int, str] = {}
         self.valid: list[bool] = []
+        self.appearances: list[Appearance | None] = []  # kept for the result (its gait weight)
         self.hips: list[np.ndarray] = []
         self.directions: list[float] = []
         self.statures: list[float] = []
@@ -213,8 +214,11 @@ class FramePreparer:
                                           self.geo.height_ratio)
             ok = bool(np.isfinite(height[0]))
             self.valid.append(ok)
-            return (appearance_of(self.app, mask, centre[0], height[0]) if ok else None), None
-        return self._prepare_calibrated(t, mask, why is None)
+            obs, view_prior = (appearance_of(self.app, mask, centre[0], height[0]) if ok else None), None
+        else:
+            obs, view_prior = self._prepare_calibrated(t, mask, why is None)
+        self.appearances.append(obs)
+        return obs, view_prior
 
     def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
                             ) -> tuple[Appearance | None, ViewPrior | None]:
@@ -245,10 +249,10 @@ class FramePreparer:
         return appearance_of(self.app, mask, uv[0, 0], height), view_prior
 
     def frames(self, masks: np.ndarray) -> PreparedFrames:
-        """The record of the frames prepared so far, for the result (appearances not kept)."""
+        """The record of the frames prepared so far, for the result."""
         valid = np.array(self.valid, dtype=bool)
         if self.camera is None:
-            return PreparedFrames([None] * len(valid), valid)
+            return PreparedFrames(list(self.appearances), valid)
         n = len(valid)
         hips = np.array(self.hips)
         first = int(np.flatnonzero(np.isfinite(hips[:, 0]))[0])
@@ -259,5 +263,5 @@ class FramePreparer:
         camera = self.camera.for_frames(n) if len(self.camera.K) == 1 else \
             CameraTrack(self.camera.K[:n], self.camera.R[:n], self.camera.t[:n], self.camera.image_size)
         hip_track = HipTrack(hips, np.zeros(n), np.unwrap(directions), stature)
-        return PreparedFrames([None] * n, valid, None, hip_track, camera)
+        return PreparedFrames(list(self.appearances), valid, None, hip_track, camera)
 

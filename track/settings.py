@@ -70,6 +70,10 @@ class TrackerSettings:
     """The result's kinematics use the mean kinematic gait coefficient of the gait samples within
     this centred window (s), rather than each frame's point estimate (an extension: the
     posterior mean where the gait evidence is weak; 0 keeps the point estimates)."""
+    mean_gait_shrinkage: bool = True
+    """The result's kinematics take the gait on the segment from the training gaits' mean to the
+    tracked gait where the walk's silhouettes fit it best (an extension:
+    :func:`track.shrinkage.mean_gait_weight`; False keeps the tracked gait)."""
     pose_hypotheses: bool = True
     """Keep the first frame's best pose with its legs swapped (half a cycle on) and, without a
     calibrated view, the silhouette mirrors of both (180 deg - view) as particle groups, each

@@ -40,6 +40,7 @@ from dualgait.track.settings import (
     HipFilterSettings,
     TrackerSettings,
 )
+from dualgait.track.shrinkage import mean_gait_weight, shrunk_gait
 from dualgait.track.sjd import GaitModes, SJDSettings
 from dualgait.track.viewscan import ViewScanSettings
 from scipy.ndimage import uniform_filter1d
@@ -286,7 +287,7 @@ class GaitTracker:
                 done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
-        return self._result(observation, trace, frames)
+        return self._result(app, observation, trace, frames)
 
     def _passes(self, ctx: FilterContext, frames: PreparedFrames, bar) -> tuple[PassTrace, GaitModes]:
         """One run of the algorithm's passes: the last pass and the gait modes."""
@@ -312,10 +313,14 @@ class GaitTracker:
             bar.update()
         return fpass.finish()
 
-    def _result(self, observation: Observation, trace: PassTrace, frames: PreparedFrames) -> TrackResult:
+    def _result(self, app: AppearanceModel, observation: Observation, trace: PassTrace,
+                frames: PreparedFrames) -> TrackResult:
         model = self.model
         window = int(round(self.settings.gait_smoothing_s * observation.fps))
-        z = model.kggm.synthesize(smoothed_kinematic_gait(model, trace, window), trace.phase)
+        kappa = smoothed_kinematic_gait(model, trace, window)
+        weight = mean_gait_weight(app, frames, trace) if self.settings.mean_gait_shrinkage else 1.0
+        kappa = shrunk_gait(model.kggm.gait_coefs_.mean(axis=0), kappa, weight)
+        z = model.kggm.synthesize(kappa, trace.phase)
         rotations = model.space.decode(z)
         joints = model.space.joint_positions(rotations)[:, canonical_indices(model)]
         n, hip_track, camera = len(trace.phase), frames.hip_track, frames.camera
@@ -325,6 +330,7 @@ class GaitTracker:
         flags.update({int(i): "no usable crop" for i in np.flatnonzero(~frames.valid) if int(i) not in flags})
         meta = {"algorithm": self.algorithm, "particles": int(self.n_particles), "sigma": self.settings.sigma,
                 "log_evidence": round(trace.log_evidence, 3), "restarts": _restarts_meta(trace),
+                "mean_gait_weight": round(weight, 4),
                 "shape_names": list(model.shape_names), "gait_names": list(model.gait_names),
                 "flags": {str(k): v for k, v in sorted(flags.items())}, "input": observation.source,
                 "stature_m": hip_track.stature if hip_track is not None else None,
@@ -403,7 +409,7 @@ class GaitTracker:
         self.trace_ = trace
         masks = np.stack(live.masks)
         observation = Observation(masks, live.fps, live.preparer.flags, live.source)
-        return self._result(observation, trace, live.preparer.frames(masks))
+        return self._result(live.preparer.app, observation, trace, live.preparer.frames(masks))
 
 
 def _restarts_meta(trace: PassTrace) -> dict | None:

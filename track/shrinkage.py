@@ -1,0 +1,54 @@
+"""An extension: the walk's gait drawn towards the training gaits' mean as far as its silhouettes ask.
+
+The gait manifolds (Section V) pass through the training gaits, and Algorithm 1 keeps the gait on
+them. A new person's gait lies off the curve, often nearer the training gaits' mean than any
+point of it (the mean-gait oracle of the evaluation is then below the lower error bound), and
+where the silhouettes tell gaits apart only weakly, a point on the curve carries that curve's
+own oddities into the kinematics. So the result's gait is taken on the segment from the
+training gaits' mean to the tracked gait, at the point the walk's silhouettes fit best.
+
+Eq. 13 is quadratic in the gait coefficient once view, shape and pose are fixed, so the best
+point has a closed form, and ``sigma`` cancels: the extension has no constant of its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dualgait.track.algorithm1 import PassTrace
+from dualgait.track.appearance import AppearanceModel
+from dualgait.track.frames import PreparedFrames
+
+
+def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTrace) -> float:
+    """The weight ``w`` in [0, 1] of the walk's gait against the training gaits' mean.
+
+    Each used frame t is scored by Eq. 13 at its tracked pose, view and shape for the visual gait
+    coefficient ``g_t(w) = m + w (g_t - m)``: ``g_t`` at the frame's gait estimate (Eq. 9), ``m``
+    the training gaits' mean. With ``q_t`` the core's (r_g, r_d) map at the frame's view, shape
+    and pose, and ``u_t = q_t B^T y_t``, the summed log-likelihood is maximal at
+    ``w = sum d_t . (u_t - q_t q_t^T m) / sum d_t . q_t q_t^T d_t`` (``d_t = g_t - m``),
+    clipped to [0, 1]: the mean gait at 0, the tracked gait at 1, never beyond it. A walk
+    without a used frame, or whose gait is the mean's, keeps its tracked gait (1).
+    """
+    mean = app.model.vggm.gait_coefs_.mean(axis=0)
+    num = den = 0.0
+    for t in np.flatnonzero(frames.valid):
+        obs = frames.appearances[t]
+        if obs is None:
+            continue
+        q = app.given_view_shape_phase(app.view_coef(trace.view[t]), app.shape_coef(trace.shape[t]),
+                                       trace.phase[t])
+        gram = q @ q.T
+        d = app.gait_coef(trace.gait[t]) - mean
+        num += float(d @ (q @ obs.y_basis - gram @ mean))
+        den += float(d @ gram @ d)
+    if not den > 0:
+        return 1.0
+    return float(np.clip(num / den, 0.0, 1.0))
+
+
+def shrunk_gait(mean: np.ndarray, kappa: np.ndarray, weight: float) -> np.ndarray:
+    """Kinematic gait coefficients (F, k) ``mean + weight (kappa - mean)``: the same step from the
+    training gaits' mean (k,) in the kinematic space as :func:`mean_gait_weight` took in the visual
+    one (the two spaces are fitted to the same training gaits)."""
+    return mean + weight * (np.asarray(kappa) - mean)
