@@ -53,10 +53,20 @@ class PreparedFrames:
     hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
     view_prior_sigma: np.ndarray | None = None  # (F,) deg, its spread (None: calibrated)
     view_prior_kind: str | None = None  # CALIBRATED, IMAGE_MOTION or VIEW_SCAN
+    projections: np.ndarray | None = None  # (F, r_d) B^T y of the used frames where the appearances
+    # are not kept (live tracking: r_d numbers a frame, not the d pixels)
 
     @property
     def n_frames(self) -> int:
         return len(self.appearances)
+
+    def projection(self, t: int) -> np.ndarray | None:
+        """Frame ``t``'s appearance on the pixel basis, ``B^T y`` (r_d,), or None where it is not used."""
+        if not self.valid[t]:
+            return None
+        if self.appearances[t] is not None:
+            return self.appearances[t].y_basis
+        return None if self.projections is None else self.projections[t]
 
     def view_prior_at(self, t: int) -> ViewPrior | None:
         """Frame ``t``'s view prior, if any."""
@@ -188,7 +198,7 @@ class FramePreparer:
         self.geo = app.geometry()
         self.flags: dict[int, str] = {}
         self.valid: list[bool] = []
-        self.appearances: list[Appearance | None] = []  # kept for the result (its gait weight)
+        self.projections: list[np.ndarray] = []  # B^T y per frame (NaN where not used), for the result
         self.hips: list[np.ndarray] = []
         self.directions: list[float] = []
         self.statures: list[float] = []
@@ -217,7 +227,7 @@ class FramePreparer:
             obs, view_prior = (appearance_of(self.app, mask, centre[0], height[0]) if ok else None), None
         else:
             obs, view_prior = self._prepare_calibrated(t, mask, why is None)
-        self.appearances.append(obs)
+        self.projections.append(np.full(self.app.basis.shape[1], np.nan) if obs is None else obs.y_basis)
         return obs, view_prior
 
     def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
@@ -249,10 +259,12 @@ class FramePreparer:
         return appearance_of(self.app, mask, uv[0, 0], height), view_prior
 
     def frames(self, masks: np.ndarray) -> PreparedFrames:
-        """The record of the frames prepared so far, for the result."""
+        """The record of the frames prepared so far, for the result (the appearances' projections
+        on the pixel basis kept, not the appearances)."""
         valid = np.array(self.valid, dtype=bool)
+        projections = np.stack(self.projections)
         if self.camera is None:
-            return PreparedFrames(list(self.appearances), valid)
+            return PreparedFrames([None] * len(valid), valid, projections=projections)
         n = len(valid)
         hips = np.array(self.hips)
         first = int(np.flatnonzero(np.isfinite(hips[:, 0]))[0])
@@ -263,5 +275,5 @@ class FramePreparer:
         camera = self.camera.for_frames(n) if len(self.camera.K) == 1 else \
             CameraTrack(self.camera.K[:n], self.camera.R[:n], self.camera.t[:n], self.camera.image_size)
         hip_track = HipTrack(hips, np.zeros(n), np.unwrap(directions), stature)
-        return PreparedFrames(list(self.appearances), valid, None, hip_track, camera)
+        return PreparedFrames([None] * n, valid, None, hip_track, camera, projections=projections)
 

@@ -29,18 +29,22 @@ def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTr
     ``w = sum d_t . (u_t - q_t q_t^T m) / sum d_t . q_t q_t^T d_t`` (``d_t = g_t - m``),
     clipped to [0, 1]: the mean gait at 0, the tracked gait at 1, never beyond it. A walk
     without a used frame, or whose gait is the mean's, keeps its tracked gait (1).
+
+    ``g_t`` is each frame's point estimate; the kinematics the weight is applied to
+    (:func:`track.tracker.smoothed_kinematic_gait`) are the posterior mean of the gait samples
+    around the frame, already drawn a little inside the manifold where the samples spread.
     """
     mean = app.model.vggm.gait_coefs_.mean(axis=0)
     num = den = 0.0
-    for t in np.flatnonzero(frames.valid):
-        obs = frames.appearances[t]
-        if obs is None:
+    for t in range(len(frames.valid)):
+        y_basis = frames.projection(t)
+        if y_basis is None:
             continue
         q = app.given_view_shape_phase(app.view_coef(trace.view[t]), app.shape_coef(trace.shape[t]),
                                        trace.phase[t])
         gram = q @ q.T
         d = app.gait_coef(trace.gait[t]) - mean
-        num += float(d @ (q @ obs.y_basis - gram @ mean))
+        num += float(d @ (q @ y_basis - gram @ mean))
         den += float(d @ gram @ d)
     if not den > 0:
         return 1.0
@@ -48,7 +52,10 @@ def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTr
 
 
 def shrunk_gait(mean: np.ndarray, kappa: np.ndarray, weight: float) -> np.ndarray:
-    """Kinematic gait coefficients (F, k) ``mean + weight (kappa - mean)``: the same step from the
-    training gaits' mean (k,) in the kinematic space as :func:`mean_gait_weight` took in the visual
-    one (the two spaces are fitted to the same training gaits)."""
+    """Kinematic gait coefficients (F, k) ``mean + weight (kappa - mean)``, the step from the training
+    gaits' mean (k,) that :func:`mean_gait_weight` took in the visual space. Both spaces are linear
+    in their gait coefficient and fitted to the same training gaits, so the two steps agree at the
+    ends (the mean training gait, the tracked gait); in between, where the manifolds' knots and the
+    RBF map between them differ, the same weight is an approximation. The result is off the
+    kinematic manifold, so the lower error bound (which searches the manifold) does not bound it."""
     return mean + weight * (np.asarray(kappa) - mean)
