@@ -84,6 +84,8 @@ def test_shrunk_gait_is_the_step_from_the_mean():
     mean, kappa = np.array([1.0, 2.0]), np.array([[3.0, 2.0], [1.0, 0.0]])
     np.testing.assert_allclose(shrunk_gait(mean, kappa, 0.25), [[1.5, 2.0], [1.0, 1.5]])
     np.testing.assert_array_equal(shrunk_gait(mean, kappa, 1.0), kappa)
+    # weight 1 is the tracked gait exactly, also where (kappa - mean) + mean rounds off it
+    assert shrunk_gait(np.array([0.7]), np.array([0.1]), 1.0)[0] == 0.1
 
 
 @pytest.fixture(scope="module")

@@ -57,5 +57,7 @@ def shrunk_gait(mean: np.ndarray, kappa: np.ndarray, weight: float) -> np.ndarra
     in their gait coefficient and fitted to the same training gaits, so the two steps agree at the
     ends (the mean training gait, the tracked gait); in between, where the manifolds' knots and the
     RBF map between them differ, the same weight is an approximation. The result is off the
-    kinematic manifold, so the lower error bound (which searches the manifold) does not bound it."""
-    return mean + weight * (np.asarray(kappa) - mean)
+    kinematic manifold, so the lower error bound (which searches the manifold) does not bound it.
+    Computed as ``kappa + (1 - weight) (mean - kappa)``: weight 1 gives ``kappa`` bit for bit."""
+    kappa = np.asarray(kappa)
+    return kappa + (1.0 - weight) * (mean - kappa)
