@@ -11,7 +11,14 @@ from dualgait.cli import main
 from dualgait.render.errors import DualgaitInputError
 from dualgait.track.association import FLAG_EDGE, FLAG_MERGED, FLAG_OCCLUDED, MultiPersonTracker
 from dualgait.track.observe import from_folder, from_video
-from dualgait.track.people import PeopleSettings, candidates, find_people, select_people, split_merged
+from dualgait.track.people import (
+    PeopleSettings,
+    candidates,
+    find_people,
+    select_people,
+    split_merged,
+    stacked,
+)
 
 W, H, FPS = 480, 320, 20
 
@@ -243,6 +250,28 @@ def test_a_noisy_camera_is_learnt_from_its_own_frames(tmp_path):
     assert all(p.frames[0] <= 2 and p.usable[:10].all() for p in people.people)
 
 
+def test_a_slow_walker_in_a_short_clip_is_not_taught_as_background(tmp_path):
+    """A walker crossing 80 pixels in two seconds covers the pixels of their torso in a quarter of
+    the frames the background's seed is the median of: taught by those frames as they are, MOG2
+    takes the clothes for a mode of the background there and the body comes out with holes (a
+    third of it lost in the worst frame). The passer is kept out of what the frames teach."""
+    rng = np.random.default_rng(0)
+    scene = _scene(rng)
+    frames, truth = [], []
+    for i in range(40):
+        frame, drawn = scene.copy(), np.zeros((H, W), np.uint8)
+        for img, colour in ((frame, (40, 40, 200)), (drawn, 255)):
+            _walker(img, 200 + 2 * i, 250, 110, 0.3 * i, colour)
+        frames.append(frame)
+        truth.append(drawn > 0)
+    people = find_people(_write(tmp_path / "slow.avi", frames), progress=False)
+    assert len(people.people) == 1
+    p = people.people[0]
+    assert p.usable.all()
+    recall = [(p.frame_mask(i, (W, H)) & truth[f]).sum() / truth[f].sum() for i, f in enumerate(p.frames)]
+    assert min(recall) >= 0.95
+
+
 def test_panning_camera_is_refused_in_one_line_and_masks_still_work(tmp_path, capsys):
     rng = np.random.default_rng(1)
     still = _scene(rng, 900, H)
@@ -378,6 +407,37 @@ def test_one_behind_the_other_seen_from_above_stays_two():
     tops = sorted(int(b[1]) for b, _ in found)
     assert abs(tops[0] - 60) <= 3 and abs(tops[1] - 170) <= 3
     assert len(candidates(fg, s, predicted=predicted[:1])) == 1  # one person followed there
+
+
+def test_one_behind_the_other_touching_is_cut_at_a_row():
+    """Seen from above, the feet of the one behind touch the head of the nearer one: one
+    foreground part, no empty column. Two followed people predicted there, one above the other,
+    cut it at the row between them, each part all of its own walker; where the nearer one's head
+    is over the other's legs no row between them is empty, and it stays whole (a merge)."""
+    s = PeopleSettings()
+    for feet, parts in ((160, 2), (190, 1), (215, 1)):
+        behind, nearer = np.zeros((320, 240), np.uint8), np.zeros((320, 240), np.uint8)
+        _walker(behind, 120, feet, 90, 0.5, 255)
+        _walker(nearer, 110, 290, 120, 1.5, 255)  # head from row 170
+        fg = (behind > 0) | (nearer > 0)
+        found = candidates(fg, s)
+        assert len(found) == 1
+        predicted = np.array([[95, feet - 90, 50, 90], [80, 170, 60, 120]], float)
+        assert stacked(predicted, s.stack_overlap)
+        cut = split_merged(found, predicted, s)
+        assert len(cut) == parts, feet
+        if parts == 2:
+            (top_box, top), (low_box, low) = sorted(cut, key=lambda p: p[0][1])
+            box = found[0][0]
+            mine = [_in_crop(part, box) for part in ((top_box, top), (low_box, low))]
+            own = [m[int(box[1]):int(box[1] + box[3]), int(box[0]):int(box[0] + box[2])] > 0
+                   for m in (behind, nearer)]
+            for k in range(2):  # each walker's pixels in its own part, but for the rows they share
+                assert (mine[k] & own[k]).sum() >= 0.97 * own[k].sum()
+                assert (mine[k] & own[1 - k] & ~own[k]).sum() <= 0.03 * own[1 - k].sum()
+            assert top_box[1] + top_box[3] <= low_box[1]
+    side = np.array([[40, 170, 60, 120], [85, 172, 60, 118]], float)  # side by side, a quarter shared
+    assert not stacked(side, s.stack_overlap)
 
 
 def test_walkers_side_by_side_keep_their_frames(tmp_path):

@@ -6,8 +6,9 @@ second apart are registered by phase correlation, and a camera that moves
 else is done, since background subtraction then returns the scene itself.
 The per-pixel median of frames spread over the video seeds OpenCV's MOG2
 model (a walker passes, so each pixel shows the background most of the
-time), and those frames themselves then teach it the video's noise and the
-modes of what sways (leaves). Each frame is brought to the seed's light
+time), and those frames themselves, with the people passing through them
+put back to the seed, then teach it the video's noise and the modes of what
+sways (leaves). Each frame is brought to the seed's light
 (a gain and offset per channel, so a slow drift of the exposure is no
 foreground) and labelled at the working size: MOG2's shadow label (darker,
 same chromaticity) is background, and a sudden change of brightness from one
@@ -53,6 +54,11 @@ class BackgroundSettings:
     full_median_frames: int = 25  # at most this many frames at full size for the full-size background ...
     full_median_bytes: float = 2e8  # ... holding at most this much (a 4K video: fewer; their median
     # takes about twice as much again)
+    passer_area: float = 0.0006  # of the image (the smallest person found): a sample frame's part
+    # this large that is off the seed ...
+    passer_aspect: float = 1.2  # ... and upright (its box this much taller than wide) is someone
+    # passing, and does not teach the model
+    passer_margin_px: int = 2  # ... nor does this margin around it (its blurred edge)
 
 
 def open_video(path: str | os.PathLike) -> tuple[cv2.VideoCapture, float, int, tuple[int, int]]:
@@ -234,7 +240,10 @@ class BackgroundModel:
 
     ``samples`` (the frames the seed is the median of) then teach MOG2 the video's own noise and
     the modes of what sways, instead of the seed's single colour with the least variance, under
-    which the first frames' noise alone is foreground everywhere. Every frame is brought to the
+    which the first frames' noise alone is foreground everywhere; but not the people who pass
+    through them (:meth:`_without_passers`): in a short clip a walker covers the pixels of their
+    path in many of the samples, and MOG2 would take their clothes for a mode of the background
+    there (a walker's legs lost where they crossed a lawn slowly). Every frame is brought to the
     seed's light first (:func:`relit`), and a lighting change is a sudden one, frame to frame: a
     slow drift of the exposure over a clip is neither foreground nor a change that re-learns the
     people in view into the background.
@@ -247,12 +256,13 @@ class BackgroundModel:
         self.subtractor_ = cv2.createBackgroundSubtractorMOG2(
             history=history, varThreshold=settings.var_threshold, detectShadows=True)
         self.reference_ = background.astype(np.float32)  # for weak(), under the frame's light
+        self.seed_ = np.clip(background, 0, 255).astype(np.uint8)
         self.reference_quartiles_ = channel_quartiles(self.reference_)
         self.subtractor_.setShadowThreshold(settings.shadow_threshold)
         for _ in range(30):
             self.subtractor_.apply(background, learningRate=-1)
         for image in samples:
-            self.subtractor_.apply(self._level(image), learningRate=-1)
+            self.subtractor_.apply(self._without_passers(self._level(image)), learningRate=-1)
         self.brightness_: float | None = None  # of the frames so far, smoothed (None before the first)
         self.relearn_left_ = 0
 
@@ -261,6 +271,26 @@ class BackgroundModel:
         q = channel_quartiles(frame) if quartiles is None else quartiles
         level = relit(frame, q, self.reference_quartiles_)
         return np.clip(level, 0, 255).astype(np.uint8)
+
+    def _without_passers(self, level: np.ndarray) -> np.ndarray:
+        """A sample frame under the seed's light with its person-sized parts off the seed
+        (:meth:`weak`'s test; parts of at least ``passer_area`` of the image, upright by
+        ``passer_aspect``, and a margin of ``passer_margin_px``) put back to the seed: what passes
+        is not taught; the noise, and what sways in small or wide parts, are."""
+        s = self.settings
+        off = self.weak(level, self.reference_quartiles_).astype(np.uint8)
+        _, parts, stats, _ = cv2.connectedComponentsWithStats(off, connectivity=8)
+        stats = stats[1:]
+        upright = stats[:, cv2.CC_STAT_HEIGHT] >= s.passer_aspect * stats[:, cv2.CC_STAT_WIDTH]
+        large = np.flatnonzero((stats[:, cv2.CC_STAT_AREA] >= s.passer_area * off.size) & upright) + 1
+        if not len(large):
+            return level
+        k = 2 * s.passer_margin_px + 1
+        passer = cv2.dilate(np.isin(parts, large).astype(np.uint8),
+                            cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))).astype(bool)
+        out = level.copy()
+        out[passer] = self.seed_[passer]
+        return out
 
     def weak(self, frame: np.ndarray, quartiles: np.ndarray | None = None) -> np.ndarray:
         """Weak foreground of a working-size frame, to grow people from their foreground by

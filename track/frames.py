@@ -105,13 +105,16 @@ def appearance_of(app: AppearanceModel, mask: np.ndarray, centre: np.ndarray, he
 def prepare_frames(app: AppearanceModel, observation: Observation, camera: CameraTrack | None,
                    rng: np.random.Generator, settings: HipFilterSettings = HipFilterSettings(),
                    motion: MotionViewSettings | None = None, elevation_deg: float | None = None,
-                   scan: ViewScanSettings | None = None) -> PreparedFrames:
+                   scan: ViewScanSettings | None = None, steady: tuple[int, float] | None = None
+                   ) -> PreparedFrames:
     """Crop and project every usable frame; with ``camera`` localize the hip first (two passes).
 
     Without one, and with ``motion``, footage from a static camera gets the view prior of the
     walker's image motion (:func:`motion_view_prior`), from a camera looking down
     ``elevation_deg`` (None: level); pre-cropped silhouettes (OpenGait's), with ``scan``, the
     walk's scanned view (:func:`scan_walk`), and the crop's sideways offset the scan chose.
+    ``steady`` (a window in frames, a tolerance) steadies the uncalibrated crops' rows
+    (:func:`track.globalmotion.steady_extents`).
     """
     masks, fps = observation.masks, observation.fps
     valid = observation.valid.copy()
@@ -129,7 +132,7 @@ def prepare_frames(app: AppearanceModel, observation: Observation, camera: Camer
         centres, heights = calibrated_crops(hip_track, camera)
         view_prior = geometric_view_deg(hip_track, camera)
     else:
-        centres, heights = extent_crops(masks, valid, geo.hip_ratio, geo.height_ratio)
+        centres, heights = extent_crops(masks, valid, geo.hip_ratio, geo.height_ratio, steady)
         if motion is not None:
             view_prior, view_sigma = motion_view_prior(observation, centres, heights, valid, motion,
                                                        elevation_deg or 0.0)

@@ -7,7 +7,8 @@ compared with the hip and the feet measured on the silhouette's upper body
 and its lowest rows. The heading follows from the hip trajectory. The crop
 then follows the projected hip and the subject's height at the hip's depth,
 as in training. Without calibration the crop uses the silhouette's own
-extent (:func:`render.silhouette.silhouette_extent`).
+extent (:func:`render.silhouette.silhouette_extent`), its head and feet rows
+steadied over the walk where one frame's stray from the frames around it.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from dualgait.render.motion.local import HEADING_SMOOTHING_S
 from dualgait.render.silhouette import silhouette_extent
 from dualgait.track.circular import normalized, systematic_resample
 from dualgait.track.settings import HipFilterSettings
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, median_filter
+from scipy.stats import theilslopes
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,17 +270,59 @@ def calibrated_crops(track: HipTrack, camera: CameraTrack) -> tuple[np.ndarray, 
     return uv[:, 0], track.stature * camera.K[:, 0, 0] / z[:, 0]
 
 
-def extent_crops(masks: np.ndarray, valid: np.ndarray, hip_ratio: float,
-                 height_ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Crop centres and statures in pixels without calibration, from each silhouette's own box.
+def steady_extents(top: np.ndarray, bottom: np.ndarray, window: int, tolerance: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Head and feet rows (n,) of consecutive used frames, each kept where it is within
+    ``tolerance`` of the height of its running median over ``window`` frames, else that
+    median's row: a silhouette whose feet the floor's colour took, or that a shadow or someone's
+    legs behind the head lengthened, is cropped as the frames around it are (an extension).
+
+    The window is made odd (centred) and no longer than the walk; it runs over each row's
+    residual from its robust straight line (Theil-Sen: a walker coming nearer grows steadily)
+    reflected at the ends, so a first or last frame is judged by its neighbours without the
+    trend's bias."""
+    n = len(top)
+    if window < 2 or n < 3:
+        return top, bottom
+    size = min(window | 1, n - 1 + n % 2)
+    med_top, med_bottom = (_running_median(rows, size) for rows in (top, bottom))
+    reach = tolerance * (med_bottom - med_top)
+    return (np.where(np.abs(top - med_top) > reach, med_top, top),
+            np.where(np.abs(bottom - med_bottom) > reach, med_bottom, bottom))
+
+
+def _running_median(rows: np.ndarray, size: int) -> np.ndarray:
+    """The running median of ``rows`` over ``size`` frames about their Theil-Sen line, reflected at
+    the ends (:func:`steady_extents`)."""
+    at = np.arange(len(rows), dtype=float)
+    slope, intercept = theilslopes(rows, at)[:2]
+    line = intercept + slope * at
+    return line + median_filter(rows - line, size=size, mode="reflect")
+
+
+def extent_crops(masks: np.ndarray, valid: np.ndarray, hip_ratio: float, height_ratio: float,
+                 steady: tuple[int, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Crop centres and statures in pixels without calibration, from each silhouette's own box
+    (with ``steady``, a window in frames and a tolerance, its head and feet rows steadied over
+    the walk: :func:`steady_extents`).
 
     The centre column is the whole silhouette's centroid: without a view it is
     nearer the hip than the upper body's (1.0 vs 1.5 % of the box height,
     mean over the default training silhouettes).
     """
     centre, height = np.full((len(masks), 2), np.nan), np.full(len(masks), np.nan)
+    used, top, bottom = [], [], []
     for i in np.flatnonzero(valid):
         ext = silhouette_extent(masks[i], hip_ratio)
         if ext is not None:
-            centre[i], height[i] = ext[0], ext[1] / height_ratio
+            used.append(i)
+            centre[i, 0] = ext[0][0]
+            bottom.append(round(ext[0][1] + hip_ratio * ext[1]))  # the rows, whole pixels
+            top.append(bottom[-1] - round(ext[1]))
+    if used:
+        top, bottom = np.array(top, float), np.array(bottom, float)
+        if steady is not None:
+            top, bottom = steady_extents(top, bottom, *steady)
+        centre[used, 1] = bottom - hip_ratio * (bottom - top)
+        height[used] = (bottom - top) / height_ratio
     return centre, height

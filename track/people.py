@@ -77,6 +77,8 @@ class PeopleSettings:
     split_valley: float = 0.25  # two people in one are cut apart at a column this empty (of the
     # fuller column on either side) between their predicted centres ...
     split_height: float = 0.7  # ... when each part is at least this share of its predicted height
+    stack_overlap: float = 0.5  # people predicted sharing this share of the narrower one's columns
+    # stand one behind the other: cut at a row between them, not a column
     grow_side: float = 0.15  # a person grows into weak foreground this far (of its height) each side,
     grow_up: float = 0.05  # ... above its head,
     grow_feet: float = 0.12  # ... and not in its lowest rows (a cast shadow lies at the feet)
@@ -430,15 +432,18 @@ def candidates(foreground: np.ndarray, s: PeopleSettings, weak: np.ndarray | Non
 
 def split_merged(found: list[tuple[np.ndarray, np.ndarray]], predicted: np.ndarray,
                  s: PeopleSettings) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Candidates (:func:`candidates`) holding two or more people side by side cut apart.
+    """Candidates (:func:`candidates`) holding two or more people side by side, or one behind
+    the other seen from above, cut apart.
 
     A candidate in which two or more followed people of about the same height
     (``association.same_size``) are predicted (``predicted``: their boxes, working pixels) is
     cut between each two neighbours at the emptiest column between their centres, where that
     column holds at most ``split_valley`` of the fuller column on either side (people touching
     by a hand, a swinging leg, a bag); each part, trimmed to its foreground, must stand
-    ``split_height`` of its person's predicted height. A candidate that cannot be cut so (one in
-    front of the other) stays whole: the association flags it as a merge.
+    ``split_height`` of its person's predicted height. People predicted in the same columns
+    (``stack_overlap``), the one behind above the other's head, are cut at the emptiest row
+    between them instead, on the same conditions (:func:`_cut_rows`). A candidate that cannot
+    be cut so (one in front of the other) stays whole: the association flags it as a merge.
     """
     if len(predicted) < 2 or not found:
         return found
@@ -449,9 +454,56 @@ def split_merged(found: list[tuple[np.ndarray, np.ndarray]], predicted: np.ndarr
         pred = predicted[inside[:, j]]
         if len(pred) >= 2:
             pred = pred[pred[:, 3] >= s.association.same_size * pred[:, 3].max()]
-        out.extend(_cut_apart(box, crop, pred[np.argsort(pred[:, 0] + pred[:, 2] / 2)], s)
-                   if len(pred) >= 2 else [(box, crop)])
+        if len(pred) < 2:
+            out.append((box, crop))
+        elif stacked(pred, s.stack_overlap):
+            out.extend(_cut_rows(box, crop, pred[np.argsort(pred[:, 1] + pred[:, 3] / 2)], s))
+        else:
+            out.extend(_cut_apart(box, crop, pred[np.argsort(pred[:, 0] + pred[:, 2] / 2)], s))
     return out
+
+
+def stacked(pred: np.ndarray, overlap: float) -> bool:
+    """Whether boxes (x, y, w, h), taken top to bottom, each share at least ``overlap`` of the
+    narrower one's columns with the next: people one behind the other, not side by side."""
+    pred = pred[np.argsort(pred[:, 1] + pred[:, 3] / 2)]
+    a, b = pred[:-1], pred[1:]
+    shared = np.minimum(a[:, 0] + a[:, 2], b[:, 0] + b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    return bool(np.all(shared >= overlap * np.minimum(a[:, 2], b[:, 2])))
+
+
+def _cut_rows(box: np.ndarray, crop: np.ndarray, pred: np.ndarray, s: PeopleSettings
+              ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The candidate ``box``/``crop`` cut into one part per predicted box (sorted top to bottom:
+    the farther first, seen from above) at the emptiest row between the one's predicted feet and
+    the next one's predicted head (of equals the nearest their middle), or kept whole where that
+    row holds more than ``split_valley`` of the fuller row above or below it, or a part does not
+    stand ``split_height`` of its person's predicted height (the one behind hidden by the other's
+    head)."""
+    rows = crop.sum(axis=1).astype(float)
+    edges = [0]
+    for a, b in zip(pred[:-1], pred[1:]):
+        feet, head = a[1] + a[3] - box[1], b[1] - box[1]
+        lo = max(int(np.floor(min(feet, head))), edges[-1] + 1)
+        hi = min(int(np.ceil(max(feet, head))), len(rows) - 2)
+        if hi < lo:
+            return [(box, crop)]
+        span = np.arange(lo, hi + 1)
+        cut = int(span[np.lexsort((np.abs(span - (feet + head) / 2), rows[lo:hi + 1]))[0]])
+        if rows[cut] > s.split_valley * min(rows[edges[-1]:cut].max(), rows[cut + 1:].max()):
+            return [(box, crop)]
+        edges.append(cut + 1)
+    edges.append(len(rows))
+    parts = []
+    for (y0, y1), p in zip(zip(edges[:-1], edges[1:]), pred):
+        part = crop[y0:y1]
+        used_rows, cols = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
+        if not len(used_rows) or used_rows[-1] + 1 - used_rows[0] < s.split_height * p[3]:
+            return [(box, crop)]
+        r0, r1, c0, c1 = used_rows[0], used_rows[-1] + 1, cols[0], cols[-1] + 1
+        parts.append((np.array([box[0] + c0, box[1] + y0 + r0, c1 - c0, r1 - r0], float),
+                      part[r0:r1, c0:c1]))
+    return parts
 
 
 def _cut_apart(box: np.ndarray, crop: np.ndarray, pred: np.ndarray, s: PeopleSettings

@@ -70,6 +70,15 @@ class TrackerSettings:
     """The result's kinematics use the mean kinematic gait coefficient of the gait samples within
     this centred window (s), rather than each frame's point estimate (an extension: the
     posterior mean where the gait evidence is weak; 0 keeps the point estimates)."""
+    extent_window_s: float = 0.5
+    """Without a calibrated camera the crop reads each silhouette's head and feet rows; a row off
+    its running median over this many seconds' worth of used frames by more than
+    ``extent_tolerance`` of the height is
+    taken as the median's (an extension: :func:`track.globalmotion.steady_extents`; feet lost to
+    the floor's colour, a shadow or someone's legs behind the head; 0: each frame's own rows.
+    Offline only: live crops read each frame's own)."""
+    extent_tolerance: float = 0.03
+    """... a walker's head bobs by about 1.5 % of the height, their lowest foot less."""
     mean_gait_shrinkage: bool = True
     """The result's kinematics take the gait on the segment from the training gaits' mean to the
     tracked gait where the walk's silhouettes fit it best (an extension:
@@ -97,7 +106,8 @@ class TrackerSettings:
         """Raise ``ValueError`` naming the first setting out of range."""
         positive = ("sigma", "gait_prior", "view_prior_deg", "slowest_cycle_s", "init_shape_logit",
                     "hypothesis_min_s", "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
-                    "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap")
+                    "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap",
+                    "extent_tolerance")
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -110,8 +120,10 @@ class TrackerSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, not {value!r}")
-        if not (np.isfinite(self.gait_smoothing_s) and self.gait_smoothing_s >= 0):
-            raise ValueError(f"gait_smoothing_s must be a number >= 0, not {self.gait_smoothing_s!r}")
+        for name in ("gait_smoothing_s", "extent_window_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a number >= 0, not {value!r}")
         if not 0.0 <= self.gait_memory <= 1.0:
             raise ValueError(f"gait_memory must be within [0, 1], not {self.gait_memory!r}")
         lo, hi = self.cycle_s

@@ -275,15 +275,16 @@ class GaitTracker:
         app = AppearanceModel(self.model, self.settings.sigma)
         runs = restart_generators(rng, self.n_init)
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
+        steady = (round(self.settings.extent_window_s * observation.fps), self.settings.extent_tolerance)
         first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
-                               self.elevation_deg, self.view_scan)
+                               self.elevation_deg, self.view_scan, steady)
         done = []  # per run: its last pass, gait modes and frames
         with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
                   disable=not self.progress) as bar:
             for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
                 frames = first if i == 0 or camera is None else \
                     prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view,
-                                   self.elevation_deg, self.view_scan)
+                                   self.elevation_deg, self.view_scan, steady)
                 done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
@@ -355,8 +356,10 @@ class GaitTracker:
               source: str | None = None) -> "GaitTracker":
         """Begin live tracking (alg1 or alg3): then :meth:`step` each mask and :meth:`finish`.
 
-        The numbers equal :meth:`track`'s on the same frames with the same seed and no
-        ``view_scan`` (a prior fitted to the whole walk, which live tracking cannot have). A ``camera``
+        The numbers equal :meth:`track`'s on the same frames with the same seed, no
+        ``view_scan`` (a prior fitted to the whole walk, which live tracking cannot have), and
+        where no silhouette's rows needed steadying (``settings.extent_window_s``: the running
+        median is centred, live crops read each frame's own rows). A ``camera``
         (one calibration of a static camera) enables the calibrated crop and view prior with
         the causal hip filter; :meth:`track` localizes the hip with a second, offline pass, so
         its calibrated numbers differ from the live ones. The view prior of a static camera's
