@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from dualgait.model.kernels import rbf_pose_kernel
-from dualgait.model.tensor import hosvd, multi_mode_dot
+from dualgait.model.tensor import hosvd
 from dualgait.render.motion.bvh import Skeleton
 from dualgait.render.motion.fk import chain_transforms
 from dualgait.render.motion.kinematics import decode_rotations, encode_rotations, mean_rotations
@@ -77,10 +77,11 @@ class KGGM:
         if kappa.shape[-1] != self.core_.shape[0]:
             raise ValueError(f"kappa has {kappa.shape[-1]} dimensions, the model {self.core_.shape[0]}")
         psi = rbf_pose_kernel(phase, self.n_centers, self.width)  # (..., L)
-        rows = kappa.reshape(-1, kappa.shape[-1]) if kappa.ndim > 1 else kappa  # matrix or vector
-        mapping = multi_mode_dot(self.core_, [rows]).reshape(kappa.shape[:-1] + self.core_.shape[1:])
+        # numpy's own sum-of-products loops, not BLAS: the same bits with any number of threads
+        # (a Ray worker's one and a laptop's several)
+        mapping = np.einsum("r,rkl->kl" if kappa.ndim == 1 else "...r,rkl->...kl", kappa, self.core_)
         if kappa.ndim == 1:
-            return psi @ mapping.T
+            return np.einsum("...l,kl->...k", psi, mapping)
         return np.einsum("...kl,...l->...k", mapping, psi)
 
 

@@ -18,6 +18,8 @@ from dualgait.track.algorithm1 import PassTrace
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.frames import PreparedFrames
 
+WEIGHT_DECIMALS = 12
+
 
 def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTrace) -> float:
     """The weight ``w`` in [0, 1] of the walk's gait against the training gaits' mean.
@@ -48,7 +50,9 @@ def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTr
         den += float(d @ gram @ d)
     if not den > 0:
         return 1.0
-    return float(np.clip(num / den, 0.0, 1.0))
+    # to 12 decimals: BLAS sums these products in an order that depends on its number of threads
+    # (a Ray worker's one, a laptop's several), which moves the last bits
+    return float(np.clip(round(num / den, WEIGHT_DECIMALS), 0.0, 1.0))
 
 
 def shrunk_gait(mean: np.ndarray, kappa: np.ndarray, weight: float) -> np.ndarray:
