@@ -476,62 +476,55 @@ def _cut_rows(box: np.ndarray, crop: np.ndarray, pred: np.ndarray, s: PeopleSett
               ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The candidate ``box``/``crop`` cut into one part per predicted box (sorted top to bottom:
     the farther first, seen from above) at the emptiest row between the one's predicted feet and
-    the next one's predicted head (of equals the nearest their middle), or kept whole where that
-    row holds more than ``split_valley`` of the fuller row above or below it, or a part does not
-    stand ``split_height`` of its person's predicted height (the one behind hidden by the other's
-    head)."""
-    rows = crop.sum(axis=1).astype(float)
-    edges = [0]
+    the next one's predicted head (of equals the nearest their middle), or kept whole where a cut
+    is not clean (:func:`_cut_at_valleys`; the one behind hidden by the other's head)."""
+    bounds = []
     for a, b in zip(pred[:-1], pred[1:]):
         feet, head = a[1] + a[3] - box[1], b[1] - box[1]
-        lo = max(int(np.floor(min(feet, head))), edges[-1] + 1)
-        hi = min(int(np.ceil(max(feet, head))), len(rows) - 2)
-        if hi < lo:
-            return [(box, crop)]
-        span = np.arange(lo, hi + 1)
-        cut = int(span[np.lexsort((np.abs(span - (feet + head) / 2), rows[lo:hi + 1]))[0]])
-        if rows[cut] > s.split_valley * min(rows[edges[-1]:cut].max(), rows[cut + 1:].max()):
-            return [(box, crop)]
-        edges.append(cut + 1)
-    edges.append(len(rows))
-    parts = []
-    for (y0, y1), p in zip(zip(edges[:-1], edges[1:]), pred):
-        part = crop[y0:y1]
-        used_rows, cols = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
-        if not len(used_rows) or used_rows[-1] + 1 - used_rows[0] < s.split_height * p[3]:
-            return [(box, crop)]
-        r0, r1, c0, c1 = used_rows[0], used_rows[-1] + 1, cols[0], cols[-1] + 1
-        parts.append((np.array([box[0] + c0, box[1] + y0 + r0, c1 - c0, r1 - r0], float),
-                      part[r0:r1, c0:c1]))
-    return parts
+        bounds.append((int(np.floor(min(feet, head))), int(np.ceil(max(feet, head))), (feet + head) / 2))
+    return _cut_at_valleys(box, crop, pred, bounds, 0, s)
 
 
 def _cut_apart(box: np.ndarray, crop: np.ndarray, pred: np.ndarray, s: PeopleSettings
                ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The candidate ``box``/``crop`` cut into one part per predicted box (sorted left to right),
-    or kept whole where a cut is not clean (see :func:`split_merged`)."""
-    cols = crop.sum(axis=0).astype(float)
+    """The candidate ``box``/``crop`` cut into one part per predicted box (sorted left to right) at
+    the emptiest column between their centres (of equals the nearest the middle), or kept whole
+    where a cut is not clean (:func:`_cut_at_valleys`)."""
     centres = pred[:, 0] + pred[:, 2] / 2 - box[0]
+    bounds = [(int(np.ceil(a)), int(np.floor(b)), (a + b) / 2) for a, b in zip(centres[:-1], centres[1:])]
+    return _cut_at_valleys(box, crop, pred, bounds, 1, s)
+
+
+def _cut_at_valleys(box: np.ndarray, crop: np.ndarray, pred: np.ndarray,
+                    bounds: list[tuple[int, int, float]], axis: int, s: PeopleSettings
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``crop`` (of ``box``) cut across ``axis`` (0: at rows, 1: at columns), between each two
+    neighbours of ``pred`` at the emptiest line within their ``(low, high, middle)`` bounds (of
+    equals the nearest the middle), each part trimmed to its foreground; kept whole where a cut
+    line holds more than ``split_valley`` of the fuller line on either side of it, or a part does
+    not stand ``split_height`` of its person's predicted height (see :func:`split_merged`)."""
+    lines = crop.sum(axis=1 - axis).astype(float)
     edges = [0]
-    for a, b in zip(centres[:-1], centres[1:]):
-        lo, hi = max(int(np.ceil(a)), edges[-1] + 1), min(int(np.floor(b)), len(cols) - 2)
+    for low, high, middle in bounds:
+        lo, hi = max(low, edges[-1] + 1), min(high, len(lines) - 2)
         if hi < lo:
             return [(box, crop)]
-        span = np.arange(lo, hi + 1)  # the emptiest column, of equals the nearest the middle
-        cut = int(span[np.lexsort((np.abs(span - (a + b) / 2), cols[lo:hi + 1]))[0]])
-        if cols[cut] > s.split_valley * min(cols[edges[-1]:cut].max(), cols[cut + 1:].max()):
+        span = np.arange(lo, hi + 1)
+        cut = int(span[np.lexsort((np.abs(span - middle), lines[lo:hi + 1]))[0]])
+        if lines[cut] > s.split_valley * min(lines[edges[-1]:cut].max(), lines[cut + 1:].max()):
             return [(box, crop)]
         edges.append(cut + 1)
-    edges.append(len(cols))
+    edges.append(len(lines))
     parts = []
-    for (x0, x1), p in zip(zip(edges[:-1], edges[1:]), pred):
-        part = crop[:, x0:x1]
-        rows, used = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
+    for (start, stop), p in zip(zip(edges[:-1], edges[1:]), pred):
+        x0, y0 = (0, start) if axis == 0 else (start, 0)
+        part = crop[start:stop] if axis == 0 else crop[:, start:stop]
+        rows, cols = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
         if not len(rows) or rows[-1] + 1 - rows[0] < s.split_height * p[3]:
             return [(box, crop)]
-        y0, y1, c0, c1 = rows[0], rows[-1] + 1, used[0], used[-1] + 1
-        parts.append((np.array([box[0] + x0 + c0, box[1] + y0, c1 - c0, y1 - y0], float),
-                      part[y0:y1, c0:c1]))
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        parts.append((np.array([box[0] + x0 + c0, box[1] + y0 + r0, c1 - c0, r1 - r0], float),
+                      part[r0:r1, c0:c1]))
     return parts
 
 
