@@ -2,12 +2,16 @@
 
 Each person is a constant-velocity Kalman filter on the box (centre column,
 bottom row, width, height). Every frame the predicted boxes and the detected
-ones are matched by :func:`scipy.optimize.linear_sum_assignment` on a cost
-of distance (in the person's heights), size change and colour (Bhattacharyya
-distance of hue-saturation histograms). A detection that covers the predicted
-boxes of two or more people is a merge: they are flagged and carried by
-their predictions, and when they part the colour term tells who is who. A
-person not found is flagged occluded and predicted until they reappear, or
+ones are matched (:func:`assign`, by :func:`scipy.optimize.linear_sum_assignment`)
+on a cost of distance (in the person's heights), size change and colour
+(Bhattacharyya distance of hue-saturation histograms); leaving a person or a
+detection unmatched has a cost too, so a cheap match is never traded for more
+matches. A detection that covers the predicted boxes of two or more people is
+a merge: they are flagged and carried by their predictions, and when they part
+the colour term tells who is who. A match suddenly much taller than the person
+is them joined by someone not followed (who came into view behind or in front
+of them): flagged, and carried by the prediction until it parts or stays.
+A person not found is flagged occluded and predicted until they reappear, or
 dropped after ``max_missed_s``.
 """
 
@@ -32,7 +36,7 @@ class AssociationSettings:
     """Gates and weights of the frame-to-frame assignment."""
 
     gate: float = 0.8  # a match may be at most this many heights from the prediction ...
-    gate_growth: float = 0.15  # ... plus this many per frame the person went unseen
+    gate_growth: float = 1.5  # ... plus this many per second the person went unseen
     size_weight: float = 1.0  # cost per unit of |log| height ratio
     colour_weight: float = 0.6  # cost per unit of Bhattacharyya distance
     max_cost: float = 1.5  # no match above this cost
@@ -41,6 +45,25 @@ class AssociationSettings:
     max_missed_s: float = 2.0  # a person unseen this long is dropped
     min_hits: int = 3  # matches before a new person is kept
     hist_memory: float = 0.9  # weight of the old colour model when a clean view updates it
+    max_growth: float = 1.35  # a match this much taller than the person is them joined with someone
+    grown_accept_s: float = 1.0  # ... unless it stays that tall this long: then it is them
+    height_memory_s: float = 2.0  # the person is as tall as their tallest match this recent
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting out of range."""
+        for name in ("gate", "max_cost", "max_missed_s"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"{name} must be positive, not {getattr(self, name)!r}")
+        for name in ("gate_growth", "size_weight", "colour_weight", "grown_accept_s", "height_memory_s"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be zero or more, not {getattr(self, name)!r}")
+        if not (np.isfinite(self.max_growth) and self.max_growth > 1):
+            raise ValueError(f"max_growth must be a ratio above 1, not {self.max_growth!r}")
+        for name in ("merge_cover", "same_size", "hist_memory"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be a share in [0, 1], not {getattr(self, name)!r}")
+        if self.min_hits < 1:
+            raise ValueError(f"min_hits must be at least 1, not {self.min_hits!r}")
 
 
 def colour_histogram(bgr: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -77,6 +100,7 @@ class Track:
     hits: int = 1
     missed: int = 0  # frames not found at all (dropped after max_missed_s)
     unseen: int = 0  # frames without a measurement (not found, or merged): the gate widens
+    grown: int = 0  # frames matched to a detection too tall for them since their last clean match
     frames: list[int] = field(default_factory=list)
     boxes: list[np.ndarray] = field(default_factory=list)  # (x, y, w, h) full-size pixels
     velocity: list[np.ndarray] = field(default_factory=list)  # (vx, vy) of the centre and feet, px/s
@@ -116,12 +140,35 @@ def covered(inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
     return area / np.maximum(inner[:, None, 2] * inner[:, None, 3], 1e-9)
 
 
+def assign(cost: np.ndarray, unmatched: float) -> list[tuple[int, int]]:
+    """The (row, column) pairs of least total cost when leaving a row and a column unmatched
+    costs ``unmatched`` (half for each): no pair costs more, and no cheap pair is given up for
+    more pairs (as a matching of as many rows as possible would, gated pairs made merely costly).
+
+    Infinite costs are never paired. Solved by :func:`scipy.optimize.linear_sum_assignment` on the
+    matrix padded with a dummy column per row and a dummy row per column.
+    """
+    n, m = cost.shape
+    if n == 0 or m == 0:
+        return []
+    barred = 1e6 + 4 * unmatched * (n + m)  # more than leaving everything unmatched
+    padded = np.full((n + m, n + m), barred)
+    padded[:n, :m] = np.where(np.isfinite(cost), cost, barred)
+    padded[np.arange(n), m + np.arange(n)] = unmatched / 2
+    padded[n + np.arange(m), np.arange(m)] = unmatched / 2
+    padded[n:, m:] = 0.0
+    rows, cols = linear_sum_assignment(padded)
+    return [(int(i), int(j)) for i, j in zip(rows, cols)
+            if i < n and j < m and np.isfinite(cost[i, j])]
+
+
 class MultiPersonTracker:
     """Frame-by-frame association of detected boxes with people; :meth:`step` per frame."""
 
     def __init__(self, fps: float, settings: AssociationSettings = AssociationSettings()):
         if not (np.isfinite(fps) and fps > 0):
             raise ValueError(f"fps must be positive, not {fps}")
+        settings.validate()
         self.fps = float(fps)
         self.settings = settings
         self.F_, self.H_ = _kalman_matrices(1 / self.fps)
@@ -174,7 +221,7 @@ class MultiPersonTracker:
         colour = bhattacharyya(np.array([t.hist for t in self.active_]), hists)
         cost = dist + s.size_weight * size + s.colour_weight * colour
         missed = np.array([t.unseen for t in self.active_])[:, None]
-        gated = (dist > s.gate + s.gate_growth * missed) | (cost > s.max_cost)
+        gated = (dist > s.gate + s.gate_growth * missed / self.fps) | (cost > s.max_cost)
         return np.where(gated, np.inf, cost)
 
     def step(self, frame: int, boxes: np.ndarray, hists: np.ndarray, flags: list[list[str]],
@@ -202,10 +249,7 @@ class MultiPersonTracker:
             h = sizes[held[:, j] & established]
             multi[j] = len(h) >= 2 and np.sort(h)[-2] >= s.same_size * h.max()
         cost = self.costs(boxes, hists)
-        rows, cols = (linear_sum_assignment(np.where(np.isinf(cost), 1e6, cost))
-                      if cost.size else (np.zeros(0, int), np.zeros(0, int)))
-        keep = np.isfinite(cost[rows, cols]) if len(rows) else np.zeros(0, bool)
-        match = dict(zip(rows[keep].tolist(), cols[keep].tolist()))
+        match = dict(assign(cost, s.max_cost))
         claimed = set(match.values())
         for i, t in enumerate(self.active_):
             j = match.get(i)
@@ -223,6 +267,14 @@ class MultiPersonTracker:
                 t.unseen += 1
                 self._record(t, frame, -1, [FLAG_OCCLUDED] + list(common or []))
                 continue
+            if t.hits >= s.min_hits and boxes[j, 3] > s.max_growth * self._tallest(t, frame) \
+                    and t.grown < s.grown_accept_s * self.fps:
+                t.grown += 1
+                t.missed = 0
+                t.unseen += 1
+                self._record(t, frame, j, list(flags[j]) + [FLAG_SIZE], boxes[j])
+                continue
+            t.grown = 0
             self._update(t, boxes[j])
             t.hits += 1
             t.missed = t.unseen = 0
@@ -239,6 +291,19 @@ class MultiPersonTracker:
         for t in self.active_:
             (self.finished_ if t.missed > max_missed else alive).append(t)
         self.active_ = alive
+
+    def _tallest(self, t: Track, frame: int) -> float:
+        """The person's predicted height, or the tallest they were matched at within the last
+        ``height_memory_s`` if taller (a part seen for a while, legs hidden, shrinks the filter's)."""
+        since = frame - self.settings.height_memory_s * self.fps
+        tallest = t.x[3]
+        for f, box, d, flags in zip(reversed(t.frames), reversed(t.boxes), reversed(t.detections),
+                                    reversed(t.flags)):
+            if f < since:
+                break
+            if d >= 0 and FLAG_SIZE not in flags:
+                tallest = max(tallest, box[3])
+        return tallest
 
     def _record(self, t: Track, frame: int, detection: int, flags: list[str],
                 box: np.ndarray | None = None) -> None:
