@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from dualgait.track.background import channel_quartiles, full_median, shrink
+from dualgait.track.background import channel_max, channel_min, channel_quartiles, full_median, shrink
 from dualgait.track.people import PackedMask, PeopleSettings, find_people
 from dualgait.track.refine import RefineSettings, cut_out
 
@@ -200,3 +200,14 @@ def test_the_full_size_frames_stay_few_when_the_video_hides_its_length(tmp_path,
     assert pre.full_background is not None and 3 <= seen[0] <= 5
     seen.clear()
     assert bg.prepass(path, settings, full_size=False).full_background is None and not seen
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64])
+def test_channel_extremes_are_numpy_s_reductions(dtype):
+    rng = np.random.default_rng(5)
+    image = (rng.random((37, 23, 3)) * 255).astype(dtype)
+    np.testing.assert_array_equal(channel_max(image), image.max(axis=2))
+    np.testing.assert_array_equal(channel_min(image), image.min(axis=2))
+    assert channel_max(image).dtype == dtype
+    gray = image[..., 0]
+    assert channel_max(gray) is gray and channel_min(gray) is gray

@@ -48,6 +48,7 @@ from dualgait.track.background import (
     shrink,
     video_frames,
 )
+from dualgait.track.blas import one_blas_thread
 from dualgait.track.horizon import CameraElevation, HorizonSettings, estimate_elevation
 from dualgait.track.observe import ImageSource, Observation, check_silhouette, video_rotation_deg
 from dualgait.track.placement import check_focal
@@ -576,6 +577,7 @@ def fit_ground(bottoms: np.ndarray, heights: np.ndarray, image_height: int,
     return a, b
 
 
+@one_blas_thread
 def find_people(path: str | os.PathLike, settings: PeopleSettings = PeopleSettings(),
                 fps: float | None = None, progress: bool = True, focal: float | None = None) -> People:
     """Everyone who walks through a static-camera video, each under one identity, and how far

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from dualgait.track.background import noise_threshold, relit
+from dualgait.track.background import channel_max, channel_min, noise_threshold, relit
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -86,8 +86,8 @@ class FullSizeCutter:
         self._frame = frame
         self._quartiles = quartiles
         k = s.noise_step
-        diff = np.abs(relit(frame[::k, ::k], quartiles, self.reference_quartiles)
-                      - self.background[::k, ::k]).max(axis=2)
+        diff = channel_max(np.abs(relit(frame[::k, ::k], quartiles, self.reference_quartiles)
+                                  - self.background[::k, ::k]))
         self._threshold = noise_threshold(diff, s.sigmas, s.floor)
 
     def cut(self, box: np.ndarray, guide: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +102,8 @@ def shadow_like(pixels: np.ndarray, background: np.ndarray, settings: RefineSett
     every channel keeps a share in ``shadow_range`` of its brightness, all about the same share."""
     ratio = pixels / np.maximum(background, 1.0)
     lo, hi = settings.shadow_range
-    return (ratio.min(axis=2) >= lo) & (ratio.max(axis=2) <= hi) & \
-        (np.ptp(ratio, axis=2) <= settings.shadow_chroma)
+    least, most = channel_min(ratio), channel_max(ratio)
+    return (least >= lo) & (most <= hi) & (most - least <= settings.shadow_chroma)
 
 
 def cut_out(frame: np.ndarray, quartiles: np.ndarray, reference_quartiles: np.ndarray,
@@ -136,7 +136,7 @@ def cut_out(frame: np.ndarray, quartiles: np.ndarray, reference_quartiles: np.nd
     feet = np.zeros(len(scaled), bool)  # a cast shadow lies at the feet; above them, shadow-like
     feet[max(0, int(y0 + (1 - settings.shadow_rows) * h) - ry0):] = True  # is dark grey clothing
     shadow = shadow_like(pixels, under, settings) & (feet[:, None] | ~scaled.astype(bool))
-    fg = (np.abs(pixels - under).max(axis=2) > threshold) & allowed.astype(bool) & ~shadow
+    fg = (channel_max(np.abs(pixels - under)) > threshold) & allowed.astype(bool) & ~shadow
     fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_CLOSE, _K3)
     fg = _filled(fg)
     n, parts = cv2.connectedComponents(fg, connectivity=8)

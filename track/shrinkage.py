@@ -18,8 +18,6 @@ from dualgait.track.algorithm1 import PassTrace
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.frames import PreparedFrames
 
-WEIGHT_DECIMALS = 12
-
 
 def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTrace) -> float:
     """The weight ``w`` in [0, 1] of the walk's gait against the training gaits' mean.
@@ -44,15 +42,13 @@ def mean_gait_weight(app: AppearanceModel, frames: PreparedFrames, trace: PassTr
             continue
         q = app.given_view_shape_phase(app.view_coef(trace.view[t]), app.shape_coef(trace.shape[t]),
                                        trace.phase[t])
-        gram = q @ q.T
         d = app.gait_coef(trace.gait[t]) - mean
-        num += float(d @ (q @ y_basis - gram @ mean))
-        den += float(d @ gram @ d)
+        qd = d @ q  # q_t^T d_t
+        num += float(qd @ (y_basis - mean @ q))
+        den += float(qd @ qd)
     if not den > 0:
         return 1.0
-    # to 12 decimals: BLAS sums these products in an order that depends on its number of threads
-    # (a Ray worker's one, a laptop's several), which moves the last bits
-    return float(np.clip(round(num / den, WEIGHT_DECIMALS), 0.0, 1.0))
+    return float(np.clip(num / den, 0.0, 1.0))
 
 
 def shrunk_gait(mean: np.ndarray, kappa: np.ndarray, weight: float) -> np.ndarray:

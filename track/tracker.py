@@ -24,6 +24,7 @@ from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.skeletons import CANONICAL_JOINTS
 from dualgait.track.algorithm1 import HYPOTHESES, FilterContext, FilterPass, FrameEstimate, PassTrace
 from dualgait.track.appearance import AppearanceModel
+from dualgait.track.blas import one_blas_thread
 from dualgait.track.circular import TAU, circular_mean
 from dualgait.track.dynamics import DynamicsNoise
 from dualgait.track.frames import FramePreparer, PreparedFrames, prepare_frames
@@ -260,6 +261,7 @@ class GaitTracker:
         return SegmentalGait(modes, learn, self.settings, self.sjd, len(app.gait_grid))
 
     # -- offline -------------------------------------------------------------------------------------
+    @one_blas_thread
     def track(self, observation: Observation | np.ndarray, *, camera: CameraTrack | None = None,
               fps: float | None = None) -> TrackResult:
         """Track every frame of ``observation`` (or of an (F, H, W) mask array at ``fps``).
@@ -352,6 +354,7 @@ class GaitTracker:
                            masks=observation.masks, trace=trace, image=image)
 
     # -- online --------------------------------------------------------------------------------------
+    @one_blas_thread
     def start(self, *, fps: float = DEFAULT_FPS, camera: CameraTrack | None = None,
               source: str | None = None) -> "GaitTracker":
         """Begin live tracking (alg1 or alg3): then :meth:`step` each mask and :meth:`finish`.
@@ -379,6 +382,7 @@ class GaitTracker:
         self._live = _LiveState(passes, preparer, [], fps, source)
         return self
 
+    @one_blas_thread
     def step(self, mask: np.ndarray) -> FrameEstimate | None:
         """Filter the next frame's silhouette (H, W); its estimate, or None before the first usable
         one (with ``n_init`` runs: the estimate of the one with the most evidence so far)."""
@@ -397,6 +401,7 @@ class GaitTracker:
             return None
         return estimates[most_evident([fpass.state.evidence.max() for fpass in live.passes])]
 
+    @one_blas_thread
     def finish(self) -> TrackResult:
         """End live tracking: the whole result, as :meth:`track` returns it."""
         live = getattr(self, "_live", None)
