@@ -11,8 +11,11 @@ trained on the shared CMU level walks and the shipped characters, rendered by
 a horizontal camera (CASIA-B's geometry). Per view: the error of the
 sequence's view estimate (circular mean over its usable frames) raw and
 modulo the front/back mirror (theta vs 180 - theta), its mean and the share
-within 15 deg; per sequence: the cadence (steps/min) from the tracked phase
-speed beside one from the silhouette's own leg-width periodicity.
+within 15 deg, and the tracked view over the first and the last fifth of the
+used frames (a camera's label is the walker's view at one point of their
+path; nearer or farther along it they are seen from another angle); per
+sequence: the cadence (steps/min) from the tracked phase speed beside one
+from the silhouette's own leg-width periodicity.
 
 CASIA-B's view convention is worked out from the data, not assumed: side-on
 (``090``) silhouettes are matched against renders of a walker seen from its
@@ -69,6 +72,7 @@ LEVEL_WALKS = ["02_01", "02_02", "05_01", "06_01"] + [f"07_{i:02d}" for i in ran
 CASIAB_VIEWS = tuple(range(0, 181, 18))
 WITHIN_DEG = 15.0
 STEP_PERIOD_S = (0.3, 0.9)  # one step of adult walking: 67-200 steps/min
+DRIFT_SHARE = 0.2  # the first and last fifth of a sequence's used frames
 
 
 @dataclass(frozen=True)
@@ -167,6 +171,21 @@ def view_errors(est_deg, true_deg) -> tuple[float, float]:
     raw = np.abs(angle_diff(np.asarray(est_deg, float), np.asarray(true_deg, float), 360.0))
     mirror = np.abs(angle_diff(np.asarray(est_deg, float), 180.0 - np.asarray(true_deg, float), 360.0))
     return float(np.mean(raw)), float(np.mean(np.minimum(raw, mirror)))
+
+
+def view_drift(view_deg: np.ndarray, true_deg: float, share: float = DRIFT_SHARE) -> tuple[float, float]:
+    """The tracked view's signed offset from ``true_deg`` (degrees) over the first and the last
+    ``share`` of the frames, each frame's view taken as itself or its front/back mirror
+    (180 - theta), whichever is nearer the truth: how the view moves over the sequence, where
+    the raw offsets would jump between the mirror views."""
+    view = np.asarray(view_deg, float)
+    if len(view) == 0:
+        return float("nan"), float("nan")
+    raw = angle_diff(view, true_deg, 360.0)
+    mirrored = angle_diff(180.0 - view, true_deg, 360.0)
+    offset = np.where(np.abs(raw) <= np.abs(mirrored), raw, mirrored)
+    n = max(1, int(round(share * len(view))))
+    return float(np.mean(offset[:n])), float(np.mean(offset[-n:]))
 
 
 # -- cadence --------------------------------------------------------------------------------------
@@ -293,8 +312,10 @@ def _casiab_one(task: tuple[OpenGaitSequence, str, bool, BenchSettings]) -> tupl
     truth = casia_to_dualgait(s.view_deg, left)
     est = circular_mean(result.view_deg[result.valid], period=360.0)
     raw, mirror = view_errors(est, truth)
+    early, late = view_drift(result.view_deg[result.valid], truth)
     row = {"subject": s.subject, "type": s.kind, "view": s.view, "truth_deg": truth,
            "est_deg": est % 360.0, "raw_deg": raw, "mirror_deg": mirror,
+           "early_deg": early, "late_deg": late,
            "frames": len(obs.masks), "used": int(result.valid.sum()),
            "cadence_phase": cadence_from_phase(result.phase, result.valid, obs.fps),
            "cadence_legs": cadence_from_legs(obs.masks, obs.fps), "seconds": secs,
@@ -335,13 +356,17 @@ def run_casiab(seqs: list[OpenGaitSequence], model_path: Path, left: bool, setti
 
 
 def summarize_views(rows: list[dict]) -> list[dict]:
-    """Per CASIA-B view: sequences, mean raw and mirror error, share within 15 deg of each."""
+    """Per CASIA-B view: sequences, mean raw and mirror error, share within 15 deg of each, and
+    the median offsets of the first and last fifth's view from the truth (:func:`view_drift`)."""
     out = []
     for view in sorted({r["view"] for r in rows}) + ["all"]:
         sel = [r for r in rows if view in ("all", r["view"])]
         raw, mir = np.array([r["raw_deg"] for r in sel]), np.array([r["mirror_deg"] for r in sel])
+        early, late = (np.array([r[k] for r in sel]) for k in ("early_deg", "late_deg"))
         out.append({"view": view, "n": len(sel), "raw_mean": raw.mean(), "mirror_mean": mir.mean(),
-                    "raw_within": (raw <= WITHIN_DEG).mean(), "mirror_within": (mir <= WITHIN_DEG).mean()})
+                    "raw_within": (raw <= WITHIN_DEG).mean(), "mirror_within": (mir <= WITHIN_DEG).mean(),
+                    "early": np.nanmedian(early), "late": np.nanmedian(late),
+                    "moved": np.nanmedian(np.abs(late - early))})
     return out
 
 
@@ -645,12 +670,21 @@ def _f(v, fmt="{:.1f}") -> str:
 
 
 def view_table(rows: list[dict]) -> list[str]:
-    out = ["| view | sequences | raw error (deg) | mirror error (deg) | raw within 15 | mirror within 15 |",
-           "|---|---|---|---|---|---|"]
+    out = ["| view | sequences | raw error (deg) | mirror error (deg) | raw within 15 | mirror within 15 "
+           "| offset first / last fifth (deg) | moved (deg) |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in summarize_views(rows):
+        offsets = "" if r["view"] == "all" else f"{_f(r['early'], '{:+.0f}')} / {_f(r['late'], '{:+.0f}')}"
         out.append(f"| {r['view']} | {r['n']} | {r['raw_mean']:.1f} | {r['mirror_mean']:.1f} | "
-                   f"{r['raw_within']:.0%} | {r['mirror_within']:.0%} |")
-    return out
+                   f"{r['raw_within']:.0%} | {r['mirror_within']:.0%} | {offsets} | "
+                   f"{_f(r['moved'], '{:.0f}')} |")
+    return out + ["", "Offsets: the median over the view's sequences of the tracked view's offset from the "
+                  "label, each frame's view or its mirror, whichever is nearer (`view_drift`; away from 90, "
+                  "negative below it and positive above, is a view nearer the line of walking, front or "
+                  "back); moved: the median of |last - first| per "
+                  "sequence. A camera's label is the walker's view at one point of the path; where the "
+                  "tracked view moves steadily over a sequence, the walker is seen from another angle "
+                  "nearer or farther along it, and the label is not each frame's truth."]
 
 
 def cadence_summary(rows: list[dict]) -> str:
@@ -693,11 +727,12 @@ def casiab_report(rows: list[dict], conv: dict, model_note: str, groups: dict[st
                 lines.append(f"| {k} | {len(m)} | {m.mean():.1f} | {(m <= WITHIN_DEG).mean():.0%} |")
             lines.append("")
     lines += ["<details><summary>Per sequence (command and seed each)</summary>", "",
-              "| sequence | true (dualgait deg) | estimate | raw | mirror | frames used | cadence phase | "
-              "cadence legs | command |", "|---|---|---|---|---|---|---|---|---|"]
+              "| sequence | true (dualgait deg) | estimate | raw | mirror | offset first / last fifth | "
+              "frames used | cadence phase | cadence legs | command |", "|" + "---|" * 10]
     for r in rows:
         lines.append(f"| {r['subject']}/{r['type']}/{r['view']} | {r['truth_deg']:.0f} | "
                      f"{r['est_deg']:.0f} | {r['raw_deg']:.0f} | {r['mirror_deg']:.0f} | "
+                     f"{_f(r['early_deg'], '{:+.0f}')} / {_f(r['late_deg'], '{:+.0f}')} | "
                      f"{r['used']}/{r['frames']} | "
                      f"{_f(r['cadence_phase'], '{:.0f}')} | {_f(r['cadence_legs'], '{:.0f}')} | "
                      f"`{r['command']}` |")

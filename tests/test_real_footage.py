@@ -33,6 +33,16 @@ def test_view_convention_and_mirror_error(bench):
     assert raw == pytest.approx(2.5) and mirror == pytest.approx(2.5)
 
 
+def test_view_drift_folds_each_frame_to_the_truth_s_side_of_the_mirror(bench):
+    view = np.linspace(30.0, 60.0, 10)
+    view[[1, 8]] = 180.0 - view[[1, 8]]  # two frames on the mirror view
+    early, late = bench.view_drift(view, 54.0)  # first and last 2 frames
+    assert early == pytest.approx(np.mean([view[0], 180.0 - view[1]]) - 54.0)
+    assert late == pytest.approx(np.mean([180.0 - view[8], view[9]]) - 54.0)
+    assert bench.view_drift(np.array([358.0, 4.0]), 0.0, share=0.5) == pytest.approx((-2.0, 4.0))
+    assert np.isnan(bench.view_drift(np.zeros(0), 90.0)[0])
+
+
 def test_cadence_from_phase_and_from_leg_width(bench):
     fps, steps_per_min = 25.0, 110.0
     t = np.arange(100)
@@ -53,13 +63,14 @@ def test_quick_benchmark_on_casiab(bench, shared_data, tmp_path, capsys):
     printed = capsys.readouterr().out
     text = out.read_text()
     assert "| view | sequences | raw error (deg) | mirror error (deg)" in printed
+    assert "| offset first / last fifth (deg) | moved (deg) |" in printed
     assert "python bench/real_footage.py --quick --seed 0" in text
     rows = [line.split(" | ") for line in text.splitlines() if "`dualgait track" in line]
     assert len(rows) == 8  # 001 nm-01 at 000/090/180, bg-01 and cl-01 at 090; 011 nm-01 at 000/090/180
     assert all("--seed 0" in r[-1] for r in rows)
     front_back = [float(r[4]) for r in rows if r[0].endswith(("/000", "/180"))]
     assert len(front_back) == 4 and np.mean(np.array(front_back) <= 15) >= 0.75
-    cadence = np.array([float(r[6]) for r in rows])
+    cadence = np.array([float(r[7]) for r in rows])
     # a human walking range; the quick mode's 60 particles over 40 frames leave one case in eight
     # (a side view, legs-swapped poses alike) near its edge, on either side as rounding changes
     walking = (cadence >= 70) & (cadence <= 150)
