@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from dualgait.track.checks import check_at_least, check_integers, check_positive, check_share
 from scipy.optimize import linear_sum_assignment
 
 FLAG_MERGED = "merged with another person"
@@ -51,19 +52,13 @@ class AssociationSettings:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("gate", "max_cost", "max_missed_s"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise ValueError(f"{name} must be positive, not {getattr(self, name)!r}")
-        for name in ("gate_growth", "size_weight", "colour_weight", "grown_accept_s", "height_memory_s"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be zero or more, not {getattr(self, name)!r}")
+        check_positive(self, "gate", "max_cost", "max_missed_s")
+        check_at_least(self, 0, "gate_growth", "size_weight", "colour_weight", "grown_accept_s",
+                       "height_memory_s")
         if not (np.isfinite(self.max_growth) and self.max_growth > 1):
             raise ValueError(f"max_growth must be a ratio above 1, not {self.max_growth!r}")
-        for name in ("merge_cover", "same_size", "hist_memory"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{name} must be a share in [0, 1], not {getattr(self, name)!r}")
-        if self.min_hits < 1:
-            raise ValueError(f"min_hits must be at least 1, not {self.min_hits!r}")
+        check_share(self, "merge_cover", "same_size", "hist_memory")
+        check_integers(self, 1, "min_hits")
 
 
 def colour_histogram(bgr: np.ndarray, mask: np.ndarray) -> np.ndarray:

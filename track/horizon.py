@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from dualgait.track.checks import check_at_least, check_integers, check_positive
 from dualgait.track.placement import check_focal, default_focal
 
 
@@ -90,16 +91,9 @@ class HorizonSettings:
                              f"not {self.camera_height_range!r}")
         if not (np.isfinite(self.depth) and 0 <= self.depth < 1):
             raise ValueError(f"depth must be a number of statures in [0, 1), not {self.depth!r}")
-        for name in ("outlier_log", "min_row_spread", "group_s", "max_jackknife_deg"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, not {value!r}")
-        if not (np.isfinite(self.focal_factor) and self.focal_factor >= 1):
-            raise ValueError(f"focal_factor must be a number >= 1, not {self.focal_factor!r}")
-        for name in ("camera_height_steps", "min_groups", "min_people", "boxes_per_group"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 2:
-                raise ValueError(f"{name} must be an integer >= 2, not {value!r}")
+        check_positive(self, "outlier_log", "min_row_spread", "group_s", "max_jackknife_deg")
+        check_at_least(self, 1, "focal_factor")
+        check_integers(self, 2, "camera_height_steps", "min_groups", "min_people", "boxes_per_group")
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from dualgait.track.checks import check_at_least, check_integers, check_positive
 from dualgait.track.circular import angle_diff
 from dualgait.track.placement import default_focal
 
@@ -61,15 +62,10 @@ class MotionViewSettings:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("window_s", "floor_deg", "max_deg", "min_speed", "ground_elevation_deg",
-                     "min_depression_deg"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, not {value!r}")
-        if not (np.isfinite(self.focal_factor) and self.focal_factor >= 1):
-            raise ValueError(f"focal_factor must be a number >= 1, not {self.focal_factor!r}")
-        if not isinstance(self.min_frames, (int, np.integer)) or self.min_frames < 3:
-            raise ValueError(f"min_frames must be an integer >= 3, not {self.min_frames!r}")
+        check_positive(self, "window_s", "floor_deg", "max_deg", "min_speed", "ground_elevation_deg",
+                       "min_depression_deg")
+        check_at_least(self, 1, "focal_factor")
+        check_integers(self, 3, "min_frames")
 
 
 def local_slopes(t: np.ndarray, y: np.ndarray, valid: np.ndarray, half: int

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from dualgait.track.background import channel_max, channel_min, noise_threshold, relit
+from dualgait.track.checks import check_integers, check_positive, check_share
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -53,16 +54,12 @@ class RefineSettings:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("band_px", "sigmas", "floor", "shadow_chroma", "shadow_rows"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise ValueError(f"{name} must be a positive number, not {getattr(self, name)!r}")
+        check_positive(self, "band_px", "sigmas", "floor", "shadow_chroma", "shadow_rows")
         lo, hi = self.shadow_range
         if not 0 < lo < hi < 1:
             raise ValueError(f"shadow_range must be 0 < low < high < 1, not {self.shadow_range!r}")
-        if not 0 <= self.min_share <= 1:
-            raise ValueError(f"min_share must be in [0, 1], not {self.min_share!r}")
-        if not isinstance(self.noise_step, (int, np.integer)) or self.noise_step < 1:
-            raise ValueError(f"noise_step must be a positive integer, not {self.noise_step!r}")
+        check_share(self, "min_share")
+        check_integers(self, 1, "noise_step")
 
 
 class FullSizeCutter:

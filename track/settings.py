@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from dualgait.track.checks import check_at_least, check_integers, check_positive, check_share
 
 DEFAULT_PARTICLES = 300  # pose-and-view particles of GaitTracker and `dualgait track`
 DEFAULT_RESTARTS = 1  # independent runs of the tracker, the one with the most evidence kept (n_init)
@@ -108,24 +109,15 @@ class TrackerSettings:
                     "hypothesis_min_s", "init_gait_spread", "init_phase_spread", "init_view_spread_deg",
                     "mode_window_phase", "mode_window_view_deg", "gait_mode_window", "min_contact_gap",
                     "extent_tolerance")
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, not {value!r}")
+        check_positive(self, *positive)
         if not self.hypothesis_decide_nats > 0:  # inf: never
             raise ValueError(f"hypothesis_decide_nats must be positive, not {self.hypothesis_decide_nats!r}")
         for name, low in (("n_shape", 2), ("n_gait", 2), ("mcmc_steps", 0), ("n_modes", 1),
                           ("init_top_min", 1), ("init_top_divisor", 1), ("mode_candidates", 1),
                           ("hypothesis_min_particles", 1)):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, not {value!r}")
-        for name in ("gait_smoothing_s", "extent_window_s"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a number >= 0, not {value!r}")
-        if not 0.0 <= self.gait_memory <= 1.0:
-            raise ValueError(f"gait_memory must be within [0, 1], not {self.gait_memory!r}")
+            check_integers(self, low, name)
+        check_at_least(self, 0, "gait_smoothing_s", "extent_window_s")
+        check_share(self, "gait_memory")
         lo, hi = self.cycle_s
         if not (0 < lo <= hi < self.slowest_cycle_s):
             raise ValueError(f"cycle_s must be 0 < shortest <= longest < slowest_cycle_s, not {self.cycle_s}")

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from dualgait.track.appearance import Appearance, AppearanceModel
+from dualgait.track.checks import check_integers, check_positive
 from dualgait.track.circular import wrap
 
 
@@ -74,14 +75,8 @@ class ViewScanSettings:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first setting out of range."""
-        for name in ("rate_deg_s", "sigma_deg"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, not {value!r}")
-        for name in ("frame_step", "phase_step", "min_frames", "max_frames", "chunk_frames"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, not {value!r}")
+        check_positive(self, "rate_deg_s", "sigma_deg")
+        check_integers(self, 1, "frame_step", "phase_step", "min_frames", "max_frames", "chunk_frames")
         shifts = np.asarray(self.shifts, float)
         if shifts.ndim != 1 or not len(shifts) or not np.all(np.abs(shifts) < 0.5):  # NaN fails too
             raise ValueError(f"shifts must be one or more offsets within +-0.5 statures, not {self.shifts!r}")
