@@ -252,22 +252,16 @@ class MultiPersonTracker:
             if j is None and len(merged_into):
                 j = int(merged_into[0])
             if j is not None and multi[j]:
-                self._record(t, frame, -1, [FLAG_MERGED] + list(common or []))
-                t.missed = 0
-                t.unseen += 1
+                self._carry(t, frame, -1, [FLAG_MERGED] + list(common or []))
                 claimed.add(j)
                 continue
             if j is None:
-                t.missed += 1
-                t.unseen += 1
-                self._record(t, frame, -1, [FLAG_OCCLUDED] + list(common or []))
+                self._carry(t, frame, -1, [FLAG_OCCLUDED] + list(common or []), found=False)
                 continue
             if t.hits >= s.min_hits and boxes[j, 3] > s.max_growth * self._tallest(t, frame) \
                     and t.grown < s.grown_accept_s * self.fps:
                 t.grown += 1
-                t.missed = 0
-                t.unseen += 1
-                self._record(t, frame, j, list(flags[j]) + [FLAG_SIZE], boxes[j])
+                self._carry(t, frame, j, list(flags[j]) + [FLAG_SIZE], boxes[j])
                 continue
             t.grown = 0
             self._update(t, boxes[j])
@@ -286,6 +280,14 @@ class MultiPersonTracker:
         for t in self.active_:
             (self.finished_ if t.missed > max_missed else alive).append(t)
         self.active_ = alive
+
+    def _carry(self, t: Track, frame: int, detection: int, flags: list[str],
+               box: np.ndarray | None = None, *, found: bool = True) -> None:
+        """Carry ``t`` by its prediction this frame: merged with someone, joined by someone not
+        followed (``found``: it is there, not dropped), or not found at all."""
+        t.missed = 0 if found else t.missed + 1
+        t.unseen += 1
+        self._record(t, frame, detection, flags, box)
 
     def _tallest(self, t: Track, frame: int) -> float:
         """The person's predicted height, or the tallest they were matched at within the last
