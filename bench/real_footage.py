@@ -588,8 +588,10 @@ def run_composite(case: dict, models: dict[float, DualGaitModel], character: Pat
             continue
         ev = evaluate(result, truth)
         ok = result.valid
-        raw, mirror = view_errors(result.view_deg[ok], aligned_truth(result, truth).view_deg[ok])
-        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror}
+        true_view = aligned_truth(result, truth).view_deg
+        raw, mirror = view_errors(result.view_deg[ok], true_view[ok])
+        scores[label] = {"err1": ev["err1_mm"], "used": int(ok.sum()), "raw": raw, "mirror": mirror,
+                         "prior": prior_error(result, true_view)}
     true_masks = np.stack([cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) > 127
                            for f in sorted((seq / "masks").glob("*.png"))])
     n = min(len(true_masks), len(visible))
@@ -615,10 +617,24 @@ def run_composite(case: dict, models: dict[float, DualGaitModel], character: Pat
             "bad_iou": int(((ious < 0.7) & seen).sum()), "visible": int(seen.sum()),
             "raw_deg": scores["video"]["raw"], "mirror_deg": scores["video"]["mirror"],
             "raw_clean": scores["clean"]["raw"],
+            "prior_deg": scores["video"].get("prior", (np.nan, 0))[0],
+            "prior_frames": scores["video"].get("prior", (np.nan, 0))[1],
             "elevation": float(case["elevation"]),
             "elevation_est": np.nan if measured is None else measured.elevation_deg,
             "elevation_spread": np.nan if measured is None else measured.spread_deg,
             "failed": "; ".join(f"{k}: {v['failed']}" for k, v in scores.items() if "failed" in v)}
+
+
+def prior_error(result, true_view: np.ndarray) -> tuple[float, int]:
+    """The median error (deg) of the view prior the tracker was given against the true view, over
+    the frames it had one, and their count (NaN, 0: none): a bad prior explains a bad view."""
+    if result.view_prior is None:
+        return np.nan, 0
+    centre = result.view_prior["view_prior_deg"]
+    has = np.isfinite(centre)
+    if not has.any():
+        return np.nan, 0
+    return float(np.median(np.abs(angle_diff(centre[has], true_view[has], 360.0)))), int(has.sum())
 
 
 def _composite_one(task: tuple) -> dict:
@@ -750,6 +766,7 @@ def composite_report(rows: list[dict] | None) -> list[str]:
     raw = np.nan_to_num(np.array([r["raw_deg"] for r in rows], float), nan=180.0)
     used = np.array([r["used_unoccluded"] / max(r["unoccluded"], 1) for r in rows])
     switches = np.nan_to_num(np.array([r["switches"] for r in rows], float), nan=1.0)
+    prior = np.array([r.get("prior_deg", np.nan) for r in rows], float)
     crowd = np.array(["_d0" not in r["case"] for r in rows])
 
     def row(label: str, per_case: np.ndarray, summary, target: str) -> str:
@@ -770,12 +787,15 @@ def composite_report(rows: list[dict] | None) -> list[str]:
               row("ERR-I video <= 1.15 x clean", ratio <= 1.15, count, "every case"),
               row("unoccluded frames used, median share", used, lambda v: f"{np.median(v):.0%}", ">= 90 %"),
               row("no identity switch", switches == 0, count, "every case"),
-              row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"), "",
+              row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"),
+              row("its view prior within 15 deg (median over its frames; of the cases with one)",
+                  prior, lambda v: count(v[np.isfinite(v)] <= 15), "(a diagnosis, not a target)"), "",
               elevation_summary(rows), ""]
     lines += ["| case | seed | roi (frame: x y w h) | ERR-I video (mm) | ERR-I clean (mm) | "
               "ERR-I clean cal (mm) | frames used (clean) | unoccluded used | switches (subject share) | "
               "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | view raw clean | "
-              "elevation measured (deg; ERR-I video at it, mm) | refused | command |", "|" + "---|" * 16]
+              "view prior error (deg; frames) | "
+              "elevation measured (deg; ERR-I video at it, mm) | refused | command |", "|" + "---|" * 17]
     for r in rows:
         roi = f"{r['roi_frame']}: {' '.join(str(v) for v in r['roi'])}"
         lines.append(f"| {r['case']} | {r['seed']} | {roi} | {_f(r['err1_video'], '{:.0f}')} | "
@@ -785,6 +805,7 @@ def composite_report(rows: list[dict] | None) -> list[str]:
                      f"{_f(r['switches'], '{:.0f}')} ({_f(r['subject_share'], '{:.0%}')}) | "
                      f"{r['bad_iou']}/{r['visible']:.0f} | {_f(r['raw_deg'], '{:.0f}')} | "
                      f"{_f(r['mirror_deg'], '{:.0f}')} | {_f(r['raw_clean'], '{:.0f}')} | "
+                     f"{_f(r.get('prior_deg'), '{:.0f}')} ({r.get('prior_frames', 0)}) | "
                      f"{_f(r.get('elevation_est'), '{:.1f}')} +- {_f(r.get('elevation_spread'), '{:.1f}')} "
                      f"({_f(r.get('err1_video_measured'), '{:.0f}')}) | "
                      f"{r.get('failed') or ''} | `{r['command']}` |")

@@ -277,6 +277,38 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
     assert result.calibrated and np.isfinite(result.hip3d).all() and result.valid.all()
     truth_hip = np.load(tracking_sequence / "truth.npz")["hip3d"][:20]
     assert np.linalg.norm(result.hip3d - truth_hip, axis=1).mean() < 0.3  # metres, one causal pass
+    # the geometric views it was given, as the result records them, on every frame: the first
+    # frames' walking direction is a guess, so is their view, and their spread says so
+    assert result.meta["view_prior"] == {"kind": "calibrated camera", "frames": 20}
+    prior, spread = result.view_prior["view_prior_deg"], result.view_prior["view_prior_std"]
+    error = np.abs(angle_diff(prior, np.load(tracking_sequence / "truth.npz")["view_deg"][:20], 360.0))
+    assert spread[0] > 90 and (spread >= TrackerSettings().view_prior_deg).all()  # 131 deg at frame 0
+    assert (error < 2.5 * spread).all() and np.median(error[5:]) < 15  # 0.85 x at most; 9 deg
+
+
+def test_a_live_calibrated_pass_from_any_seed(tracking_model, tracking_sequence):
+    """The walking direction on a walk's first frames is the hip filter's guess: taken as the view
+    at the calibrated spread it started seeds 1 and 2 far off (view 80 and 34 deg over the first
+    half second, ERR-I 26 and 136 mm against 22 from seed 0: alg3, 100 particles); widened by the
+    direction's own spread, all start within 5 deg and end near 18 mm."""
+    from dualgait.track.evaluate import evaluate, load_truth
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.observe import from_folder
+
+    model, _ = tracking_model
+    obs = from_folder(tracking_sequence / "frames", 30)
+    camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
+    truth = load_truth(tracking_sequence / "truth.npz")
+    errors = []
+    for seed in range(3):
+        live = GaitTracker(model, n_particles=100, random_state=seed).start(fps=30, camera=camera)
+        for m in obs.masks:
+            live.step(m)
+        result = live.finish()
+        errors.append(evaluate(result, truth)["err1_mm"])
+        start = np.abs(angle_diff(result.view_deg[:15], truth.view_deg[:15], 360.0))
+        assert np.median(start) < 15, (seed, start)  # 1.4-5.1 deg (was 80 and 34 for seeds 1, 2)
+    assert max(errors) < 1.3 * min(errors) and max(errors) < 30, errors  # 18.1-18.5 mm
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,8 @@ import pytest
 from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, circular_mean
-from dualgait.track.frames import CALIBRATED, VIEW_SCAN, prepare_frames, scan_walk, sideways
+from dualgait.track.dynamics import CALIBRATED, VIEW_SCAN
+from dualgait.track.frames import prepare_frames, scan_walk, sideways
 from dualgait.track.globalmotion import extent_crops
 from dualgait.track.observe import Observation, from_folder, load_observation
 from dualgait.track.tracker import GaitTracker
@@ -135,6 +136,50 @@ def test_the_result_says_where_its_view_prior_came_from(tracking_model, tracking
     camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
     calibrated = GaitTracker(model, n_particles=40, random_state=0).track(obs, camera=camera)
     assert calibrated.meta["view_prior"]["kind"] == CALIBRATED
+
+
+def test_the_result_keeps_the_view_prior_it_was_given(tracking_model, tracking_sequence, tmp_path):
+    """Centre and spread per frame, as the frames gave them to the filter (a scan's own spread, a
+    calibration's ``view_prior_deg``), through the result folder and back, and drawn behind the
+    view in the latents plot; none without a prior."""
+    from dualgait.track.globalmotion import load_camera
+    from dualgait.track.plots import _plot_view_prior
+    from dualgait.track.result import load_result
+    from dualgait.track.settings import TrackerSettings
+
+    model, _ = tracking_model
+    obs = from_folder(tracking_sequence / "frames", 30)
+    crops = _crops(obs)
+    crops = Observation(crops.masks[:24], 30.0, {}, "crops", precropped=True)
+    app = AppearanceModel(model)
+    given = prepare_frames(app, crops, None, np.random.default_rng(0), scan=ViewScanSettings())
+    scanned = GaitTracker(model, n_particles=40, random_state=0).track(crops)
+    np.testing.assert_allclose(scanned.view_prior["view_prior_deg"], given.view_prior)
+    np.testing.assert_array_equal(scanned.view_prior["view_prior_std"], ViewScanSettings().sigma_deg)
+    back = load_result(scanned.save(tmp_path / "scanned"))
+    for key in ("view_prior_deg", "view_prior_std"):
+        np.testing.assert_array_equal(back.view_prior[key], scanned.view_prior[key])
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    _plot_view_prior(ax, np.arange(24), back)
+    assert len(ax.collections) == 2  # the scan allows the view and its mirror
+    assert ax.get_legend_handles_labels()[1] == [f"prior: {VIEW_SCAN}"]
+    plt.close(fig)
+
+    camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
+    calibrated = GaitTracker(model, n_particles=40, random_state=0).track(obs, camera=camera)
+    ok = np.isfinite(calibrated.view_prior["view_prior_deg"])
+    assert ok.sum() == calibrated.meta["view_prior"]["frames"] > 100
+    spread = calibrated.view_prior["view_prior_std"]
+    np.testing.assert_array_equal(spread[ok], TrackerSettings().view_prior_deg)
+    assert np.isnan(spread[~ok]).all()
+    plain = GaitTracker(model, n_particles=40, random_state=0).track(obs.masks[:24], fps=30)
+    assert plain.view_prior is None
+    assert load_result(plain.save(tmp_path / "plain", plots=False)).view_prior is None
 
 
 def test_the_scan_settles_casiab_walks_the_filter_alone_gets_wrong(shared_data, tracking_model):

@@ -141,12 +141,14 @@ def likelihood_table(ctx: FilterContext, obs: Appearance, m: np.ndarray,
                      view_prior: ViewPrior | None) -> np.ndarray:
     """Eq. 13 on the (view, phase) grid for a fixed shape and gait, plus the frame's view prior
     where there is one: a normal around the calibrated geometric view (spread
-    ``settings.view_prior_deg``), around the view of the image motion (its own spread), or
+    ``settings.view_prior_deg``, widened by the walking direction's where a live pass is still
+    learning it), around the view of the image motion (its own spread), or
     around the walk's scanned view and its mirror, whichever is nearer (its own spread)."""
     table = ctx.app.pose_view_table(obs, m)
     if view_prior is None:
         return table
-    sigma = ctx.settings.view_prior_deg if view_prior.calibrated else view_prior.sigma_deg
+    sigma = np.hypot(ctx.settings.view_prior_deg, view_prior.widen_deg) if view_prior.calibrated \
+        else view_prior.sigma_deg
     dv = np.abs(angle_diff(ctx.app.view_grid, view_prior.deg, 360.0))
     if view_prior.mirrored:
         dv = np.minimum(dv, np.abs(angle_diff(ctx.app.view_grid, mirror_view(view_prior.deg), 360.0)))

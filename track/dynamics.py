@@ -25,6 +25,12 @@ class DynamicsNoise:
     gait: float = 0.05  # rad, random-walk gait of alg1/alg2
 
 
+# where a view prior comes from, looked for in this order
+CALIBRATED = "calibrated camera"
+IMAGE_MOTION = "image motion (static camera)"
+VIEW_SCAN = "view scan (the walk's silhouettes)"
+
+
 @dataclass(frozen=True)
 class ViewPrior:
     """A frame's normal prior on the view (deg), beside the dynamics: a calibrated camera's
@@ -36,6 +42,9 @@ class ViewPrior:
     mirrored: bool = False
     """Around the silhouette mirror (180 deg - ``deg``) too: the view of the silhouettes alone
     (:mod:`track.viewscan`), which cast nearly the same from both."""
+    widen_deg: float = 0.0
+    """A calibrated prior's spread widened, in quadrature, by this (deg): the walking direction's
+    own spread where a live pass is still learning it (wide on a walk's first frames)."""
 
     @property
     def calibrated(self) -> bool:

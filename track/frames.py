@@ -17,7 +17,7 @@ from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.silhouette import normalize_silhouette, signed_distance
 from dualgait.track.appearance import Appearance, AppearanceModel
-from dualgait.track.dynamics import ViewPrior
+from dualgait.track.dynamics import CALIBRATED, IMAGE_MOTION, VIEW_SCAN, ViewPrior
 from dualgait.track.globalmotion import (
     CameraTrack,
     HipFilter,
@@ -34,11 +34,6 @@ from dualgait.track.observe import Observation, check_silhouette
 from dualgait.track.settings import HipFilterSettings
 from dualgait.track.viewscan import ViewScanSettings, scan_path
 
-# where a view prior comes from, looked for in this order
-CALIBRATED = "calibrated camera"
-IMAGE_MOTION = "image motion (static camera)"
-VIEW_SCAN = "view scan (the walk's silhouettes)"
-
 
 @dataclass(eq=False)
 class PreparedFrames:
@@ -47,7 +42,7 @@ class PreparedFrames:
     appearances: list[Appearance | None]
     valid: np.ndarray
     view_prior: np.ndarray | None = None  # (F,) deg: the calibrated camera's, the image motion's
-    # or the view scan's
+    # or the view scan's (NaN: none on that frame)
     hip_track: HipTrack | None = None
     camera: CameraTrack | None = None
     hip_ratio: float | None = None  # the model's hip height over the box height, as cropped
@@ -55,6 +50,7 @@ class PreparedFrames:
     view_prior_kind: str | None = None  # CALIBRATED, IMAGE_MOTION or VIEW_SCAN
     projections: np.ndarray | None = None  # (F, r_d) B^T y of the used frames where the appearances
     # are not kept (live tracking: r_d numbers a frame, not the d pixels)
+    view_prior_widen: np.ndarray | None = None  # (F,) deg, a calibrated spread's widening (live)
 
     @property
     def n_frames(self) -> int:
@@ -68,12 +64,23 @@ class PreparedFrames:
             return self.appearances[t].y_basis
         return None if self.projections is None else self.projections[t]
 
+    def view_prior_spread(self, calibrated_deg: float) -> np.ndarray | None:
+        """The view prior's spread per frame (deg; NaN where there is none), a calibration's
+        ``calibrated_deg`` (widened where a live pass widened it); None without a prior."""
+        if self.view_prior is None:
+            return None
+        if self.view_prior_sigma is None:
+            widen = 0.0 if self.view_prior_widen is None else self.view_prior_widen
+            return np.where(np.isfinite(self.view_prior), np.hypot(float(calibrated_deg), widen), np.nan)
+        return np.where(np.isfinite(self.view_prior), self.view_prior_sigma, np.nan)
+
     def view_prior_at(self, t: int) -> ViewPrior | None:
         """Frame ``t``'s view prior, if any."""
         if self.view_prior is None or not np.isfinite(self.view_prior[t]):
             return None
         if self.view_prior_sigma is None:
-            return ViewPrior(float(self.view_prior[t]))
+            widen = 0.0 if self.view_prior_widen is None else float(self.view_prior_widen[t])
+            return ViewPrior(float(self.view_prior[t]), widen_deg=widen)
         return ViewPrior(float(self.view_prior[t]), float(self.view_prior_sigma[t]),
                          mirrored=self.view_prior_kind == VIEW_SCAN)
 
@@ -192,7 +199,8 @@ class FramePreparer:
     Without a camera each frame is prepared exactly as :func:`prepare_frames` prepares it.
     With one (a static camera's single calibration, or one per frame) the hip filter runs a
     single causal pass: the crop is the filtered hip with the stature measured so far, the
-    view prior uses the filter's walking direction.
+    view prior uses the filter's walking direction, its spread widened by the direction's (a
+    walk's first frames, whose direction is still a guess, hardly constrain the view).
     """
 
     def __init__(self, app: AppearanceModel, camera: CameraTrack | None, fps: float,
@@ -205,6 +213,7 @@ class FramePreparer:
         self.hips: list[np.ndarray] = []
         self.directions: list[float] = []
         self.statures: list[float] = []
+        self.view_priors: list[tuple[float, float]] = []  # deg and widening per frame (NaN: none)
         self.hip_filter = None if camera is None else HipFilter(camera, fps, rng, self.geo.hip_ratio,
                                                                  self.geo.height_ratio, settings)
 
@@ -231,6 +240,8 @@ class FramePreparer:
         else:
             obs, view_prior = self._prepare_calibrated(t, mask, why is None)
         self.projections.append(np.full(self.app.basis.shape[1], np.nan) if obs is None else obs.y_basis)
+        self.view_priors.append((np.nan, np.nan) if view_prior is None else (view_prior.deg,
+                                                                             view_prior.widen_deg))
         return obs, view_prior
 
     def _prepare_calibrated(self, t: int, mask: np.ndarray, usable: bool
@@ -253,7 +264,8 @@ class FramePreparer:
         if got is not None:
             self.statures.append(h * z[0, 0] / cam.K[0, 0, 0] / self.geo.height_ratio)
         eye = -cam.R[0].T @ cam.t[0]
-        view_prior = ViewPrior(float(body_view_deg(hip[None], np.array([direction]), eye[None])[0]))
+        view_prior = ViewPrior(float(body_view_deg(hip[None], np.array([direction]), eye[None])[0]),
+                               widen_deg=self.hip_filter.direction_spread_deg)
         ok = got is not None and bool(self.statures)
         self.valid.append(ok)
         if not ok:
@@ -278,5 +290,7 @@ class FramePreparer:
         camera = self.camera.for_frames(n) if len(self.camera.K) == 1 else \
             CameraTrack(self.camera.K[:n], self.camera.R[:n], self.camera.t[:n], self.camera.image_size)
         hip_track = HipTrack(hips, np.zeros(n), np.unwrap(directions), stature)
-        return PreparedFrames([None] * n, valid, None, hip_track, camera, projections=projections)
+        priors = np.array(self.view_priors, float).reshape(n, 2)
+        return PreparedFrames([None] * n, valid, priors[:, 0], hip_track, camera, view_prior_kind=CALIBRATED,
+                              projections=projections, view_prior_widen=priors[:, 1])
 

@@ -221,6 +221,15 @@ class HipFilter:
         direction = float(np.arctan2(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean()))
         return np.array([est[0], est[2], est[1]]), spread, direction
 
+    @property
+    def direction_spread_deg(self) -> float:
+        """The circular standard deviation (deg) of the hypotheses' walking directions: wide on
+        the first frames, while the direction is still a guess; inf before the first frame."""
+        if self.x is None:
+            return float("inf")
+        resultant = np.hypot(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean())
+        return float(np.degrees(np.sqrt(-2.0 * np.log(max(resultant, 1e-300)))))
+
 
 def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
                  hip_ratio: float, height_ratio: float, settings: HipFilterSettings = HipFilterSettings(),

@@ -50,6 +50,8 @@ def plot_latents(result: TrackResult, out: Path, evaluation: dict | None = None,
         if true is not None:
             ax.plot(frames, true, ".", color="tab:red", ms=3, label="truth")
         ax.set_ylabel(label)
+    _plot_view_prior(axes[2], frames, result)
+    for ax in axes[:3]:
         ax.legend(loc="upper right", fontsize=7)
     if "leb_gait_angle" in pf:  # both on the kinematic manifold, the truth the per-frame LEB's
         axes[0].cla()
@@ -70,6 +72,22 @@ def plot_latents(result: TrackResult, out: Path, evaluation: dict | None = None,
     axes[3].legend(loc="upper right", fontsize=6, ncol=3)
     axes[3].set_xlabel("frame (grey: flagged, bridged by prediction)")
     return _save(fig, out)
+
+
+def _plot_view_prior(ax, frames: np.ndarray, result: TrackResult) -> None:
+    """The view prior the tracker was given, centre +- spread, behind the view estimate (and its
+    front/back mirror where the prior was the view scan's, which allows either)."""
+    if result.view_prior is None:
+        return
+    from dualgait.track.algorithm1 import mirror_view
+    from dualgait.track.dynamics import VIEW_SCAN
+
+    centre, spread = result.view_prior["view_prior_deg"], result.view_prior["view_prior_std"]
+    kind = (result.meta.get("view_prior") or {}).get("kind", "view prior")
+    centres = [centre, mirror_view(centre)] if kind == VIEW_SCAN else [centre]
+    for i, c in enumerate(centres):
+        ax.fill_between(frames, c - spread, c + spread, color="tab:blue", alpha=0.12, lw=0,
+                        label=f"prior: {kind}" if i == 0 else None)
 
 
 def plot_sjd(proposed: list[np.ndarray], accepted: list[np.ndarray], modes: np.ndarray,

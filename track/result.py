@@ -21,7 +21,11 @@ A result folder holds
   calibration a fitted camera then places the estimate on the person
   (:mod:`track.placement`): ``fit_K``, ``fit_R``, ``fit_t`` (one static
   camera), ``fit_hip3d``, ``fit_heading``, ``fit_joints_world`` (the walk on its
-  ground), described by meta ``placement``. ``meta`` is a JSON string (format,
+  ground), described by meta ``placement``. Where the tracker had a view prior
+  (a calibration's geometric view, a static camera's image motion, the view
+  scan of pre-cropped silhouettes: meta ``view_prior`` says which),
+  ``view_prior_deg`` (F,) its centre and ``view_prior_std`` (F,) its spread in
+  degrees, NaN on the frames without one. ``meta`` is a JSON string (format,
   version, algorithm, settings, names, flagged frames and why);
 - ``estimated.bvh``: the motion on the reference skeleton (Y up, file units of
   the training motions), which Blender's BVH importer reads;
@@ -55,6 +59,7 @@ _ARRAYS = ("phase", "phase_std", "view_deg", "view_std", "shape_weights", "shape
            "gait_std", "valid", "rotations", "joints", "hip3d", "heading")
 IMAGE_ARRAYS = ("image_frames", "image_offset", "image_box", "image_hip", "image_height")  # the footage
 FIT_ARRAYS = ("fit_K", "fit_R", "fit_t", "fit_hip3d", "fit_heading", "fit_joints_world")  # fitted camera
+PRIOR_ARRAYS = ("view_prior_deg", "view_prior_std")  # the view prior the tracker was given
 
 
 def to_world(body: np.ndarray, hip: np.ndarray | None, heading: np.ndarray) -> np.ndarray:
@@ -91,6 +96,7 @@ class TrackResult:
     trace: "PassTrace | None" = field(default=None, repr=False)  # the final pass, for the SJD plot
     image: dict[str, np.ndarray] | None = None  # image_* arrays: the person in the footage
     placement: dict[str, np.ndarray] | None = None  # fit_* arrays: the fitted camera's placement
+    view_prior: dict[str, np.ndarray] | None = None  # view_prior_* arrays: the prior on the view
 
     @property
     def n_frames(self) -> int:
@@ -146,7 +152,8 @@ def save_result(result: TrackResult, out: str | os.PathLike, masks: np.ndarray |
         meta["source"] = {**meta["source"], "relative": Path(os.path.relpath(meta["source"]["path"],
                                                                               where)).as_posix()}
     arrays = {name: getattr(result, name) for name in _ARRAYS}
-    camera = {**(result.camera or {}), **(result.image or {}), **(result.placement or {})}
+    camera = {**(result.camera or {}), **(result.image or {}), **(result.placement or {}),
+              **(result.view_prior or {})}
     if masks is not None:
         sil = out / "silhouettes"
         sil.mkdir(parents=True, exist_ok=True)
@@ -193,7 +200,8 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
     if not path.is_file():
         raise DualgaitInputError(folder, "not a dualgait result folder (no result.npz)")
     arrays = load_npz(path, ("meta", "fps", "joint_names", "offsets", "parents", "channels") + _ARRAYS,
-                      optional=("K", "R", "t", "image_size", "joints_world") + IMAGE_ARRAYS + FIT_ARRAYS,
+                      optional=("K", "R", "t", "image_size", "joints_world") + IMAGE_ARRAYS + FIT_ARRAYS
+                      + PRIOR_ARRAYS,
                       max_bytes=2 << 30,
                       what="a dualgait result")
     try:
@@ -229,9 +237,10 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
                                      "not within (0, 1000]")
         image = {k: arrays[k] for k in IMAGE_ARRAYS} if all(k in arrays for k in IMAGE_ARRAYS) else None
         placement = {k: arrays[k] for k in FIT_ARRAYS} if all(k in arrays for k in FIT_ARRAYS) else None
+        prior = {k: arrays[k] for k in PRIOR_ARRAYS} if all(k in arrays for k in PRIOR_ARRAYS) else None
         return TrackResult(fps, **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
                            unit_m=unit, joint_names=tuple(str(x) for x in meta["joint_names"]),
-                           meta=meta, camera=camera, image=image, placement=placement)
+                           meta=meta, camera=camera, image=image, placement=placement, view_prior=prior)
     except DualgaitInputError:
         raise
     except KeyError as err:
@@ -254,7 +263,8 @@ def _check_result_arrays(path: Path, a: dict[str, np.ndarray], n: int) -> None:
                                      f"expected {shape} for {n} frames")
     optional = {"image_frames": (n,), "image_offset": (n, 2), "image_box": (n, 4), "image_hip": (n, 2),
                 "image_height": (n,), "fit_K": (3, 3), "fit_R": (3, 3), "fit_t": (3,), "fit_hip3d": (n, 3),
-                "fit_heading": (n,), "fit_joints_world": (n, 15, 3)}
+                "fit_heading": (n,), "fit_joints_world": (n, 15, 3), "view_prior_deg": (n,),
+                "view_prior_std": (n,)}
     for key, shape in optional.items():
         if key in a and a[key].shape != shape:
             raise DualgaitInputError(path, f"corrupted result: {key} has shape {a[key].shape}, "

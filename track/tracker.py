@@ -347,11 +347,14 @@ class GaitTracker:
         if observation.origin is not None and frames.hip_ratio is not None:
             image = image_measures(observation.masks, frames.valid, observation.origin, frames.hip_ratio)
             meta.update(source=observation.origin.record(), hip_ratio=frames.hip_ratio)
+        spread = frames.view_prior_spread(self.settings.view_prior_deg)
+        prior = None if spread is None else {"view_prior_deg": np.asarray(frames.view_prior, float),
+                                             "view_prior_std": spread}
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
                            trace.shape, trace.shape_std, trace.gait, trace.gait_std, frames.valid, rotations,
                            joints, hip3d, heading, model.space.skeleton, model.space.unit_m,
                            CANONICAL_JOINTS, meta, camera.as_arrays() if camera is not None else None,
-                           masks=observation.masks, trace=trace, image=image)
+                           masks=observation.masks, trace=trace, image=image, view_prior=prior)
 
     # -- online --------------------------------------------------------------------------------------
     @one_blas_thread
