@@ -627,11 +627,11 @@ def run_composite(case: dict, models: dict[float, DualGaitModel], character: Pat
 
 def prior_error(result, true_view: np.ndarray) -> tuple[float, int]:
     """The median error (deg) of the view prior the tracker was given against the true view, over
-    the frames it had one, and their count (NaN, 0: none): a bad prior explains a bad view."""
+    the frames used that had one, and their count (NaN, 0: none): a bad prior explains a bad view."""
     if result.view_prior is None:
         return np.nan, 0
     centre = result.view_prior["view_prior_deg"]
-    has = np.isfinite(centre)
+    has = np.isfinite(centre) & result.valid
     if not has.any():
         return np.nan, 0
     return float(np.median(np.abs(angle_diff(centre[has], true_view[has], 360.0)))), int(has.sum())
@@ -788,13 +788,13 @@ def composite_report(rows: list[dict] | None) -> list[str]:
               row("unoccluded frames used, median share", used, lambda v: f"{np.median(v):.0%}", ">= 90 %"),
               row("no identity switch", switches == 0, count, "every case"),
               row("view error raw <= 15 deg", raw <= 15, count, ">= 90 % of cases"),
-              row("its view prior within 15 deg (median over its frames; of the cases with one)",
+              row("its view prior within 15 deg (median over the frames used; of the cases with one)",
                   prior, lambda v: count(v[np.isfinite(v)] <= 15), "(a diagnosis, not a target)"), "",
               elevation_summary(rows), ""]
     lines += ["| case | seed | roi (frame: x y w h) | ERR-I video (mm) | ERR-I clean (mm) | "
               "ERR-I clean cal (mm) | frames used (clean) | unoccluded used | switches (subject share) | "
               "IoU < 0.7 (of visible) | view raw (deg) | view mirror (deg) | view raw clean | "
-              "view prior error (deg; frames) | "
+              "view prior error (deg; frames used) | "
               "elevation measured (deg; ERR-I video at it, mm) | refused | command |", "|" + "---|" * 17]
     for r in rows:
         roi = f"{r['roi_frame']}: {' '.join(str(v) for v in r['roi'])}"

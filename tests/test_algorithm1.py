@@ -277,20 +277,40 @@ def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequ
     assert result.calibrated and np.isfinite(result.hip3d).all() and result.valid.all()
     truth_hip = np.load(tracking_sequence / "truth.npz")["hip3d"][:20]
     assert np.linalg.norm(result.hip3d - truth_hip, axis=1).mean() < 0.3  # metres, one causal pass
-    # the geometric views it was given, as the result records them, on every frame: the first
-    # frames' walking direction is a guess, so is their view, and their spread says so
-    assert result.meta["view_prior"] == {"kind": "calibrated camera", "frames": 20}
+    # the geometric views it was given, as the result records them: none while the walking
+    # direction is a guess (its spread above 45 deg: frames 0-4), then ever narrower, near the truth
+    assert result.meta["view_prior"] == {"kind": "calibrated camera", "frames": 15}
     prior, spread = result.view_prior["view_prior_deg"], result.view_prior["view_prior_std"]
-    error = np.abs(angle_diff(prior, np.load(tracking_sequence / "truth.npz")["view_deg"][:20], 360.0))
-    assert spread[0] > 90 and (spread >= TrackerSettings().view_prior_deg).all()  # 131 deg at frame 0
-    assert (error < 2.5 * spread).all() and np.median(error[5:]) < 15  # 0.85 x at most; 9 deg
+    assert np.isnan(prior[:5]).all() and np.isnan(spread[:5]).all() and np.isfinite(prior[5:]).all()
+    assert spread[5] > 30 > 20 > spread[-5:].max()  # 33.6, then 16-17 deg
+    error = np.abs(angle_diff(prior[5:], np.load(tracking_sequence / "truth.npz")["view_deg"][5:20], 360.0))
+    assert (error < 1.5 * spread[5:]).all() and np.median(error) < 15  # 0.76 x at most; 9.3 deg
+
+
+def test_the_hip_filters_direction_spread():
+    """The circular standard deviation of the hypotheses' walking directions: none before a frame,
+    0 when resampling left copies of one (not NaN: their mean resultant rounds above 1 at this
+    direction), sigma for a narrow normal, wide when uniform."""
+    from dualgait.track.globalmotion import CameraTrack, HipFilter
+
+    camera = CameraTrack(np.eye(3)[None], np.eye(3)[None], np.zeros((1, 3)), (64, 64))
+    hip_filter = HipFilter(camera, 30.0, np.random.default_rng(0), 0.5, 0.9)
+    assert hip_filter.direction_spread_deg == np.inf
+    rng = np.random.default_rng(1)
+    copies, narrow = np.full(500, 0.6627135678391961), rng.normal(2.0, np.radians(10.0), 500)
+    for direction, expected in ((copies, 0.0), (narrow, 10.0)):
+        hip_filter.x = np.zeros((500, 6))
+        hip_filter.x[:, 3] = direction
+        assert hip_filter.direction_spread_deg == pytest.approx(expected, abs=1.0)  # 500 draws: +-0.3
+    hip_filter.x[:, 3] = rng.uniform(0, TAU, 500)
+    assert hip_filter.direction_spread_deg > 100  # a resultant of ~1/sqrt(500): ~150 deg
 
 
 def test_a_live_calibrated_pass_from_any_seed(tracking_model, tracking_sequence):
     """The walking direction on a walk's first frames is the hip filter's guess: taken as the view
     at the calibrated spread it started seeds 1 and 2 far off (view 80 and 34 deg over the first
-    half second, ERR-I 26 and 136 mm against 22 from seed 0: alg3, 100 particles); widened by the
-    direction's own spread, all start within 5 deg and end near 18 mm."""
+    half second, ERR-I 26 and 136 mm against 22 from seed 0: alg3, 100 particles); no prior while
+    the direction is a guess, then one widened by its spread: all start within 5 deg, 18-20 mm."""
     from dualgait.track.evaluate import evaluate, load_truth
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder
@@ -307,8 +327,8 @@ def test_a_live_calibrated_pass_from_any_seed(tracking_model, tracking_sequence)
         result = live.finish()
         errors.append(evaluate(result, truth)["err1_mm"])
         start = np.abs(angle_diff(result.view_deg[:15], truth.view_deg[:15], 360.0))
-        assert np.median(start) < 15, (seed, start)  # 1.4-5.1 deg (was 80 and 34 for seeds 1, 2)
-    assert max(errors) < 1.3 * min(errors) and max(errors) < 30, errors  # 18.1-18.5 mm
+        assert np.median(start) < 15, (seed, start)  # 3.6-4.4 deg (was 80 and 34 for seeds 1, 2)
+    assert max(errors) < 22, errors  # 18.2-19.5 mm (was 22.1, 25.7, 135.6)
 
 
 @pytest.mark.parametrize(

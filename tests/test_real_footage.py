@@ -147,7 +147,7 @@ def test_composite_scoring_on_the_agreed_layout(bench, tracking_model, tracking_
     assert 0 < row["err1_clean"] < 150 and 0 < row["err1_video"] < 150
     assert row["err1_video"] < 1.3 * row["err1_clean"]  # nearly the same silhouettes: 17.8, 18.9 mm
     assert 0 <= row["mirror_deg"] <= row["raw_deg"] <= 15  # the image motion agrees with the view: 5 deg
-    # its prior, on the frames it had one, as near the true view as the track
+    # the prior it was given, on most frames used, near the true view
     assert row["prior_frames"] >= 0.8 * row["used"] and row["prior_deg"] <= 15, (row["prior_deg"],
                                                                                  row["prior_frames"])
     assert row["switches"] == 0 and row["subject_share"] == 1.0  # one walker, followed throughout

@@ -172,11 +172,11 @@ def test_the_result_keeps_the_view_prior_it_was_given(tracking_model, tracking_s
 
     camera = load_camera(tracking_sequence / "truth.npz", len(obs.masks))
     calibrated = GaitTracker(model, n_particles=40, random_state=0).track(obs, camera=camera)
-    ok = np.isfinite(calibrated.view_prior["view_prior_deg"])
-    assert ok.sum() == calibrated.meta["view_prior"]["frames"] > 100
-    spread = calibrated.view_prior["view_prior_std"]
-    np.testing.assert_array_equal(spread[ok], TrackerSettings().view_prior_deg)
-    assert np.isnan(spread[~ok]).all()
+    # offline, the hip track's geometric view on every frame, at the calibrated spread
+    error = np.abs(angle_diff(calibrated.view_prior["view_prior_deg"],
+                              np.load(tracking_sequence / "truth.npz")["view_deg"], 360.0))
+    assert np.median(error) < 5 and error.max() < 15, (np.median(error), error.max())  # 1.6, 8.8
+    np.testing.assert_array_equal(calibrated.view_prior["view_prior_std"], TrackerSettings().view_prior_deg)
     plain = GaitTracker(model, n_particles=40, random_state=0).track(obs.masks[:24], fps=30)
     assert plain.view_prior is None
     assert load_result(plain.save(tmp_path / "plain", plots=False)).view_prior is None

@@ -199,8 +199,9 @@ class FramePreparer:
     Without a camera each frame is prepared exactly as :func:`prepare_frames` prepares it.
     With one (a static camera's single calibration, or one per frame) the hip filter runs a
     single causal pass: the crop is the filtered hip with the stature measured so far, the
-    view prior uses the filter's walking direction, its spread widened by the direction's (a
-    walk's first frames, whose direction is still a guess, hardly constrain the view).
+    view prior uses the filter's walking direction, its spread widened by the direction's; on a
+    walk's first frames, whose direction is still a guess (``settings.direction_known_deg``),
+    there is none.
     """
 
     def __init__(self, app: AppearanceModel, camera: CameraTrack | None, fps: float,
@@ -264,8 +265,9 @@ class FramePreparer:
         if got is not None:
             self.statures.append(h * z[0, 0] / cam.K[0, 0, 0] / self.geo.height_ratio)
         eye = -cam.R[0].T @ cam.t[0]
+        spread = self.hip_filter.direction_spread_deg
         view_prior = ViewPrior(float(body_view_deg(hip[None], np.array([direction]), eye[None])[0]),
-                               widen_deg=self.hip_filter.direction_spread_deg)
+                               widen_deg=spread) if spread <= self.settings.direction_known_deg else None
         ok = got is not None and bool(self.statures)
         self.valid.append(ok)
         if not ok:

@@ -228,7 +228,7 @@ class HipFilter:
         if self.x is None:
             return float("inf")
         resultant = np.hypot(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean())
-        return float(np.degrees(np.sqrt(-2.0 * np.log(max(resultant, 1e-300)))))
+        return float(np.degrees(np.sqrt(-2.0 * np.log(min(max(resultant, 1e-300), 1.0)))))
 
 
 def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,

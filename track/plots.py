@@ -85,8 +85,9 @@ def _plot_view_prior(ax, frames: np.ndarray, result: TrackResult) -> None:
     centre, spread = result.view_prior["view_prior_deg"], result.view_prior["view_prior_std"]
     kind = (result.meta.get("view_prior") or {}).get("kind", "view prior")
     centres = [centre, mirror_view(centre)] if kind == VIEW_SCAN else [centre]
-    for i, c in enumerate(centres):
-        ax.fill_between(frames, c - spread, c + spread, color="tab:blue", alpha=0.12, lw=0,
+    for i, c in enumerate(centres):  # kept within the view axis, however vague
+        ax.fill_between(frames, np.clip(c - spread, 0.0, 360.0), np.clip(c + spread, 0.0, 360.0),
+                        color="tab:blue", alpha=0.12, lw=0, zorder=0,
                         label=f"prior: {kind}" if i == 0 else None)
 
 

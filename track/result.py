@@ -25,7 +25,8 @@ A result folder holds
   (a calibration's geometric view, a static camera's image motion, the view
   scan of pre-cropped silhouettes: meta ``view_prior`` says which),
   ``view_prior_deg`` (F,) its centre and ``view_prior_std`` (F,) its spread in
-  degrees, NaN on the frames without one. ``meta`` is a JSON string (format,
+  degrees as the filter used it (live and calibrated, widened by the walking
+  direction's), NaN on the frames without one, frames not used included. ``meta`` is a JSON string (format,
   version, algorithm, settings, names, flagged frames and why);
 - ``estimated.bvh``: the motion on the reference skeleton (Y up, file units of
   the training motions), which Blender's BVH importer reads;

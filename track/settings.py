@@ -38,7 +38,8 @@ class TrackerSettings:
     gait_memory: float = 0.97
     """How much of earlier frames' gait evidence SJD-MCMC keeps, times 1 - P_seg."""
     view_prior_deg: float = 10.0
-    """With a calibrated camera, the spread of the view prior around the geometric view."""
+    """With a calibrated camera, the spread of the view prior around the geometric view (live,
+    widened by the walking direction's own: ``HipFilterSettings.direction_known_deg``)."""
     cycle_s: tuple[float, float] = (0.8, 1.6)
     """Gait-cycle durations (s) the initial pose speeds cover (adult walking)."""
     slowest_cycle_s: float = 2.5
@@ -159,3 +160,8 @@ class HipFilterSettings:
     """The upper body: this share of the box height from its top (the hip's column)."""
     foot_rows: float = 0.05
     """The feet: this share of the box height from its bottom."""
+    direction_known_deg: float = 45.0
+    """Live: while the walking direction's circular spread is wider than this (deg; about 130 on
+    a walk's first frame, a guess), its geometric view is no view prior, and the mirror
+    hypotheses are kept as without a calibration; narrower, the prior's spread is
+    ``TrackerSettings.view_prior_deg`` widened by it in quadrature."""

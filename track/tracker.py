@@ -366,11 +366,13 @@ class GaitTracker:
         ``view_scan`` (a prior fitted to the whole walk, which live tracking cannot have), and
         where no silhouette's rows needed steadying (``settings.extent_window_s``: the running
         median is centred, live crops read each frame's own rows). A ``camera``
-        (one calibration of a static camera) enables the calibrated crop and view prior with
-        the causal hip filter; :meth:`track` localizes the hip with a second, offline pass, so
-        its calibrated numbers differ from the live ones. The view prior of a static camera's
-        image motion (``motion_view``) is fitted over the whole walk, so live tracking has none:
-        on such footage, too, the live numbers differ.
+        (one calibration of a static camera, or one per frame) enables the calibrated crop and
+        view prior with the causal hip filter (no prior while its walking direction is still a
+        guess, then one widened by the direction's spread:
+        ``HipFilterSettings.direction_known_deg``); :meth:`track` localizes the hip with a
+        second, offline pass, so its calibrated numbers differ from the live ones. The view
+        prior of a static camera's image motion (``motion_view``) is fitted over the whole walk,
+        so live tracking has none: on such footage, too, the live numbers differ.
         """
         rng = self._validate(online=True)
         app = AppearanceModel(self.model, self.settings.sigma)
