@@ -2,7 +2,7 @@
 
     python bench/track_seeds.py [--data DIR] [--cache DIR] [--subjects 02,05,06,07,08]
                                 [--walks N] [--seeds 5] [--algorithm alg3] [--particles 300]
-                                [--restarts 1]
+                                [--restarts 1] [--live] [--calibrated-only]
                                 [--workers 2] [--out bench/results/track_seeds.md]
 
 For each CMU subject of the shared level walks, a model is trained on the
@@ -13,6 +13,8 @@ two cameras: one orbiting at 30 deg/s from a 60 deg view, one fixed at 45 deg.
 Each is tracked calibrated (the render's camera) and uncalibrated (the
 silhouette's own box; the fixed camera's frames as a static camera's, so
 its walker's image motion gives a view prior), from seeds 0 to ``--seeds`` - 1.
+``--live`` tracks a frame at a time instead (``GaitTracker.start``, ``step``,
+``finish``: alg1 and alg3 only), ``--calibrated-only`` skips the uncalibrated runs.
 
 Per case: ERR-I of every seed, its mean and standard deviation, the
 sequence's lower error bound (LEB) and mean-gait oracle, and the worst view
@@ -63,7 +65,7 @@ class Targets:
 
 
 def _track_one(task: tuple) -> dict:
-    model_path, seq, calibrated, seed, algorithm, particles, restarts = task
+    model_path, seq, calibrated, seed, algorithm, particles, restarts, live = task
     model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
     static = CAMERAS[seq.name.rsplit("-", 1)[1]].orbit_deg_s == 0  # as its record says (old caches: none)
     obs = from_folder(seq / "frames", FPS, static_camera=static)
@@ -71,7 +73,13 @@ def _track_one(task: tuple) -> dict:
     tracker = GaitTracker(model, algorithm=algorithm, n_particles=particles, n_init=restarts,
                           random_state=seed)
     t0 = time.perf_counter()
-    result = tracker.track(obs, camera=camera)
+    if live:
+        tracker.start(fps=FPS, camera=camera)
+        for mask in obs.masks:
+            tracker.step(mask)
+        result = tracker.finish()
+    else:
+        result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
     ev = evaluate(result, load_truth(seq / "truth.npz"), model)
     return {"err1": ev["err1_mm"], "leb": ev["leb_mm"], "oracle": ev["oracle_mean_gait_mm"],
@@ -141,20 +149,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--algorithm", default="alg3")
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--restarts", type=int, default=1, help="runs per track, the most evident kept")
+    ap.add_argument("--live", action="store_true", help="track a frame at a time (alg1, alg3)")
+    ap.add_argument("--calibrated-only", action="store_true", help="skip the uncalibrated runs")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "track_seeds.md"))
     args = ap.parse_args(argv)
+    if args.live and args.algorithm not in ("alg1", "alg3"):
+        ap.error(f"--live tracks with alg1 or alg3, not {args.algorithm}")
     from tqdm import tqdm
 
     t0 = time.perf_counter()
     todo = cases(Path(args.data), Path(args.cache), args.subjects.split(","), args.walks)
-    tasks = [(str(c["model"]), c["seq"], cal, seed, args.algorithm, args.particles, args.restarts)
-             for c in todo for cal in (True, False) for seed in range(args.seeds)]
+    calibrations = (True,) if args.calibrated_only else (True, False)
+    tasks = [(str(c["model"]), c["seq"], cal, seed, args.algorithm, args.particles, args.restarts, args.live)
+             for c in todo for cal in calibrations for seed in range(args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(tqdm(pool.map(_track_one, tasks), total=len(tasks), desc="tracks", unit="track"))
     rows, k = [], 0
     for c in todo:
-        for cal in (True, False):
+        for cal in calibrations:
             got = runs[k:k + args.seeds]
             k += args.seeds
             rows.append({**c, "calibrated": cal, "err1": [g["err1"] for g in got], "leb": got[0]["leb"],
@@ -163,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     cmd = (f"python bench/track_seeds.py --subjects {args.subjects}"
            + (f" --walks {args.walks}" if args.walks else "") + f" --seeds {args.seeds} "
            f"--algorithm {args.algorithm} --particles {args.particles}"
-           + (f" --restarts {args.restarts}" if args.restarts > 1 else ""))
+           + (f" --restarts {args.restarts}" if args.restarts > 1 else "")
+           + (" --live" if args.live else "") + (" --calibrated-only" if args.calibrated_only else ""))
     head = ["# The tracker from every seed, leave one subject out (issue 16)", "",
             f"`{cmd}` — {(time.perf_counter() - t0) / 60:.1f} min on {os.cpu_count()} cores "
             f"({args.workers} tracking processes; frames/s per process, under their shared load).", ""]
