@@ -130,11 +130,12 @@ def summarize(rows: list[dict], targets: Targets) -> list[str]:
         lines.append(f"| {r['walk']} | {r['camera']} | {'yes' if r['calibrated'] else 'no'} | "
                      f"{', '.join(f'{v:.1f}' for v in e)} | {mean:.1f} | {cv:.1%} | {r['leb']:.1f} | "
                      f"{ratio:.2f} | {r['oracle']:.1f} | {max(r['view']):.0f} | {np.median(r['fps']):.0f} |")
-    cal = [np.mean(r["err1"]) / r["leb"] for r in rows if r["calibrated"]]
-    unc = [np.mean(r["err1"]) / r["leb"] for r in rows if not r["calibrated"]]
-    lines += ["", f"mean ERR-I / LEB: calibrated {np.mean(cal):.2f} (target <= {targets.leb_calibrated}), "
-              f"uncalibrated {np.mean(unc):.2f} (target <= {targets.leb_uncalibrated})", ""]
-    lines += [f"- {name}: {sum(ok)} of {len(ok)} cases" for name, ok in checks.items()]
+    ratios = [(label, [np.mean(r["err1"]) / r["leb"] for r in rows if r["calibrated"] == cal], bound)
+              for label, cal, bound in (("calibrated", True, targets.leb_calibrated),
+                                        ("uncalibrated", False, targets.leb_uncalibrated))]
+    lines += ["", "mean ERR-I / LEB: " + ", ".join(f"{label} {np.mean(v):.2f} (target <= {bound})"
+                                                   for label, v, bound in ratios if v), ""]
+    lines += [f"- {name}: {sum(ok)} of {len(ok)} cases" for name, ok in checks.items() if ok]
     return lines
 
 
