@@ -147,8 +147,7 @@ def likelihood_table(ctx: FilterContext, obs: Appearance, m: np.ndarray,
     table = ctx.app.pose_view_table(obs, m)
     if view_prior is None:
         return table
-    sigma = np.hypot(ctx.settings.view_prior_deg, view_prior.widen_deg) if view_prior.calibrated \
-        else view_prior.sigma_deg
+    sigma = view_prior.spread_deg(ctx.settings.view_prior_deg)
     dv = np.abs(angle_diff(ctx.app.view_grid, view_prior.deg, 360.0))
     if view_prior.mirrored:
         dv = np.minimum(dv, np.abs(angle_diff(ctx.app.view_grid, mirror_view(view_prior.deg), 360.0)))

@@ -50,6 +50,10 @@ class ViewPrior:
     def calibrated(self) -> bool:
         return self.sigma_deg is None
 
+    def spread_deg(self, calibrated_deg: float) -> float:
+        """The prior's spread (deg): its own, or a calibration's ``calibrated_deg`` widened."""
+        return float(np.hypot(calibrated_deg, self.widen_deg)) if self.calibrated else float(self.sigma_deg)
+
 
 def predict_pose(phase: np.ndarray, speed: np.ndarray, noise: DynamicsNoise,
                  rng: np.random.Generator, min_speed: float) -> tuple[np.ndarray, np.ndarray]:

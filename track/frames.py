@@ -65,14 +65,12 @@ class PreparedFrames:
         return None if self.projections is None else self.projections[t]
 
     def view_prior_spread(self, calibrated_deg: float) -> np.ndarray | None:
-        """The view prior's spread per frame (deg; NaN where there is none), a calibration's
-        ``calibrated_deg`` (widened where a live pass widened it); None without a prior."""
+        """The spread per frame (deg; NaN where there is none) of the prior :meth:`view_prior_at`
+        gives the filter, a calibration's ``calibrated_deg``; None without a prior."""
         if self.view_prior is None:
             return None
-        if self.view_prior_sigma is None:
-            widen = 0.0 if self.view_prior_widen is None else self.view_prior_widen
-            return np.where(np.isfinite(self.view_prior), np.hypot(float(calibrated_deg), widen), np.nan)
-        return np.where(np.isfinite(self.view_prior), self.view_prior_sigma, np.nan)
+        priors = (self.view_prior_at(t) for t in range(len(self.view_prior)))
+        return np.array([np.nan if p is None else p.spread_deg(calibrated_deg) for p in priors])
 
     def view_prior_at(self, t: int) -> ViewPrior | None:
         """Frame ``t``'s view prior, if any."""
