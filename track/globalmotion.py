@@ -22,7 +22,7 @@ from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.local import HEADING_SMOOTHING_S
 from dualgait.render.silhouette import silhouette_extent
-from dualgait.track.circular import normalized, systematic_resample
+from dualgait.track.circular import circular_std, normalized, systematic_resample
 from dualgait.track.settings import HipFilterSettings
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.stats import theilslopes
@@ -227,8 +227,7 @@ class HipFilter:
         the first frames, while the direction is still a guess; inf before the first frame."""
         if self.x is None:
             return float("inf")
-        resultant = np.hypot(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean())
-        return float(np.degrees(np.sqrt(-2.0 * np.log(min(max(resultant, 1e-300), 1.0)))))
+        return float(np.degrees(circular_std(self.x[:, 3])))
 
 
 def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng: np.random.Generator,
