@@ -13,10 +13,11 @@ the same run, so the ratio holds when other work slows both. The issue asks
 for >= 30 frames/s of people detection on vtest.avi on 2 cores.
 
 With ``--all-people`` every listed person is tracked and, per person, the
-cadence (steps/min, from the phase's rate: a gait cycle is two steps), the
-median estimated view and the view their image motion suggests
-(:mod:`track.imagemotion`, which the tracker also uses as a view prior) are printed:
-a check of consistency, not ground truth. Without ``--model`` a small model is
+cadence (steps/min, from the phase's rate: a gait cycle is two steps) and how far the
+estimated view is from the view their image motion suggests (:mod:`track.imagemotion`,
+which the tracker also uses as a view prior) are printed: the median over their frames
+(``gap``; people turn) and between the two means over the walk (``means``). A check of
+consistency, not ground truth. Without ``--model`` a small model is
 fitted as tests/conftest.py does (8 default gaits x 3 characters), at the measured elevation.
 """
 
@@ -62,16 +63,28 @@ def cadence_steps_min(result) -> float:
     return float(abs(rate) / (2 * np.pi) * 2 * 60)
 
 
-def view_from_image_motion(person, fps: float, size: tuple[int, int], elevation: float | None) -> float:
-    """The view (deg) a walker's image motion suggests (:func:`track.imagemotion.motion_view` on
-    their boxes, as the tracker's prior, for a camera looking down ``elevation`` deg, None: level):
-    its circular mean over their frames, NaN if none."""
+def view_from_image_motion(person, fps: float, size: tuple[int, int], elevation: float | None) -> np.ndarray:
+    """The view (deg) a walker's image motion suggests per frame of theirs
+    (:func:`track.imagemotion.motion_view` on their boxes, as the tracker's prior, for a camera
+    looking down ``elevation`` deg, None: level), NaN where it suggests none."""
     centres = np.column_stack([person.boxes[:, 0] + person.boxes[:, 2] / 2,
                                person.boxes[:, 1] + person.boxes[:, 3] / 2])
     view, _ = motion_view(centres, person.boxes[:, 3], person.usable, fps, size,
                           elevation_deg=elevation or 0.0)
-    ok = np.isfinite(view)
-    return circular_mean(view[ok], period=360.0) if ok.any() else float("nan")
+    return view
+
+
+def view_gaps(result, motion: np.ndarray) -> tuple[float, float]:
+    """How far the tracked view is from the image motion's: the median over the frames used that
+    have one (people turn: vtest.avi's walkers follow its paths), and between the two means over
+    the walk; NaN without any."""
+    both = result.valid & np.isfinite(motion)
+    if not both.any():
+        return float("nan"), float("nan")
+    per_frame = np.abs(angle_diff(result.view_deg[both], motion[both], 360.0))
+    means = angle_diff(circular_mean(result.view_deg[result.valid], period=360.0),
+                       circular_mean(motion[np.isfinite(motion)], period=360.0), 360.0)
+    return float(np.median(per_frame)), float(abs(means))
 
 
 def main() -> None:
@@ -114,22 +127,20 @@ def main() -> None:
         t0 = time.perf_counter()
         result = tracker.track(obs)
         rates.append(result.n_frames / (time.perf_counter() - t0))
-        motion = person.image_motion(people.fps)
-        view = circular_mean(result.view_deg[result.valid], period=360.0)
-        expected = view_from_image_motion(person, people.fps, people.size, elevation)
-        rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result), view, expected,
-                     motion["direction"]))
+        motion = view_from_image_motion(person, people.fps, people.size, elevation)
+        rows.append((person.id, int(obs.valid.sum()), cadence_steps_min(result),
+                     *view_gaps(result, motion), person.image_motion(people.fps)["direction"]))
     tracker_fps = float(np.mean(rates))
     print(f"tracker (alg3, {args.particles} particles): {tracker_fps:.1f} frames/s")
     print(f"ratio people / tracker: {people_fps / tracker_fps:.1f}")
     if args.all_people:
-        print(f"{'id':>3} {'used':>5} {'steps/min':>9} {'view':>6} {'motion':>6} {'gap':>5}  direction")
-        gaps = np.abs(angle_diff(np.array([r[3] for r in rows]), np.array([r[4] for r in rows]), 360.0))
-        for (pid, used, cad, view, exp, direction), gap in zip(rows, gaps):
-            print(f"{pid:>3} {used:>5} {cad:>9.1f} {view:>6.0f} {exp:>6.0f} {gap:>5.0f}  {direction}")
-        cads = np.array([r[2] for r in rows])
+        print(f"{'id':>3} {'used':>5} {'steps/min':>9} {'gap':>5} {'means':>5}  direction")
+        for pid, used, cad, gap, means, direction in rows:
+            print(f"{pid:>3} {used:>5} {cad:>9.1f} {gap:>5.0f} {means:>5.0f}  {direction}")
+        cads, gaps, means = (np.array([r[k] for r in rows]) for k in (2, 3, 4))
         print(f"cadence in 70-140 steps/min: {np.mean((cads >= 70) & (cads <= 140)):.0%}; view within "
-              f"30 deg of the image motion: {np.mean(gaps <= 30):.0%}")
+              f"30 deg of the image motion: {np.mean(gaps <= 30):.0%} (median over each person's "
+              f"frames; their means over the walk: {np.mean(means <= 30):.0%})")
 
 
 if __name__ == "__main__":

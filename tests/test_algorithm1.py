@@ -88,6 +88,55 @@ def test_eq14_log_prior_is_the_sum_of_each_variables_factor():
         log_prior(noise)
 
 
+def test_the_process_noise_is_per_second_whatever_the_frame_rate():
+    noise = DynamicsNoise()
+    assert noise.at_fps(30.0) is noise  # the reference rate: the same noise, the same bits
+    slow = noise.at_fps(7.5)  # four times fewer frames: each random walk twice as wide per frame
+    assert (slow.phase, slow.view_deg, slow.shape_logit, slow.gait) == pytest.approx(
+        (2 * noise.phase, 2 * noise.view_deg, 2 * noise.shape_logit, 2 * noise.gait))
+    assert slow.speed == noise.speed and slow.reference_fps == noise.reference_fps
+    assert noise.at_fps(120.0).view_deg == pytest.approx(noise.view_deg / 2)
+    for bad in (0.0, -5.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="^fps must be a positive number"):
+            noise.at_fps(bad)
+    with pytest.raises(ValueError, match="^reference_fps must be a positive number"):
+        DynamicsNoise(reference_fps=0.0).at_fps(30.0)
+
+
+@pytest.fixture(scope="module")
+def fast_orbit(tmp_path_factory):
+    """The tests' unseen walk under a camera orbiting at 60 deg/s, rendered at 30 frames/s."""
+    from dualgait.assets import default_motions
+    from dualgait.render.characters import default_characters
+    from dualgait.render.sequence import SequenceCamera, render_sequence
+    from dualgait.track.observe import from_folder
+
+    out = tmp_path_factory.mktemp("fast_orbit")
+    render_sequence(default_motions()[12], default_characters()[4], out,
+                    SequenceCamera(view_deg=60, orbit_deg_s=60), fps=30, progress=False)
+    return from_folder(out / "frames", 30).masks, np.load(out / "truth.npz")["view_deg"]
+
+
+def test_a_low_frame_rate_follows_a_turning_view(tracking_model, fast_orbit):
+    """Every 5th frame (6 frames/s, the view 12 deg further each frame): with the noise per frame
+    of 30 frames/s the view walk is too narrow to keep up (27-40 deg off in a scratch run of
+    seeds 0-2); taken per second it follows (7-8 deg)."""
+    model, _ = tracking_model
+    masks, true_view = fast_orbit[0][::5], fast_orbit[1][::5]
+
+    def view_error(noise: DynamicsNoise, seed: int) -> float:
+        r = GaitTracker(model, algorithm="alg3", n_particles=100, noise=noise, random_state=seed).track(
+            masks, fps=6.0)
+        err = np.minimum(np.abs(angle_diff(r.view_deg, true_view, 360.0)),  # modulo the mirror
+                         np.abs(angle_diff(180.0 - r.view_deg, true_view, 360.0)))
+        return float(np.median(err[r.valid]))
+
+    per_second = [view_error(DynamicsNoise(), seed) for seed in range(3)]
+    per_frame = [view_error(DynamicsNoise(reference_fps=6.0), seed) for seed in range(3)]  # no scaling
+    assert max(per_second) <= 15.0, per_second
+    assert np.mean(per_frame) >= 2 * np.mean(per_second), (per_frame, per_second)
+
+
 def test_predict_moves_pose_forward_at_its_speed_and_keeps_the_noise_free_centre(app, truth):
     ctx = _ctx(app)
     state, _, _ = initial_state(ctx, truth[0], None)

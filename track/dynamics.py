@@ -8,7 +8,8 @@ the simplex. The gait has its own dynamics (:mod:`track.sjd`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 from dualgait.track.circular import TAU, wrap, wrapped_normal_logpdf
@@ -16,13 +17,33 @@ from dualgait.track.circular import TAU, wrap, wrapped_normal_logpdf
 
 @dataclass(frozen=True)
 class DynamicsNoise:
-    """Per-frame process noise of each latent variable (standard deviations)."""
+    """Per-frame process noise of each latent variable (standard deviations), for footage at
+    :attr:`reference_fps`; :meth:`at_fps` gives the same motion per second at another rate."""
 
     phase: float = 0.03  # rad; stiff enough that the pose does not slip half a cycle
     speed: float = 0.004  # rad/frame
     view_deg: float = 4.0
     shape_logit: float = 0.1
     gait: float = 0.05  # rad, random-walk gait of alg1/alg2
+    reference_fps: float = 30.0
+    """The frame rate the spreads above are per frame of."""
+
+    def at_fps(self, fps: float) -> "DynamicsNoise":
+        """The noise per frame at ``fps`` for the same motion per second (an extension: Eq. 14
+        is per frame, and footage comes at 10-60 frames/s). The random walks of the pose, the
+        view, the shape logits and the gait spread as the square root of time, so per frame by
+        ``sqrt(reference_fps / fps)``: a walker turns as fast, and the camera orbits as fast,
+        whatever the frame rate. The pose's speed keeps its per-frame walk: scaled to drift as
+        much per second (by that factor cubed, the speed being per frame), it let the cadence
+        wander at 10 frames/s. At the reference rate the noise is this one, unchanged."""
+        for name, rate in (("fps", fps), ("reference_fps", self.reference_fps)):
+            if not (np.isfinite(rate) and rate > 0):
+                raise ValueError(f"{name} must be a positive number, not {rate!r}")
+        if fps == self.reference_fps:
+            return self
+        k = math.sqrt(self.reference_fps / fps)
+        return replace(self, phase=self.phase * k, view_deg=self.view_deg * k,
+                       shape_logit=self.shape_logit * k, gait=self.gait * k)
 
 
 # where a view prior comes from, looked for in this order

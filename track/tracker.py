@@ -249,16 +249,16 @@ class GaitTracker:
     def _context(self, app: AppearanceModel, fps: float, rng: np.random.Generator) -> FilterContext:
         if not (np.isfinite(fps) and fps > 0):
             raise ValueError(f"fps must be a positive number, not {fps!r}")
-        return FilterContext(app, self.settings, self.noise, rng, float(fps), int(self.n_particles),
-                             self.init_phase, self.init_view_deg)
+        return FilterContext(app, self.settings, self.noise.at_fps(float(fps)), rng, float(fps),
+                             int(self.n_particles), self.init_phase, self.init_view_deg)
 
-    def _gait(self, kind: str, app: AppearanceModel, modes: GaitModes | None = None,
+    def _gait(self, kind: str, ctx: FilterContext, modes: GaitModes | None = None,
               learn: bool = False, fixed: float | None = None) -> GaitStrategy:
         if kind == "walk":
-            return RandomWalkGait(self.noise, self.settings)
+            return RandomWalkGait(ctx.noise, self.settings)
         if kind == "fixed":
             return FixedGait(fixed)
-        return SegmentalGait(modes, learn, self.settings, self.sjd, len(app.gait_grid))
+        return SegmentalGait(modes, learn, self.settings, self.sjd, len(ctx.app.gait_grid))
 
     # -- offline -------------------------------------------------------------------------------------
     @one_blas_thread
@@ -294,17 +294,16 @@ class GaitTracker:
 
     def _passes(self, ctx: FilterContext, frames: PreparedFrames, bar) -> tuple[PassTrace, GaitModes]:
         """One run of the algorithm's passes: the last pass and the gait modes."""
-        app = ctx.app
         if self.algorithm in ("alg1", "alg2"):
-            trace = self._run(ctx, frames, self._gait("walk", app), "alg1", bar)
+            trace = self._run(ctx, frames, self._gait("walk", ctx), "alg1", bar)
             if self.algorithm == "alg2":
                 fixed = circular_mean(trace.gait[frames.valid])
-                trace = self._run(ctx, frames, self._gait("fixed", app, fixed=fixed), "alg2", bar)
+                trace = self._run(ctx, frames, self._gait("fixed", ctx, fixed=fixed), "alg2", bar)
             return trace, GaitModes.uniform(self.settings.n_modes)
-        gait = self._gait("sjd", app, GaitModes.uniform(self.settings.n_modes), learn=True)
+        gait = self._gait("sjd", ctx, GaitModes.uniform(self.settings.n_modes), learn=True)
         trace = self._run(ctx, frames, gait, "alg3", bar)
         if self.algorithm == "alg4":
-            trace = self._run(ctx, frames, self._gait("sjd", app, gait.modes.learned()), "alg4", bar)
+            trace = self._run(ctx, frames, self._gait("sjd", ctx, gait.modes.learned()), "alg4", bar)
         return trace, gait.modes
 
     @staticmethod
@@ -380,7 +379,7 @@ class GaitTracker:
         kind = "walk" if self.algorithm == "alg1" else "sjd"
         def make_pass(r: np.random.Generator) -> FilterPass:
             return FilterPass(replace(ctx, rng=r),
-                              self._gait(kind, app, GaitModes.uniform(self.settings.n_modes), learn=True))
+                              self._gait(kind, ctx, GaitModes.uniform(self.settings.n_modes), learn=True))
 
         passes = [make_pass(r) for r in restart_generators(rng, self.n_init)]
         preparer = FramePreparer(app, camera, fps, rng, self.hip_filter)
