@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dualgait.render.errors import DualgaitInputError
 from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.appearance import AppearanceModel
 from dualgait.track.circular import TAU, angle_diff, circular_mean
@@ -159,6 +160,11 @@ def test_the_result_keeps_the_view_prior_it_was_given(tracking_model, tracking_s
     back = load_result(scanned.save(tmp_path / "scanned"))
     for key in ("view_prior_deg", "view_prior_std"):
         np.testing.assert_array_equal(back.view_prior[key], scanned.view_prior[key])
+    arrays = dict(np.load(tmp_path / "scanned" / "result.npz"))
+    del arrays["view_prior_std"]  # a damaged file: the centres without their spreads
+    np.savez(tmp_path / "scanned" / "result.npz", **arrays)
+    with pytest.raises(DualgaitInputError, match="corrupted result: view_prior_deg without view_prior_std$"):
+        load_result(tmp_path / "scanned")
     import matplotlib
 
     matplotlib.use("Agg")

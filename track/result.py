@@ -236,9 +236,8 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
         if arrays["fps"].dtype.kind not in "iuf" or not (0 < fps <= 10_000 and 0 < unit <= 1e3):
             raise DualgaitInputError(path, "corrupted result: fps not within (0, 10000] or unit_m "
                                      "not within (0, 1000]")
-        image = {k: arrays[k] for k in IMAGE_ARRAYS} if all(k in arrays for k in IMAGE_ARRAYS) else None
-        placement = {k: arrays[k] for k in FIT_ARRAYS} if all(k in arrays for k in FIT_ARRAYS) else None
-        prior = {k: arrays[k] for k in PRIOR_ARRAYS} if all(k in arrays for k in PRIOR_ARRAYS) else None
+        image, placement, prior = (_group(path, arrays, keys) for keys in (IMAGE_ARRAYS, FIT_ARRAYS,
+                                                                          PRIOR_ARRAYS))
         return TrackResult(fps, **{k: arrays[k] for k in _ARRAYS}, skeleton=sk,
                            unit_m=unit, joint_names=tuple(str(x) for x in meta["joint_names"]),
                            meta=meta, camera=camera, image=image, placement=placement, view_prior=prior)
@@ -248,6 +247,17 @@ def load_result(folder: str | os.PathLike) -> TrackResult:
         raise DualgaitInputError(path, f"corrupted result: missing {err}") from None
     except (TypeError, ValueError) as err:
         raise DualgaitInputError(path, f"corrupted result: {err}") from None
+
+
+def _group(path: Path, arrays: dict[str, np.ndarray], keys: tuple[str, ...]) -> dict[str, np.ndarray] | None:
+    """The optional arrays ``keys`` (saved together or not at all), None where none is there."""
+    present = [k for k in keys if k in arrays]
+    if not present:
+        return None
+    if len(present) < len(keys):
+        missing = next(k for k in keys if k not in arrays)
+        raise DualgaitInputError(path, f"corrupted result: {present[0]} without {missing}")
+    return {k: arrays[k] for k in keys}
 
 
 def _check_result_arrays(path: Path, a: dict[str, np.ndarray], n: int) -> None:
