@@ -85,20 +85,41 @@ def appearance(mask: np.ndarray, hip_xy: np.ndarray, height_px: float,
     return norm, signed_distance(norm)
 
 
-def silhouette_extent(mask: np.ndarray, hip_ratio: float = HIP_RATIO) -> tuple[np.ndarray, float] | None:
+def silhouette_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The rows and columns a mask's pixels (its non-zero ones, of any type) span, ``(top,
+    bottom, left, right)`` with the ends exclusive, or None if it is empty (OpenCV's bounding
+    rectangle: one pass over the pixels, not a reduction per axis)."""
+    mask = np.asarray(mask)
+    if mask.dtype != bool:  # any non-zero pixel is the silhouette's, whatever the type
+        mask = mask != 0
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    return (y, y + h, x, x + w) if w else None
+
+
+def column_centroid(mask: np.ndarray, left: int = 0) -> float:
+    """The mean column of a mask's non-zero pixels (their column counts against the column
+    numbers, ``left`` the first one's: integer sums, so the same float as averaging the columns
+    ``np.nonzero`` gives); NaN if it is empty."""
+    counts = np.count_nonzero(mask, axis=0)
+    total = int(counts.sum())
+    return float(counts @ np.arange(left, left + len(counts))) / total if total else float("nan")
+
+
+def silhouette_extent(mask: np.ndarray, hip_ratio: float = HIP_RATIO,
+                      box: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, float] | None:
     """Without a calibrated camera: a hip estimate and the bounding-box height, or None if empty.
 
     The hip is taken at the silhouette's horizontal centroid and ``hip_ratio``
     of the bounding-box height above its bottom; the tracker passes the ratio
     its model's training silhouettes have (:meth:`track.appearance.AppearanceModel.geometry`).
+    ``box`` is the mask's :func:`silhouette_box` where the caller has it already.
     """
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
+    box = silhouette_box(mask) if box is None else box
+    if box is None:
         return None
-    top, bottom = rows[0], rows[-1] + 1
+    top, bottom, left, right = box
     height = float(bottom - top)
-    counts = np.count_nonzero(mask[top:bottom], axis=0)  # per column: the centroid without np.nonzero
-    x_mean = float(counts @ np.arange(len(counts))) / float(counts.sum())
+    x_mean = column_centroid(mask[top:bottom, left:right], left)
     return np.array([x_mean + 0.5, bottom - hip_ratio * height]), height
 
 

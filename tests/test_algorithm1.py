@@ -101,6 +101,7 @@ def test_the_process_noise_is_per_second_whatever_the_frame_rate():
             noise.at_fps(bad)
     with pytest.raises(ValueError, match="^reference_fps must be a positive number"):
         DynamicsNoise(reference_fps=0.0).at_fps(30.0)
+    DynamicsNoise(speed=0.0).validate()  # an ablation: each particle keeps the cadence it was drawn with
 
 
 @pytest.fixture(scope="module")
@@ -344,13 +345,14 @@ def test_the_hip_filters_direction_spread():
 
     camera = CameraTrack(np.eye(3)[None], np.eye(3)[None], np.zeros((1, 3)), (64, 64))
     hip_filter = HipFilter(camera, 30.0, np.random.default_rng(0), 0.5, 0.9)
-    assert hip_filter.direction_spread_deg == np.inf
+    assert hip_filter.direction_spread_deg == np.inf and np.isnan(hip_filter.direction)
     rng = np.random.default_rng(1)
     copies, narrow = np.full(500, 0.6627135678391961), rng.normal(2.0, np.radians(10.0), 500)
     for direction, expected in ((copies, 0.0), (narrow, 10.0)):
         hip_filter.x = np.zeros((500, 6))
         hip_filter.x[:, 3] = direction
         assert hip_filter.direction_spread_deg == pytest.approx(expected, abs=1.0)  # 500 draws: +-0.3
+        assert hip_filter.direction == pytest.approx(direction.mean(), abs=0.02)  # the mean: +-0.008 rad
     hip_filter.x[:, 3] = rng.uniform(0, TAU, 500)
     assert hip_filter.direction_spread_deg > 100  # a resultant of ~1/sqrt(500): ~150 deg
 
@@ -394,6 +396,8 @@ def test_a_live_calibrated_pass_from_any_seed(tracking_model, tracking_sequence)
         ({"settings": TrackerSettings(n_shape=1)}, "n_shape"),
         ({"settings": TrackerSettings(cycle_s=(2.0, 1.0))}, "cycle_s"),
         ({"noise": "loud"}, "noise"),
+        ({"noise": DynamicsNoise(view_deg=-1.0)}, "view_deg"),
+        ({"noise": DynamicsNoise(reference_fps=float("nan"))}, "reference_fps"),
         ({"view_scan": "on"}, "view_scan"),
         ({"view_scan": ViewScanSettings(sigma_deg=0.0)}, "sigma_deg"),
         ({"view_scan": ViewScanSettings(frame_step=0)}, "frame_step"),

@@ -90,3 +90,46 @@ def test_a_rendered_walk_with_its_feet_lost_is_cropped_as_the_frames_around(trac
 def test_settings_refuse_a_bad_extent(field, value):
     with pytest.raises(ValueError, match=field):
         TrackerSettings(**{field: value}).validate()
+
+
+def test_the_box_and_the_centroid_of_a_silhouette():
+    """OpenCV's bounding rectangle and the column counts give what the pixel coordinates give:
+    the rows and columns spanned, the mean column bit for bit, the extent's hip and height."""
+    from dualgait.render.silhouette import column_centroid, silhouette_box
+    from dualgait.track.globalmotion import measure_one
+    from dualgait.track.settings import HipFilterSettings
+
+    rng, s = np.random.default_rng(0), HipFilterSettings()
+    empty = np.zeros((40, 30), bool)
+    assert silhouette_box(empty) is None and silhouette_extent(empty) is None
+    assert measure_one(empty, 0.5) is None
+    assert np.isnan(column_centroid(np.zeros((4, 3), bool)))
+    for _ in range(200):  # blobs anywhere, touching the borders too, holes in them
+        mask = np.zeros((int(rng.integers(1, 80)), int(rng.integers(1, 80))), bool)
+        y, x = int(rng.integers(0, mask.shape[0])), int(rng.integers(0, mask.shape[1]))
+        mask[y:y + int(rng.integers(1, 50)), x:x + int(rng.integers(1, 50))] = True
+        mask &= rng.random(mask.shape) < 0.7
+        if not mask.any():
+            continue
+        ys, xs = np.nonzero(mask)
+        box = silhouette_box(mask)
+        assert box == (ys.min(), ys.max() + 1, xs.min(), xs.max() + 1)
+        top, bottom, left, right = box
+        assert column_centroid(mask[top:bottom, left:right], left) == xs.mean()  # exactly
+        (hx, hy), h = silhouette_extent(mask, 0.5)
+        assert (hx, hy, h) == (xs.mean() + 0.5, bottom - 0.5 * (bottom - top), bottom - top)
+        hip, foot, height = measure_one(mask, 0.5, s)
+        upper, low = ys < top + int(s.upper_body * h) + 1, ys >= bottom - max(1, int(s.foot_rows * h))
+        assert tuple(hip) == (xs[upper].mean() + 0.5, hy) and tuple(foot) == (xs[low].mean() + 0.5, bottom)
+        assert height == h
+        for other in (mask.astype(np.uint8) * 255, mask.astype(float), np.pad(mask, 1)[1:-1, 1:-1]):
+            assert silhouette_box(other) == box  # any type, any memory layout
+    mask = np.zeros((100, 50), bool)  # the hip filter's columns: the upper body's, the lowest rows'
+    mask[10:90, 20:30] = True  # a body ...
+    mask[10:20, 5:15] = True  # ... its raised arm in the upper body, a foot out behind below
+    mask[85:90, 30:45] = True
+    hip, foot, h = measure_one(mask, 0.5, s)
+    ys, xs = np.nonzero(mask)
+    upper = ys < 10 + int(s.upper_body * h) + 1
+    low = ys >= 90 - max(1, int(s.foot_rows * h))
+    assert (hip[0], foot[0], h) == (xs[upper].mean() + 0.5, xs[low].mean() + 0.5, 80.0)

@@ -422,7 +422,7 @@ def within(angles: np.ndarray, step: int, window: float) -> np.ndarray:
     if window >= np.pi:  # the whole circle (and no rounding below cos(pi) = -1)
         return np.ones((len(angles), len(angles[::step])), dtype=bool)
     c, s = np.cos(angles), np.sin(angles)
-    return np.outer(c, c[::step]) + np.outer(s, s[::step]) >= np.cos(window)
+    return c[:, None] * c[None, ::step] + s[:, None] * s[None, ::step] >= np.cos(window)
 
 
 def shape_estimate(state: FilterState) -> np.ndarray:

@@ -110,7 +110,7 @@ def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
         return _wrapped_normal_logpdf_scalar(float(x), float(mu), float(delta))
     d = angle_diff(x, mu)
     norm = np.log(np.sqrt(TAU) * delta)
-    if np.max(delta) < WRAP_IMAGES_BELOW:
+    if (delta if isinstance(delta, float) else np.max(delta)) < WRAP_IMAGES_BELOW:
         near = -0.5 * (d / delta) ** 2
         second = -0.5 * ((np.abs(d) - TAU) / delta) ** 2  # never above ``near``: |d| <= pi
         return near + np.log1p(np.exp(second - near)) - norm

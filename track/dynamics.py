@@ -12,13 +12,17 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from dualgait.track.checks import check_at_least, check_positive
 from dualgait.track.circular import TAU, wrap, wrapped_normal_logpdf
 
 
 @dataclass(frozen=True)
 class DynamicsNoise:
     """Per-frame process noise of each latent variable (standard deviations), for footage at
-    :attr:`reference_fps`; :meth:`at_fps` gives the same motion per second at another rate."""
+    :attr:`reference_fps`; :meth:`at_fps` gives the random walks the same spread per second at
+    another rate (the speed's excepted). The MCMC moves of Algorithm 1 propose with the same
+    spreads. The hip filter's noise (:class:`track.settings.HipFilterSettings`) and the
+    segmental gait prior (``TrackerSettings.gait_prior``) stay per frame."""
 
     phase: float = 0.03  # rad; stiff enough that the pose does not slip half a cycle
     speed: float = 0.004  # rad/frame
@@ -28,17 +32,23 @@ class DynamicsNoise:
     reference_fps: float = 30.0
     """The frame rate the spreads above are per frame of."""
 
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting out of range."""
+        check_positive(self, "phase", "view_deg", "shape_logit", "gait", "reference_fps")
+        check_at_least(self, 0, "speed")  # 0: each particle keeps the cadence it was drawn with
+
     def at_fps(self, fps: float) -> "DynamicsNoise":
         """The noise per frame at ``fps`` for the same motion per second (an extension: Eq. 14
         is per frame, and footage comes at 10-60 frames/s). The random walks of the pose, the
         view, the shape logits and the gait spread as the square root of time, so per frame by
-        ``sqrt(reference_fps / fps)``: a walker turns as fast, and the camera orbits as fast,
-        whatever the frame rate. The pose's speed keeps its per-frame walk: scaled to drift as
-        much per second (by that factor cubed, the speed being per frame), it let the cadence
-        wander at 10 frames/s. At the reference rate the noise is this one, unchanged."""
-        for name, rate in (("fps", fps), ("reference_fps", self.reference_fps)):
-            if not (np.isfinite(rate) and rate > 0):
-                raise ValueError(f"{name} must be a positive number, not {rate!r}")
+        ``sqrt(reference_fps / fps)``: the view wanders as far in a second of 10 frames/s
+        footage as of 30 (a steady turn, at three times the angle per frame, is followed by a
+        walk only sqrt(3) times wider). The pose's speed keeps its per-frame walk: scaled to
+        drift as much per second (by that factor cubed, the speed being per frame), it let the
+        cadence wander at 10 frames/s. At exactly the reference rate the noise is this one."""
+        if not (np.isfinite(fps) and fps > 0):
+            raise ValueError(f"fps must be a positive number, not {fps!r}")
+        self.validate()
         if fps == self.reference_fps:
             return self
         k = math.sqrt(self.reference_fps / fps)

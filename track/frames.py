@@ -254,7 +254,7 @@ class FramePreparer:
             self.hips.append(np.full(3, np.nan))
             self.directions.append(np.nan)
             return None, None
-        hip, _, direction = out
+        hip, direction = out[0], self.hip_filter.direction
         self.hips.append(hip)
         self.directions.append(direction)
         cam = CameraTrack(*(a[i:i + 1] for a in (self.camera.K, self.camera.R, self.camera.t)),

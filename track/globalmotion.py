@@ -21,7 +21,7 @@ import numpy as np
 from dualgait.render.camera import body_view_deg
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.motion.local import HEADING_SMOOTHING_S
-from dualgait.render.silhouette import silhouette_extent
+from dualgait.render.silhouette import column_centroid, silhouette_box, silhouette_extent
 from dualgait.track.circular import circular_std, normalized, systematic_resample
 from dualgait.track.settings import HipFilterSettings
 from scipy.ndimage import gaussian_filter1d, median_filter
@@ -41,7 +41,7 @@ class CameraTrack:
         """Pixels (F, n, 2) and depths (F, n) of per-frame world points (F, n, 3)."""
         cam = np.einsum("fij,fnj->fni", self.R, points) + self.t[:, None]
         z = cam[..., 2]
-        f = np.stack([self.K[:, 0, 0], self.K[:, 1, 1]], axis=-1)[:, None]
+        f = self.K[:, [0, 1], [0, 1]][:, None]  # the focal lengths (fx, fy)
         return cam[..., :2] / z[..., None] * f + self.K[:, None, :2, 2], z
 
     def as_arrays(self) -> dict[str, np.ndarray]:
@@ -102,15 +102,15 @@ def measure_one(mask: np.ndarray, hip_ratio: float, settings: HipFilterSettings 
                 ) -> tuple[np.ndarray, np.ndarray, float] | None:
     """The hip (upper body's centre column, ``hip_ratio`` of the box above its bottom), the feet
     (the lowest rows' centre, the bottom row) and the box height of a silhouette; None if empty."""
-    ext = silhouette_extent(mask, hip_ratio)
-    if ext is None:
+    box = silhouette_box(mask)
+    if box is None:
         return None
-    (hx, hy), h = ext
-    rows = np.flatnonzero(mask.any(axis=1))
-    top, bottom = rows[0], rows[-1] + 1
-    ys, xs = np.nonzero(mask[top:top + int(settings.upper_body * h) + 1])
-    low_ys, low_xs = np.nonzero(mask[bottom - max(1, int(settings.foot_rows * h)):bottom])
-    return np.array([xs.mean() + 0.5, hy]), np.array([low_xs.mean() + 0.5, bottom]), h
+    top, bottom, left, right = box
+    h = float(bottom - top)
+    hy = bottom - hip_ratio * h  # silhouette_extent's hip row
+    upper = column_centroid(mask[top:top + int(settings.upper_body * h) + 1, left:right], left)
+    low = column_centroid(mask[bottom - max(1, int(settings.foot_rows * h)):bottom, left:right], left)
+    return np.array([upper + 0.5, hy]), np.array([low + 0.5, bottom]), h
 
 
 def measure(masks: np.ndarray, valid: np.ndarray, hip_ratio: float,
@@ -177,32 +177,37 @@ class HipFilter:
 
     def _predict(self) -> None:
         s, rng, x, dt, n = self.s, self.rng, self.x, self.dt, self.s.n_particles
-        x[:, 3] += x[:, 5] * dt + s.direction_noise * rng.standard_normal(n)
-        x[:, 4] = np.clip(x[:, 4] + s.speed_noise * rng.standard_normal(n), 0.0, s.max_speed_ms)
-        x[:, 5] += s.turn_noise * rng.standard_normal(n)
-        x[:, 0] += x[:, 4] * np.sin(x[:, 3]) * dt + s.ground_noise_m * rng.standard_normal(n)
-        x[:, 1] += x[:, 4] * np.cos(x[:, 3]) * dt + s.ground_noise_m * rng.standard_normal(n)
-        x[:, 2] += s.height_noise_m * rng.standard_normal(n)
+        e = rng.standard_normal((6, n))  # one draw: the same numbers as six of n, in turn
+        x[:, 3] += x[:, 5] * dt + s.direction_noise * e[0]
+        x[:, 4] = np.clip(x[:, 4] + s.speed_noise * e[1], 0.0, s.max_speed_ms)
+        x[:, 5] += s.turn_noise * e[2]
+        x[:, 0] += x[:, 4] * np.sin(x[:, 3]) * dt + s.ground_noise_m * e[3]
+        x[:, 1] += x[:, 4] * np.cos(x[:, 3]) * dt + s.ground_noise_m * e[4]
+        x[:, 2] += s.height_noise_m * e[5]
 
     def _weigh(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, h: float) -> np.ndarray:
         s, x, camera, n = self.s, self.x, self.camera, self.s.n_particles
-        pts = np.stack([np.stack([x[:, 0], x[:, 2], x[:, 1]], -1),
-                        np.stack([x[:, 0], np.zeros(n), x[:, 1]], -1)], axis=1)  # hip, ground
+        pts = np.zeros((1, n, 2, 3))  # per hypothesis its hip (x, height, z) and the ground below
+        pts[0, :, :, 0], pts[0, :, :, 2] = x[:, 0:1], x[:, 1:2]
+        pts[0, :, 0, 1] = x[:, 2]
         cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
         uv, depth = cam.project(pts.reshape(1, -1, 3))
         uv = uv.reshape(n, 2, 2)
         r_hip = (uv[:, 0] - hip2d) / (np.array(s.hip_scale) * h)
         r_foot = (uv[:, 1] - foot2d) / (np.array(s.foot_scale) * h)
-        chi2 = (r_hip ** 2).sum(-1) + (r_foot ** 2).sum(-1)
+        # the squares summed pixel axis by pixel axis (for terms >= 0 the same float as a sum over
+        # the short last axis, which numpy reduces slowly)
+        chi2 = (r_hip[:, 0] ** 2 + r_hip[:, 1] ** 2) + (r_foot[:, 0] ** 2 + r_foot[:, 1] ** 2)
         if self.stature is not None:  # the box is height_ratio of the stature, within box_scale
             box = camera.K[i, 1, 1] * self.stature * self.height_ratio / depth.reshape(n, 2)[:, 0]
             chi2 = chi2 + ((box - h) / (s.box_scale * h)) ** 2
         return normalized(-0.5 * chi2)
 
     def step(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, height_px: float
-             ) -> tuple[np.ndarray, float, float] | None:
-        """Frame ``i``'s measures (NaN height: not measured) -> hip (3,) world, its ground spread,
-        and the walking direction (rad about +Y, 0 = +Z); None before the first measured frame."""
+             ) -> tuple[np.ndarray, float] | None:
+        """Frame ``i``'s measures (NaN height: not measured) -> hip (3,) world and its ground
+        spread, None before the first measured frame; :attr:`direction` then holds the
+        hypotheses' walking direction."""
         measured = np.isfinite(height_px)
         if self.x is None:
             if not measured:
@@ -218,8 +223,14 @@ class HipFilter:
         else:
             est = x.mean(axis=0)
         spread = float(np.sqrt(self.x[:, [0, 1]].var(axis=0).sum()))
-        direction = float(np.arctan2(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean()))
-        return np.array([est[0], est[2], est[1]]), spread, direction
+        return np.array([est[0], est[2], est[1]]), spread
+
+    @property
+    def direction(self) -> float:
+        """The hypotheses' mean walking direction (rad about +Y, 0 = +Z); NaN before the first frame."""
+        if self.x is None:
+            return float("nan")
+        return float(np.arctan2(np.sin(self.x[:, 3]).mean(), np.cos(self.x[:, 3]).mean()))
 
     @property
     def direction_spread_deg(self) -> float:
@@ -247,7 +258,7 @@ def localize_hip(meas: SilhouetteMeasures, camera: CameraTrack, fps: float, rng:
     hip, spread = np.zeros((F, 3)), np.zeros(F)
     for i in range(f0, F):
         hip2d = meas.hip2d[i] + (0.0 if x_offset is None else np.array([x_offset[i], 0.0]))
-        hip[i], spread[i], _ = hip_filter.step(i, hip2d, meas.foot2d[i], meas.height_px[i])
+        hip[i], spread[i] = hip_filter.step(i, hip2d, meas.foot2d[i], meas.height_px[i])
     hip[:f0] = hip[f0]
     stature = stature_of(meas, hip, camera, height_ratio)
     return HipTrack(hip, spread, heading_from_trajectory(hip, fps), stature)

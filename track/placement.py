@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from dualgait.render.silhouette import silhouette_extent
+from dualgait.render.silhouette import silhouette_box, silhouette_extent
 from dualgait.track.observe import ImageSource
 from dualgait.track.result import ANKLE_HEIGHT_M, TrackResult, to_world
 from scipy.ndimage import gaussian_filter1d
@@ -52,12 +52,12 @@ def image_measures(masks: np.ndarray, valid: np.ndarray, origin: ImageSource,
     n = len(masks)
     box, hip, height = np.full((n, 4), np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)
     for i in np.flatnonzero(valid):
-        ext = silhouette_extent(masks[i], hip_ratio)
-        if ext is None:
+        spans = silhouette_box(masks[i])
+        if spans is None:
             continue
-        rows, cols = np.flatnonzero(masks[i].any(axis=1)), np.flatnonzero(masks[i].any(axis=0))
-        box[i] = [cols[0], rows[0], cols[-1] + 1, rows[-1] + 1]
-        hip[i], height[i] = ext
+        top, bottom, left, right = spans
+        box[i] = [left, top, right, bottom]
+        hip[i], height[i] = silhouette_extent(masks[i], hip_ratio, spans)
     offset = np.asarray(origin.offsets, float)
     box += np.tile(offset, 2)
     if origin.boxes is not None:

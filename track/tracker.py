@@ -228,6 +228,7 @@ class GaitTracker:
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}")
         self.settings.validate()
+        self.noise.validate()
         if self.motion_view is not None:
             if not isinstance(self.motion_view, MotionViewSettings):
                 raise ValueError("motion_view must be a MotionViewSettings or None")
