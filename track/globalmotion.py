@@ -332,12 +332,12 @@ def extent_crops(masks: np.ndarray, valid: np.ndarray, hip_ratio: float, height_
     centre, height = np.full((len(masks), 2), np.nan), np.full(len(masks), np.nan)
     used, top, bottom = [], [], []
     for i in np.flatnonzero(valid):
-        ext = silhouette_extent(masks[i], hip_ratio)
-        if ext is not None:
+        box = silhouette_box(masks[i])
+        if box is not None:
             used.append(i)
-            centre[i, 0] = ext[0][0]
-            bottom.append(round(ext[0][1] + hip_ratio * ext[1]))  # the rows, whole pixels
-            top.append(bottom[-1] - round(ext[1]))
+            centre[i, 0] = silhouette_extent(masks[i], hip_ratio, box)[0][0]
+            top.append(box[0])  # the rows, whole pixels
+            bottom.append(box[1])
     if used:
         top, bottom = np.array(top, float), np.array(bottom, float)
         if steady is not None:

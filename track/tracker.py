@@ -248,10 +248,9 @@ class GaitTracker:
         return check_random_state(self.random_state)
 
     def _context(self, app: AppearanceModel, fps: float, rng: np.random.Generator) -> FilterContext:
-        if not (np.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a positive number, not {fps!r}")
-        return FilterContext(app, self.settings, self.noise.at_fps(float(fps)), rng, float(fps),
-                             int(self.n_particles), self.init_phase, self.init_view_deg)
+        noise = self.noise.at_fps(fps)  # refuses an fps that is not a positive number
+        return FilterContext(app, self.settings, noise, rng, float(fps), int(self.n_particles),
+                             self.init_phase, self.init_view_deg)
 
     def _gait(self, kind: str, ctx: FilterContext, modes: GaitModes | None = None,
               learn: bool = False, fixed: float | None = None) -> GaitStrategy:
