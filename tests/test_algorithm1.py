@@ -231,9 +231,10 @@ def test_update_runs_lines_3_to_9_and_refine_lines_7_to_9(app, truth):
     state, nu0, particles = initial_state(ctx, obs, None)
     gait = RandomWalkGait(DynamicsNoise(), ctx.settings)
     gait.start(nu0, particles)
-    step = update(state, ctx, gait, obs, None)
+    step, mode = update(state, ctx, gait, obs, None)
     assert state.pv_loglik is not None and state.shape_loglik is not None and len(step.proposed) > 0
-    phase, view, _ = pose_view_estimate(state, ctx.settings)
+    phase, view, near = pose_view_estimate(state, ctx.settings)
+    assert mode[:2] == (phase, view) and np.array_equal(mode[2], near)  # the mode the frame leaves
     assert abs(angle_diff(phase, TRUE_PHASE)) < 0.2 and abs(angle_diff(view, TRUE_VIEW, 360.0)) < 15
     before = state.pv_loglik.copy()
     refine(state, ctx, gait, obs, None)

@@ -44,6 +44,25 @@ def test_the_tables_of_many_frames_are_each_frames_table(app):
         np.testing.assert_allclose(table, app.pose_view_table(o, m), rtol=1e-9, atol=1e-9)
 
 
+def test_the_training_gaits_maps_are_made_once_per_model_and_grid(app):
+    """Every walk's first frame searches the training gaits: their maps and their tables' norms
+    are made once for the model (shared, read-only), and a table from the kept norms is the
+    table from the map."""
+    kept = app.training_gait_maps()
+    assert AppearanceModel(app.model, app.sigma).training_gait_maps() is kept
+    assert kept.maps.shape[0] == kept.norms.shape[0] == kept.angles.shape[0] == app.model.n_gaits
+    assert not (kept.maps.flags.writeable or kept.norms.flags.writeable)
+    other = AppearanceModel(app.model, app.sigma, n_view=36)
+    assert other.training_gait_maps().norms.shape[1] == 36  # another grid: its own norms
+    weights = np.full(app.shape_prototypes.shape[0], 1.0 / app.shape_prototypes.shape[0])
+    obs = app.observe(app.synthesize(1.0, 40.0, weights, app.model.gait_angle_of(1)))
+    g = 3
+    np.testing.assert_array_equal(app.pose_view_table(obs, kept.maps[g], kept.norms[g]),
+                                  app.pose_view_table(obs, kept.maps[g]))
+    np.testing.assert_allclose(kept.maps[g], app.given_shape_gaits(
+        app.mean_shape_coef(), app.gait_coef(kept.angles[g:g + 1]))[0], rtol=1e-6, atol=1e-6)
+
+
 def test_the_path_follows_a_turning_view_through_an_outlier_frame():
     """A view turning at 30 deg/s, its frames' likelihood peaked (4 deg) around it; one frame
     favours the opposite view by 20 nats. The path stays on the turn, within a grid cell: a

@@ -41,6 +41,9 @@ from dualgait.track.dynamics import (
 from dualgait.track.gait import GaitStep, GaitStrategy
 from dualgait.track.settings import TrackerSettings
 
+PoseViewMode = tuple[float, float, np.ndarray]
+"""A (pose, view) mode of the particles (:func:`pose_view_estimate`): its mean phase (rad) and
+view (deg), and which particles it holds."""
 
 @dataclass(frozen=True, eq=False)
 class FilterContext:
@@ -138,13 +141,14 @@ class PassTrace:
 
 # -- the likelihood tables -------------------------------------------------------------------------
 def likelihood_table(ctx: FilterContext, obs: Appearance, m: np.ndarray,
-                     view_prior: ViewPrior | None) -> np.ndarray:
+                     view_prior: ViewPrior | None, norms: np.ndarray | None = None) -> np.ndarray:
     """Eq. 13 on the (view, phase) grid for a fixed shape and gait, plus the frame's view prior
     where there is one: a normal around the calibrated geometric view (spread
     ``settings.view_prior_deg``, widened by the walking direction's where a live pass is still
     learning it), around the view of the image motion (its own spread), or
-    around the walk's scanned view and its mirror, whichever is nearer (its own spread)."""
-    table = ctx.app.pose_view_table(obs, m)
+    around the walk's scanned view and its mirror, whichever is nearer (its own spread).
+    ``norms``: the map's :meth:`AppearanceModel.map_norms`, where the caller has them."""
+    table = ctx.app.pose_view_table(obs, m, norms)
     if view_prior is None:
         return table
     sigma = view_prior.spread_deg(ctx.settings.view_prior_deg)
@@ -173,8 +177,9 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | N
     n_shapes = app.shape_prototypes.shape[0]
     speed = rng.uniform(*ctx.speed_range, n)
     logits = s.init_shape_logit * rng.standard_normal((s.n_shape, n_shapes))
-    candidates, maps = app.training_gait_maps()  # one core read for all
-    tables = [likelihood_table(ctx, obs, m, view_prior) for m in maps]
+    training = app.training_gait_maps()
+    tables = [likelihood_table(ctx, obs, m, view_prior, norms)
+              for m, norms in zip(training.maps, training.norms)]
     guessed = ctx.init_phase is not None and ctx.init_view_deg is not None
     k = hypothesis_count(s, n, calibrated=view_prior is not None and view_prior.calibrated) \
         if not guessed else 1
@@ -182,10 +187,10 @@ def initial_state(ctx: FilterContext, obs: Appearance, view_prior: ViewPrior | N
         phase = wrap(rng.normal(ctx.init_phase, s.init_phase_spread, n))
         view = wrap(rng.normal(ctx.init_view_deg, s.init_view_spread_deg, n), 360.0)
         at = [lookup(t, np.array(ctx.init_view_deg), np.array(ctx.init_phase)) for t in tables]
-        nu0 = float(candidates[int(np.argmax(at))])
+        nu0 = float(training.angles[int(np.argmax(at))])
     else:  # search pose x view over the training gaits, keep the best cells of the best gait
         best = int(np.argmax([t.max() for t in tables]))
-        nu0, table = float(candidates[best]), tables[best]
+        nu0, table = float(training.angles[best]), tables[best]
         top = np.argsort(table.ravel())[-max(s.init_top_min, table.size // s.init_top_divisor):]
         nv, nph = table.shape
         if k >= 2:  # the best cell's side of each ambiguity: the other sides are groups
@@ -283,17 +288,17 @@ def hypothesis_posterior(state: FilterState) -> np.ndarray | None:
     return normalized(state.evidence) if np.isfinite(state.evidence).any() else None
 
 
-def decide_hypotheses(state: FilterState, ctx: FilterContext) -> None:
+def decide_hypotheses(state: FilterState, ctx: FilterContext) -> bool:
     """After ``hypothesis_min_s`` of the walk, leave every hypothesis whose log evidence is
     ``hypothesis_decide_nats`` below the best: its particles become copies of the best group's,
-    spread evenly. One left, the particles are one group again."""
+    spread evenly. One left, the particles are one group again. Returns whether any was left."""
     s = ctx.settings
     if state.group is None or state.observed < s.hypothesis_min_s * ctx.fps:
-        return
+        return False
     best = leading_group(state)
     weak = np.flatnonzero(state.evidence < state.evidence[best] - s.hypothesis_decide_nats)
     if not len(weak):
-        return
+        return False
     keep = np.flatnonzero(state.group == best)
     slots = np.flatnonzero(np.isin(state.group, weak))
     src = keep[np.arange(len(slots)) * len(keep) // len(slots)]
@@ -303,6 +308,7 @@ def decide_hypotheses(state: FilterState, ctx: FilterContext) -> None:
     state.evidence[weak] = -np.inf
     if np.isfinite(state.evidence).sum() == 1:
         state.group, state.decided = None, state.observed
+    return True
 
 
 # -- the steps of Algorithm 1 ----------------------------------------------------------------------
@@ -397,7 +403,7 @@ def estimate_gait(ctx: FilterContext, gait: GaitStrategy, obs: Appearance, view:
 
 
 def pose_view_estimate(state: FilterState, settings: TrackerSettings, group: int | None = None
-                       ) -> tuple[float, float, np.ndarray]:
+                       ) -> PoseViewMode:
     """The mean of the heaviest (pose, view) mode, and which particles it holds: of the leading
     pose hypothesis's particles, or of hypothesis ``group``'s.
 
@@ -432,46 +438,51 @@ def shape_estimate(state: FilterState) -> np.ndarray:
 
 def _pose_view_shape(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
                      view_prior: ViewPrior | None, refine: bool
-                     ) -> tuple[float, np.ndarray]:
+                     ) -> tuple[PoseViewMode, np.ndarray]:
     """Pose and view given shape and gait, then shape given them: lines 3-5, or 7-9 when refining.
 
-    Both read one map of the core with the gait fixed. Returns the pose estimate and the view
-    coefficient at the estimated view, which line 6 reuses.
+    Both read one map of the core with the gait fixed. Returns the (pose, view) mode the shape
+    was estimated at (:func:`pose_view_estimate`; the shape's step leaves pose and view as they
+    are, so it is still the particles' mode) and the view coefficient there, which line 6 reuses.
     """
     app = ctx.app
     gait_map = app.given_gait_angle(gait.nu)
     m = app.fix_shape(gait_map, app.shape_coef(shape_estimate(state)))
     update_pose_view(state, ctx, likelihood_table(ctx, obs, m, view_prior), refine=refine)
-    phase, view_deg, _ = pose_view_estimate(state, ctx.settings)
+    mode = pose_view_estimate(state, ctx.settings)
+    phase, view_deg, _ = mode
     view, psi = app.view_coef(view_deg), app.pose_features(phase)
     update_shape(state, ctx, obs, app.fix_view_pose(gait_map, view, psi), refine=refine)
-    return phase, view
+    return mode, view
 
 
 def update(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-           view_prior: ViewPrior | None) -> GaitStep:
-    """Algorithm 1, lines 3-9, for one observed frame."""
-    phase, view = _pose_view_shape(state, ctx, gait, obs, view_prior, refine=False)  # lines 3-5
+           view_prior: ViewPrior | None) -> tuple[GaitStep, PoseViewMode | None]:
+    """Algorithm 1, lines 3-9, for one observed frame. Returns the gait's step and the leading
+    (pose, view) mode of the particles as the frame leaves them, None where leaving a pose
+    hypothesis (:func:`decide_hypotheses`) moved them since."""
+    (phase, _, _), view = _pose_view_shape(state, ctx, gait, obs, view_prior, refine=False)  # lines 3-5
     shape = ctx.app.shape_coef(shape_estimate(state))
     step = estimate_gait(ctx, gait, obs, view, shape, phase)  # line 6
-    refine(state, ctx, gait, obs, view_prior)  # lines 7-9
+    mode = refine(state, ctx, gait, obs, view_prior)  # lines 7-9
     state.observed += 1
-    decide_hypotheses(state, ctx)
-    return step
+    return step, None if decide_hypotheses(state, ctx) else mode
 
 
 def refine(state: FilterState, ctx: FilterContext, gait: GaitStrategy, obs: Appearance,
-           view_prior: ViewPrior | None) -> None:
-    """Algorithm 1, lines 7-9: pose, view and shape again, given the estimated gait."""
-    _pose_view_shape(state, ctx, gait, obs, view_prior, refine=True)
+           view_prior: ViewPrior | None) -> PoseViewMode:
+    """Algorithm 1, lines 7-9: pose, view and shape again, given the estimated gait. Returns the
+    leading (pose, view) mode the shape was estimated at."""
+    return _pose_view_shape(state, ctx, gait, obs, view_prior, refine=True)[0]
 
 
 def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSettings, frame: int,
-                   observed: bool, step: GaitStep | None) -> FrameEstimate:
-    """The frame's estimate and spreads, read off the particles after the update."""
-    by_hypothesis = hypothesis_estimates(state, settings)
+                   observed: bool, step: GaitStep | None, mode: PoseViewMode | None = None) -> FrameEstimate:
+    """The frame's estimate and spreads, read off the particles after the update (``mode``: their
+    leading :func:`pose_view_estimate`, where the caller has it)."""
+    by_hypothesis = hypothesis_estimates(state, settings, mode)
     if by_hypothesis is None:
-        p, v, near = pose_view_estimate(state, settings)
+        p, v, near = pose_view_estimate(state, settings) if mode is None else mode
         p_std, v_std = circular_std(state.phase[near]), circular_std(state.view[near], period=360.0)
     else:  # the leading hypothesis's own
         p, p_std, v, v_std = by_hypothesis[leading_group(state)]
@@ -482,14 +493,17 @@ def frame_estimate(state: FilterState, gait: GaitStrategy, settings: TrackerSett
                          by_hypothesis)
 
 
-def hypothesis_estimates(state: FilterState, settings: TrackerSettings) -> np.ndarray | None:
+def hypothesis_estimates(state: FilterState, settings: TrackerSettings, mode: PoseViewMode | None = None
+                         ) -> np.ndarray | None:
     """While several pose hypotheses are kept: each one's pose and view estimate with their
-    spreads, (len(HYPOTHESES), 4) rows (phase, phase std, view, view std), NaN for those left."""
+    spreads, (len(HYPOTHESES), 4) rows (phase, phase std, view, view std), NaN for those left
+    (``mode``: the leading one's :func:`pose_view_estimate`, where the caller has it)."""
     if state.group is None:
         return None
     out = np.full((len(HYPOTHESES), 4), np.nan)
+    lead = None if mode is None else leading_group(state)
     for g in np.flatnonzero(np.isfinite(state.evidence)):
-        p, v, near = pose_view_estimate(state, settings, int(g))
+        p, v, near = mode if g == lead else pose_view_estimate(state, settings, int(g))
         out[g] = p, circular_std(state.phase[near]), v, circular_std(state.view[near], period=360.0)
     return out
 
@@ -535,12 +549,12 @@ class FilterPass:
         else:
             predict(self.state, self.ctx)
             self.gait.predict(self.ctx.rng)
-        step = None
+        step = mode = None
         if obs is not None:
-            step = update(self.state, self.ctx, self.gait, obs, view_prior)
+            step, mode = update(self.state, self.ctx, self.gait, obs, view_prior)
         else:
             self.gait.bridge()
-        est = frame_estimate(self.state, self.gait, self.ctx.settings, t, obs is not None, step)
+        est = frame_estimate(self.state, self.gait, self.ctx.settings, t, obs is not None, step, mode)
         self.estimates.append(est)
         return est
 

@@ -72,6 +72,18 @@ class CropGeometry:
 
 
 @dataclass(frozen=True, eq=False)
+class TrainingGaitMaps:
+    """The training gaits at the mean shape, for a search over all of them (the initialization,
+    the view scan): their angles on the visual manifold (G,), their :meth:`AppearanceModel.
+    given_shape_gaits` maps (G, r_v, L, r_d) and each map's part of its pose-view table
+    (:meth:`AppearanceModel.map_norms`, (G, n_view, n_phase))."""
+
+    angles: np.ndarray
+    maps: np.ndarray
+    norms: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class _CoreLayouts:
     """The core in the two layouts the contractions read, made once per model."""
 
@@ -83,8 +95,10 @@ _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
 _PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[int, np.ndarray]]" = WeakKeyDictionary()
 _GAIT_PIECES: "WeakKeyDictionary[DualGaitModel, OrderedDict[int, np.ndarray]]" = WeakKeyDictionary()
 _GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
+_TRAINING: "WeakKeyDictionary[DualGaitModel, dict[tuple[int, int], TrainingGaitMaps]]" = WeakKeyDictionary()
 _MAKING = threading.Lock()  # phase maps being made
 _PIECES = threading.Lock()  # the gait pieces' LRU
+_TRAINING_MAKING = threading.Lock()  # the training gaits' maps being made
 
 
 def _layouts(model: DualGaitModel) -> _CoreLayouts:
@@ -314,11 +328,21 @@ class AppearanceModel:
         maps = pairs @ self._by_gait.reshape(rg * rs, -1)  # one product: (n, r_g r_s) by the core
         return maps.reshape(len(gaits), rv, L, rd)
 
-    def training_gait_maps(self) -> tuple[np.ndarray, np.ndarray]:
-        """The training gaits' angles on the visual manifold (G,) and their :meth:`given_shape_gaits`
-        maps at the mean shape (G, r_v, L, r_d), for a search over every training gait."""
-        angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
-        return angles, self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
+    def training_gait_maps(self) -> TrainingGaitMaps:
+        """The training gaits' maps at the mean shape and their tables' norms on this grid, made
+        once per model and grid (every walk's first frame searches them) and kept while the
+        model lives."""
+        key = (len(self.view_grid), len(self.phase_grid))
+        with _TRAINING_MAKING:  # made once, however many trackers of the model ask at the same time
+            kept = _TRAINING.setdefault(self.model, {})
+            if key not in kept:
+                angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
+                maps = self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
+                norms = np.stack([self.map_norms(m) for m in maps])
+                for shared in (angles, maps, norms):  # every tracker of the model reads the same arrays
+                    shared.setflags(write=False)
+                kept[key] = TrainingGaitMaps(angles, maps, norms)
+            return kept[key]
 
     def mean_shape_coef(self) -> np.ndarray:
         """The shape coefficient of the training characters' mean (equal weights)."""
@@ -343,29 +367,39 @@ class AppearanceModel:
         view_pose = np.outer(view, psi).astype(gait_map.dtype).ravel()
         return np.matmul(view_pose, gait_map.reshape(rs, rv * L, rd)).astype(np.float64)
 
-    def pose_view_table(self, obs: Appearance, m: np.ndarray) -> np.ndarray:
+    def pose_view_table(self, obs: Appearance, m: np.ndarray, norms: np.ndarray | None = None
+                        ) -> np.ndarray:
         """Eq. 13 on the (view, phase) grid (n_view, n_phase) for a :meth:`given_shape_gait` map.
 
         With ``A_t = sum_v V[t, v] m_v`` the map at grid view t, the coefficients at
         (t, p) are ``A_t^T psi_p``; their product with ``B^T y`` is linear in ``m`` and their
-        squared norm is ``psi_p^T A_t A_t^T psi_p``, which the Gram matrices ``m_v m_w^T`` of
-        the map give without forming any ``A_t``.
+        squared norm is ``psi_p^T A_t A_t^T psi_p`` (:meth:`map_norms`, or ``norms`` where the
+        caller has them).
         """
-        return self.pose_view_tables([obs], m)[0]
+        return self.pose_view_tables([obs], m, norms=norms)[0]
 
-    def pose_view_tables(self, observations: list[Appearance], m: np.ndarray, phase_step: int = 1
-                         ) -> np.ndarray:
-        """:meth:`pose_view_table` of several observations (n, n_view, n_phase / phase_step) on
-        every ``phase_step``-th phase of the grid, the map's part (its Gram matrices' norms)
-        computed once for all of them."""
+    def map_norms(self, m: np.ndarray) -> np.ndarray:
+        """``psi_p^T A_t A_t^T psi_p`` over the (view, phase) grid (n_view, n_phase): the squared
+        norms of a map's coefficients, its part of :meth:`pose_view_table` (whatever the frame),
+        from the Gram matrices ``m_v m_w^T`` of the map without forming any ``A_t``."""
         rv, L, rd = m.shape
         flat = m.reshape(rv * L, rd)
-        # the products with B^T y and m_v m_w^T in the map's own precision (float32: half the time;
-        # its rounding is ~1e-4 nats of the table), by numpy's BLAS (scipy's would start a second pool)
+        # m_v m_w^T in the map's own precision (float32: half the time), by numpy's BLAS
+        return self._pairs.norms((flat @ flat.T).astype(np.float64))
+
+    def pose_view_tables(self, observations: list[Appearance], m: np.ndarray, phase_step: int = 1,
+                         norms: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`pose_view_table` of several observations (n, n_view, n_phase / phase_step) on
+        every ``phase_step``-th phase of the grid, the map's part (:meth:`map_norms`, or
+        ``norms``) computed once for all of them."""
+        rv, L, rd = m.shape
+        flat = m.reshape(rv * L, rd)
+        # the products with B^T y in the map's own precision (float32: half the time; its rounding
+        # is ~1e-4 nats of the table), by numpy's BLAS (scipy's would start a second pool)
         y_basis = np.stack([o.y_basis for o in observations]).astype(flat.dtype)
         products = (y_basis @ flat.T).astype(np.float64).reshape(len(observations), rv, L)
         h = np.matmul(self.view_table, products)  # (n, n_view, L)
-        norm2 = self._pairs.norms((flat @ flat.T).astype(np.float64))[:, ::phase_step]  # psi^T A A^T psi
+        norm2 = (self.map_norms(m) if norms is None else norms)[:, ::phase_step]
         y_norm2 = np.array([o.y_norm2 for o in observations])[:, None, None]
         sq = y_norm2 - 2.0 * h @ self.psi_grid[::phase_step].T + norm2
         return -np.maximum(sq, 0.0) / (observations[0].y.shape[0] * 2.0 * self.sigma ** 2)

@@ -103,12 +103,12 @@ def view_emissions(app: AppearanceModel, observations: list[Appearance], chunk: 
                    phase_step: int = 1) -> np.ndarray:
     """(G, n, n_view): each observation's log likelihood (Eq. 13) at the best pose of every
     ``phase_step``-th of the grid's, per grid view, for each training gait at the mean shape."""
-    _, maps = app.training_gait_maps()  # one core read for all
-    out = np.empty((len(maps), len(observations), len(app.view_grid)))
-    for g, m in enumerate(maps):
+    training = app.training_gait_maps()
+    out = np.empty((len(training.maps), len(observations), len(app.view_grid)))
+    for g, (m, norms) in enumerate(zip(training.maps, training.norms)):
         for start in range(0, len(observations), chunk):
             part = observations[start:start + chunk]
-            out[g, start:start + len(part)] = app.pose_view_tables(part, m, phase_step).max(axis=2)
+            out[g, start:start + len(part)] = app.pose_view_tables(part, m, phase_step, norms).max(axis=2)
     return out
 
 
