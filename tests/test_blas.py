@@ -4,10 +4,16 @@ caller's, and give the caller's back."""
 from __future__ import annotations
 
 import threading
+import time
 
+import numpy as np
 import pytest
 import threadpoolctl
+from dualgait.model.dual import load_model
+from dualgait.render.errors import DualgaitInputError
+from dualgait.track import appearance
 from dualgait.track.algorithm1 import FilterPass
+from dualgait.track.appearance import AppearanceModel, _phase_maps
 from dualgait.track.association import MultiPersonTracker
 from dualgait.track.blas import one_blas_thread
 from dualgait.track.observe import from_folder
@@ -63,6 +69,30 @@ def test_tracking_runs_on_one_thread_and_restores_the_callers(tracking_model, tr
     GaitTracker(tracking_model[0], algorithm="alg1", n_particles=20, random_state=0).track(masks, fps=30)
     assert len(seen_in_steps) == 12 and all(s == {1} for s in seen_in_steps)
     assert _blas_threads() == {2}
+
+
+def _maps_thread_running() -> bool:
+    return any(t.name == "dualgait-phase-maps" for t in threading.enumerate())
+
+
+def test_the_maps_made_behind_the_frames_are_one_threads_bits(tracking_model, tracking_sequence,
+                                                              two_threads, monkeypatch):
+    """The tracker makes its phase-grid maps on a second thread while it prepares the frames, under
+    its one-thread limit (the process's): the bits made in turn on one thread. The thread is gone
+    when tracking returns, or raises (here before the slowed maps are made)."""
+    behind, in_turn = load_model(tracking_model[1]), load_model(tracking_model[1])  # nothing made yet
+    masks = from_folder(tracking_sequence / "frames", 30).masks[:12]
+    GaitTracker(behind, algorithm="alg1", n_particles=20, random_state=0).track(masks, fps=30)
+    assert not _maps_thread_running() and _blas_threads() == {2}
+    psi = AppearanceModel(behind).psi_grid
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        np.testing.assert_array_equal(_phase_maps(behind, psi), _phase_maps(in_turn, psi))
+    make = appearance._phase_maps
+    monkeypatch.setattr(appearance, "_phase_maps", lambda *a: (time.sleep(0.5), make(*a))[1])
+    with pytest.raises(DualgaitInputError, match="no usable silhouette"):
+        GaitTracker(load_model(tracking_model[1]), algorithm="alg1", n_particles=20,
+                    random_state=0).track(np.zeros((5, 64, 48), bool), fps=30)
+    assert not _maps_thread_running() and _blas_threads() == {2}
 
 
 def test_live_tracking_runs_on_one_thread_too(tracking_model, tracking_sequence, two_threads, seen_in_steps):

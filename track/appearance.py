@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Callable
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -124,6 +125,11 @@ def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
             maps[len(psi_grid)] = (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid),
                                                                                          rv * rs, -1)
         return maps[len(psi_grid)]
+
+
+def _phase_maps_made(model: DualGaitModel, psi_grid: np.ndarray) -> bool:
+    with _MAKING:
+        return len(psi_grid) in _PHASE_MAPS.get(model, {})
 
 
 def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
@@ -240,6 +246,34 @@ class AppearanceModel:
     def _phase_maps_fit(self) -> bool:
         rv, rs, rg, L, rd = self.ranks
         return len(self.phase_grid) * rv * rs * rg * rd * 4 <= self.PHASE_MAPS_MAX_BYTES
+
+    @contextmanager
+    def phase_maps_behind(self) -> Iterator[None]:
+        """Make the phase-grid maps of :meth:`given_view_shape_phase` on another thread while the
+        block runs, where they fit and are not made yet; wait for that thread on leaving it.
+
+        Every walk reads the maps from its first frame's gait on, and what comes before (the
+        crops, the hip filter) leaves the second core idle: the tracker computes on one BLAS
+        thread (the limit is the process's, so the maps are the same bits as made in turn). A
+        first frame that comes sooner waits for them; one that fails to make them (memory) makes
+        them itself, or says why.
+        """
+        if not self._phase_maps_fit() or _phase_maps_made(self.model, self.psi_grid):
+            yield
+            return
+
+        def make() -> None:
+            try:
+                _phase_maps(self.model, self.psi_grid)
+            except MemoryError:
+                pass  # the walk's first gait step makes them, or says why
+
+        maker = threading.Thread(target=make, name="dualgait-phase-maps", daemon=True)
+        maker.start()
+        try:
+            yield
+        finally:
+            maker.join()
 
     def pose_features(self, phase: np.ndarray) -> np.ndarray:
         """psi(p) of Eq. 2 (..., L)."""

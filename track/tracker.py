@@ -278,16 +278,17 @@ class GaitTracker:
         runs = restart_generators(rng, self.n_init)
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
         steady = (round(self.settings.extent_window_s * observation.fps), self.settings.extent_tolerance)
-        first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
-                               self.elevation_deg, self.view_scan, steady)
         done = []  # per run: its last pass, gait modes and frames
-        with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
-                  disable=not self.progress) as bar:
-            for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
-                frames = first if i == 0 or camera is None else \
-                    prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view,
+        with app.phase_maps_behind():  # while the frames are prepared
+            first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
                                    self.elevation_deg, self.view_scan, steady)
-                done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
+            with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
+                      disable=not self.progress) as bar:
+                for i, r in enumerate(runs):  # the calibrated hip filter draws too: each run its own crops
+                    frames = first if i == 0 or camera is None else \
+                        prepare_frames(app, observation, camera, r, self.hip_filter, self.motion_view,
+                                       self.elevation_deg, self.view_scan, steady)
+                    done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
         return self._result(app, observation, trace, frames)
