@@ -13,7 +13,7 @@ from dualgait.model.dual import load_model
 from dualgait.render.errors import DualgaitInputError
 from dualgait.track import appearance
 from dualgait.track.algorithm1 import FilterPass
-from dualgait.track.appearance import AppearanceModel, _phase_maps
+from dualgait.track.appearance import AppearanceModel, _gait_piece, _phase_maps
 from dualgait.track.association import MultiPersonTracker
 from dualgait.track.blas import one_blas_thread
 from dualgait.track.observe import from_folder
@@ -85,6 +85,9 @@ def test_the_maps_made_behind_the_frames_are_one_threads_bits(tracking_model, tr
     GaitTracker(behind, algorithm="alg1", n_particles=20, random_state=0).track(masks, fps=30)
     assert not _maps_thread_running() and _blas_threads() == {2}
     psi = AppearanceModel(behind).psi_grid
+    asked_outside = load_model(tracking_model[1])  # by the caller on two threads: made on one
+    np.testing.assert_array_equal(_phase_maps(asked_outside, psi), _phase_maps(behind, psi))
+    np.testing.assert_array_equal(_gait_piece(asked_outside, 0, 2 ** 28), _gait_piece(behind, 0, 2 ** 28))
     with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
         np.testing.assert_array_equal(_phase_maps(behind, psi), _phase_maps(in_turn, psi))
     make = appearance._phase_maps

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import threadpoolctl
+from dualgait.model.dual import load_model
 from dualgait.render.errors import DualgaitInputError
 from dualgait.render.silhouette import opengait_silhouette
 from dualgait.track.appearance import AppearanceModel
@@ -44,11 +46,13 @@ def test_the_tables_of_many_frames_are_each_frames_table(app):
         np.testing.assert_allclose(table, app.pose_view_table(o, m), rtol=1e-9, atol=1e-9)
 
 
-def test_the_training_gaits_maps_are_made_once_per_model_and_grid(app):
+def test_the_training_gaits_maps_are_made_once_per_model_and_grid(tracking_model):
     """Every walk's first frame searches the training gaits: their maps and their tables' norms
-    are made once for the model (shared, read-only), and a table from the kept norms is the
-    table from the map."""
-    kept = app.training_gait_maps()
+    are made once for the model (shared, read-only, on one BLAS thread whoever asks first), and a
+    table from the kept norms is the table a tracker makes from the map."""
+    app = AppearanceModel(load_model(tracking_model[1]))  # nothing kept for it yet
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # asked first outside a tracker
+        kept = app.training_gait_maps()
     assert AppearanceModel(app.model, app.sigma).training_gait_maps() is kept
     assert kept.maps.shape[0] == kept.norms.shape[0] == kept.angles.shape[0] == app.model.n_gaits
     assert not (kept.maps.flags.writeable or kept.norms.flags.writeable)
@@ -57,8 +61,9 @@ def test_the_training_gaits_maps_are_made_once_per_model_and_grid(app):
     weights = np.full(app.shape_prototypes.shape[0], 1.0 / app.shape_prototypes.shape[0])
     obs = app.observe(app.synthesize(1.0, 40.0, weights, app.model.gait_angle_of(1)))
     g = 3
-    np.testing.assert_array_equal(app.pose_view_table(obs, kept.maps[g], kept.norms[g]),
-                                  app.pose_view_table(obs, kept.maps[g]))
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):  # as kept (track.blas)
+        made_here = app.pose_view_table(obs, kept.maps[g])
+    np.testing.assert_array_equal(app.pose_view_table(obs, kept.maps[g], kept.norms[g]), made_here)
     np.testing.assert_allclose(kept.maps[g], app.given_shape_gaits(
         app.mean_shape_coef(), app.gait_coef(kept.angles[g:g + 1]))[0], rtol=1e-6, atol=1e-6)
 

@@ -22,6 +22,7 @@ from dualgait.model.dual import DualGaitModel
 from dualgait.model.kernels import rbf_pose_kernel
 from dualgait.model.tensor import multi_mode_dot
 from dualgait.render.silhouette import WINDOW
+from dualgait.track.blas import one_blas_thread
 from dualgait.track.circular import TAU
 from dualgait.track.settings import TrackerSettings
 
@@ -112,6 +113,13 @@ def _layouts(model: DualGaitModel) -> _CoreLayouts:
     return _LAYOUTS[model]
 
 
+@one_blas_thread
+def _kept_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` for a map kept per model: on one BLAS thread whoever asks for it first, a tracker
+    or not, so that every tracker of the model reads the same bits (:mod:`track.blas`)."""
+    return a @ b
+
+
 def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
     """The core with the pose fixed at each phase of a grid: (n_phase, r_v r_s, r_g r_d) float32,
     all in one product (a walk visits every phase within a cycle), made when first asked for
@@ -122,8 +130,8 @@ def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
             rv, rs, rg, L, rd = model.vggm.core_.shape
             core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
             by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
-            maps[len(psi_grid)] = (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid),
-                                                                                         rv * rs, -1)
+            maps[len(psi_grid)] = _kept_product(np.asarray(psi_grid, np.float32), by_pose).reshape(
+                len(psi_grid), rv * rs, -1)
         return maps[len(psi_grid)]
 
 
@@ -144,7 +152,7 @@ def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
             pieces.move_to_end(i)
             return pieces[i]
     coefs = np.asarray(model.visual_manifold.spline.c[:, i], np.float32)  # (4, r_g)
-    made = coefs @ _layouts(model).by_gait  # outside the lock: other threads read their pieces
+    made = _kept_product(coefs, _layouts(model).by_gait)  # outside the lock: others read their pieces
     with _PIECES:
         pieces[i] = made
         while len(pieces) > 1 and sum(x.nbytes for x in pieces.values()) > max_bytes:
@@ -370,13 +378,17 @@ class AppearanceModel:
         with _TRAINING_MAKING:  # made once, however many trackers of the model ask at the same time
             kept = _TRAINING.setdefault(self.model, {})
             if key not in kept:
-                angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
-                maps = self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
-                norms = np.stack([self.map_norms(m) for m in maps])
-                for shared in (angles, maps, norms):  # every tracker of the model reads the same arrays
-                    shared.setflags(write=False)
-                kept[key] = TrainingGaitMaps(angles, maps, norms)
+                kept[key] = self._make_training_gait_maps()
             return kept[key]
+
+    @one_blas_thread  # kept per model: the same bits whoever asks first, a tracker or not
+    def _make_training_gait_maps(self) -> TrainingGaitMaps:
+        angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
+        maps = self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
+        norms = np.stack([self.map_norms(m) for m in maps])
+        for shared in (angles, maps, norms):  # every tracker of the model reads the same arrays
+            shared.setflags(write=False)
+        return TrainingGaitMaps(angles, maps, norms)
 
     def mean_shape_coef(self) -> np.ndarray:
         """The shape coefficient of the training characters' mean (equal weights)."""
