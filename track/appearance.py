@@ -481,7 +481,9 @@ class AppearanceModel:
         basis = self.basis.astype(np.float32)
         for nu in self.model.visual_manifold.knots[::4]:
             a = multi_mode_dot(self.given_shape_gait(shape, self.gait_coef(nu)), [views])
-            coefs = (psi @ a).astype(np.float32)  # the images' signs: float32 is plenty, and half the time
+            # the images' signs: float32 is plenty, and half the time; one 2-D product (a stack of
+            # one per view took 3.5 times as long)
+            coefs = (psi @ a).astype(np.float32).reshape(n_views * n_phases, -1)
             inside = (coefs @ basis.T).reshape(n_views * n_phases, h, -1) > 0
             rows = inside.any(axis=2)
             top = rows.argmax(axis=1)
