@@ -3,6 +3,8 @@ caller's, and give the caller's back."""
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 
@@ -96,6 +98,23 @@ def test_the_maps_made_behind_the_frames_are_one_threads_bits(tracking_model, tr
         GaitTracker(load_model(tracking_model[1]), algorithm="alg1", n_particles=20,
                     random_state=0).track(np.zeros((5, 64, 48), bool), fps=30)
     assert not _maps_thread_running() and _blas_threads() == {2}
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
+def test_a_forked_child_makes_the_maps_a_thread_of_its_parent_was_making(tracking_model):
+    """A fork while another thread makes maps (holding their lock): the child makes its own."""
+    model = load_model(tracking_model[1])
+    psi = AppearanceModel(model).psi_grid
+    with appearance._MAKING:  # as the maps' thread of a walk being prepared holds it
+        pid = os.fork()
+        if pid == 0:  # the child: no pytest from here on
+            signal.alarm(20)  # a child waiting on the parent's lock would wait for ever
+            try:
+                _phase_maps(model, psi)
+            finally:
+                os._exit(0 if appearance._PHASE_MAPS.get(model) else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, f"child status {status}"
 
 
 def test_live_tracking_runs_on_one_thread_too(tracking_model, tracking_sequence, two_threads, seen_in_steps):

@@ -10,6 +10,7 @@ gait, a 1-D table over the gait angle.
 
 from __future__ import annotations
 
+import os
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
@@ -103,6 +104,16 @@ _PIECES = threading.Lock()  # the gait pieces' LRU
 _TRAINING_MAKING = threading.Lock()  # the training gaits' maps being made
 
 
+def _fresh_locks() -> None:
+    """A forked child has none of the parent's other threads, so none of them holds a lock there
+    (a map being made at the fork is not in the child's caches: they take it once made)."""
+    global _MAKING, _PIECES, _TRAINING_MAKING
+    _MAKING, _PIECES, _TRAINING_MAKING = threading.Lock(), threading.Lock(), threading.Lock()
+
+
+os.register_at_fork(after_in_child=_fresh_locks)
+
+
 def _layouts(model: DualGaitModel) -> _CoreLayouts:
     """The core's layouts of ``model``, kept while the model lives (every tracker of it reads them)."""
     if model not in _LAYOUTS:
@@ -136,8 +147,8 @@ def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
 
 
 def _phase_maps_made(model: DualGaitModel, psi_grid: np.ndarray) -> bool:
-    with _MAKING:
-        return len(psi_grid) in _PHASE_MAPS.get(model, {})
+    """Whether the maps are made, or some are being made (never waits for them)."""
+    return _MAKING.locked() or len(psi_grid) in _PHASE_MAPS.get(model, {})
 
 
 def _gait_piece(model: DualGaitModel, i: int, max_bytes: int) -> np.ndarray:
@@ -464,6 +475,7 @@ class AppearanceModel:
             _GEOMETRY[self.model] = self.measure_geometry()
         return _GEOMETRY[self.model]
 
+    @one_blas_thread  # kept per model: the same bits whoever asks first, a tracker or not
     def measure_geometry(self, n_views: int = 12, n_phases: int = 8) -> CropGeometry:
         """How training framed a person, read off the model's own appearances.
 

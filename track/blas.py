@@ -6,8 +6,9 @@ behind them) differ in their last bits between a laptop's several threads and a 
 one; a particle filter can turn such a bit into another accepted move, and the result's
 kinematics differ wherever it reads them. The tracker's products are a frame's tables, small
 enough that a second thread gains little (``bench/track.py`` measures the whole tracker). The
-maps of the core kept per model (:mod:`track.appearance`) are made on one thread too, whoever
-asks for them first, so that every later tracker of the model reads the same bits.
+maps of the core and the crop geometry kept per model (:mod:`track.appearance`) are made on one
+thread too, whoever asks for them first, so that every later tracker of the model reads the
+same bits.
 The people finder's Kalman filters invert 4 x 4 matrices: with another job on the machine,
 waking a second thread for each took 7.7 s of a 47 s pass over vtest.avi (0.65 s idle).
 
