@@ -74,14 +74,14 @@ def test_tracking_runs_on_one_thread_and_restores_the_callers(tracking_model, tr
 
 
 def _maps_thread_running() -> bool:
-    return any(t.name == "dualgait-phase-maps" for t in threading.enumerate())
+    return any(t.name == "dualgait-maps" for t in threading.enumerate())
 
 
 def test_the_maps_made_behind_the_frames_are_one_threads_bits(tracking_model, tracking_sequence,
                                                               two_threads, monkeypatch):
-    """The tracker makes its phase-grid maps on a second thread while it prepares the frames, under
-    its one-thread limit (the process's): the bits made in turn on one thread. The thread is gone
-    when tracking returns, or raises (here before the slowed maps are made)."""
+    """The tracker makes its phase-grid maps and gait pieces on a second thread while it tracks,
+    under its one-thread limit (the process's): the bits made in turn on one thread. The thread is
+    gone when tracking returns, or raises (here before the slowed maps are made)."""
     behind, in_turn = load_model(tracking_model[1]), load_model(tracking_model[1])  # nothing made yet
     masks = from_folder(tracking_sequence / "frames", 30).masks[:12]
     GaitTracker(behind, algorithm="alg1", n_particles=20, random_state=0).track(masks, fps=30)

@@ -10,6 +10,7 @@ gait, a 1-D table over the gait angle.
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 from collections import OrderedDict
@@ -266,32 +267,47 @@ class AppearanceModel:
         rv, rs, rg, L, rd = self.ranks
         return len(self.phase_grid) * rv * rs * rg * rd * 4 <= self.PHASE_MAPS_MAX_BYTES
 
-    @contextmanager
-    def phase_maps_behind(self) -> Iterator[None]:
-        """Make the phase-grid maps of :meth:`given_view_shape_phase` on another thread while the
-        block runs, where they fit and are not made yet; wait for that thread on leaving it.
+    def _gait_piece_bytes(self) -> int:
+        """The size of one piece's maps (:func:`_gait_piece`): four float32 maps of the gait."""
+        rv, rs, _, L, rd = self.ranks
+        return 4 * rs * rv * L * rd * 4
 
-        Every walk reads the maps from its first frame's gait on, and what comes before (the
-        crops, the hip filter) leaves the second core idle: the tracker computes on one BLAS
-        thread (the limit is the process's, so the maps are the same bits as made in turn). A
-        first frame that comes sooner waits for them; one that fails to make them (memory) makes
-        them itself, or says why.
+    @contextmanager
+    def maps_behind(self) -> Iterator[None]:
+        """Make the maps of the core every walk reads on another thread while the block runs:
+        the phase-grid maps of :meth:`given_view_shape_phase` (where they fit), then the gait
+        pieces of :meth:`given_gait_angle` (where all of them fit), those not made yet. On
+        leaving the block, the thread finishes the map it is making and stops.
+
+        The tracker computes on one BLAS thread, so the second core is idle (the limit is the
+        process's: the maps are the same bits as made in turn). A frame that needs a map sooner
+        waits for the phase maps, or makes its gait piece itself; a map that fails to be made
+        (memory) is left to the frame that needs it, which makes it or says why.
         """
-        if not self._phase_maps_fit() or _phase_maps_made(self.model, self.psi_grid):
-            yield
-            return
+        jobs: list[Callable[[], object]] = []
+        if self._phase_maps_fit() and not _phase_maps_made(self.model, self.psi_grid):
+            jobs.append(functools.partial(_phase_maps, self.model, self.psi_grid))
+        n_pieces = self.model.visual_manifold.spline.c.shape[1]
+        if n_pieces * self._gait_piece_bytes() <= self.GAIT_PIECES_MAX_BYTES:  # none pushes out another
+            jobs += [functools.partial(_gait_piece, self.model, i, self.GAIT_PIECES_MAX_BYTES)
+                     for i in range(n_pieces)]
+        stop = threading.Event()
 
         def make() -> None:
-            try:
-                _phase_maps(self.model, self.psi_grid)
-            except MemoryError:
-                pass  # the walk's first gait step makes them, or says why
+            for job in jobs:
+                if stop.is_set():
+                    return
+                try:
+                    job()
+                except MemoryError:
+                    return  # the frames make what they need, or say why
 
-        maker = threading.Thread(target=make, name="dualgait-phase-maps", daemon=True)
+        maker = threading.Thread(target=make, name="dualgait-maps", daemon=True)
         maker.start()
         try:
             yield
         finally:
+            stop.set()
             maker.join()
 
     def pose_features(self, phase: np.ndarray) -> np.ndarray:
@@ -339,7 +355,7 @@ class AppearanceModel:
         the maps of its spline piece (:func:`_gait_piece`): four map-sized rows read, not the
         core. Kept for the last :attr:`GAIT_MAPS_KEPT` angles asked for, as :meth:`given_gait`."""
         rv, rs, rg, L, rd = self.ranks
-        if 4 * rs * rv * L * rd * 4 > self.GAIT_PIECES_MAX_BYTES:
+        if self._gait_piece_bytes() > self.GAIT_PIECES_MAX_BYTES:
             return self.given_gait(self.gait_coef(nu))
 
         def make() -> np.ndarray:

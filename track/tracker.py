@@ -279,7 +279,7 @@ class GaitTracker:
         n_passes = 2 if self.algorithm in ("alg2", "alg4") else 1
         steady = (round(self.settings.extent_window_s * observation.fps), self.settings.extent_tolerance)
         done = []  # per run: its last pass, gait modes and frames
-        with app.phase_maps_behind():  # while the frames are prepared
+        with app.maps_behind():  # on the second core, while this one tracks
             first = prepare_frames(app, observation, camera, runs[0], self.hip_filter, self.motion_view,
                                    self.elevation_deg, self.view_scan, steady)
             with tqdm(total=observation.masks.shape[0] * n_passes * len(runs), desc="track", unit="frame",
