@@ -45,6 +45,7 @@ PoseViewMode = tuple[float, float, np.ndarray]
 """A (pose, view) mode of the particles (:func:`pose_view_estimate`): its mean phase (rad) and
 view (deg), and which particles it holds."""
 
+
 @dataclass(frozen=True, eq=False)
 class FilterContext:
     """What every step reads and nothing changes: the model's appearance, settings, the generator.

@@ -14,9 +14,10 @@ import functools
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Hashable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import TypeVar
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -95,21 +96,22 @@ class _CoreLayouts:
     by_gait: np.ndarray  # (r_g, r_s r_v L r_d) float32
 
 
+T = TypeVar("T")
+
 _LAYOUTS: "WeakKeyDictionary[DualGaitModel, _CoreLayouts]" = WeakKeyDictionary()
 _PHASE_MAPS: "WeakKeyDictionary[DualGaitModel, dict[int, np.ndarray]]" = WeakKeyDictionary()
 _GAIT_PIECES: "WeakKeyDictionary[DualGaitModel, OrderedDict[int, np.ndarray]]" = WeakKeyDictionary()
-_GEOMETRY: "WeakKeyDictionary[DualGaitModel, CropGeometry]" = WeakKeyDictionary()
-_TRAINING: "WeakKeyDictionary[DualGaitModel, dict[tuple[int, int], TrainingGaitMaps]]" = WeakKeyDictionary()
+_KEPT: "WeakKeyDictionary[DualGaitModel, dict[tuple, object]]" = WeakKeyDictionary()  # geometry, gaits
 _MAKING = threading.Lock()  # phase maps being made
 _PIECES = threading.Lock()  # the gait pieces' LRU
-_TRAINING_MAKING = threading.Lock()  # the training gaits' maps being made
+_KEEPING = threading.Lock()  # the rest of what is kept per model being made
 
 
 def _fresh_locks() -> None:
     """A forked child has none of the parent's other threads, so none of them holds a lock there
     (a map being made at the fork is not in the child's caches: they take it once made)."""
-    global _MAKING, _PIECES, _TRAINING_MAKING
-    _MAKING, _PIECES, _TRAINING_MAKING = threading.Lock(), threading.Lock(), threading.Lock()
+    global _MAKING, _PIECES, _KEEPING
+    _MAKING, _PIECES, _KEEPING = threading.Lock(), threading.Lock(), threading.Lock()
 
 
 os.register_at_fork(after_in_child=_fresh_locks)
@@ -125,10 +127,23 @@ def _layouts(model: DualGaitModel) -> _CoreLayouts:
     return _LAYOUTS[model]
 
 
+def _kept(cache: WeakKeyDictionary, lock: threading.Lock, model: DualGaitModel, key: Hashable,
+          make: Callable[[], T]) -> T:
+    """``make()``, kept in ``cache`` for ``model`` under ``key`` while the model lives: made once
+    however many trackers of the model ask at the same time, and on one BLAS thread whoever asks
+    first, a tracker or not, so that every tracker of the model reads the same bits
+    (:mod:`track.blas`)."""
+    with lock:
+        kept = cache.setdefault(model, {})
+        if key not in kept:
+            kept[key] = one_blas_thread(make)()
+        return kept[key]
+
+
 @one_blas_thread
 def _kept_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a @ b`` for a map kept per model: on one BLAS thread whoever asks for it first, a tracker
-    or not, so that every tracker of the model reads the same bits (:mod:`track.blas`)."""
+    """``a @ b`` for a gait piece (kept per model, made outside :func:`_kept`'s lock): on one
+    BLAS thread, as :func:`_kept` makes what it keeps."""
     return a @ b
 
 
@@ -136,19 +151,17 @@ def _phase_maps(model: DualGaitModel, psi_grid: np.ndarray) -> np.ndarray:
     """The core with the pose fixed at each phase of a grid: (n_phase, r_v r_s, r_g r_d) float32,
     all in one product (a walk visits every phase within a cycle), made when first asked for
     and kept while the model lives (one set per grid size)."""
-    with _MAKING:  # made once, however many trackers of the model ask at the same time
-        maps = _PHASE_MAPS.setdefault(model, {})
-        if len(psi_grid) not in maps:
-            rv, rs, rg, L, rd = model.vggm.core_.shape
-            core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
-            by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
-            maps[len(psi_grid)] = _kept_product(np.asarray(psi_grid, np.float32), by_pose).reshape(
-                len(psi_grid), rv * rs, -1)
-        return maps[len(psi_grid)]
+    def make() -> np.ndarray:
+        rv, rs, rg, L, rd = model.vggm.core_.shape
+        core = _layouts(model).by_view_shape.reshape(rv, rs, rg, L, rd)
+        by_pose = np.ascontiguousarray(np.moveaxis(core, 3, 0)).reshape(L, -1)  # (L, r_v r_s r_g r_d)
+        return (np.asarray(psi_grid, np.float32) @ by_pose).reshape(len(psi_grid), rv * rs, -1)
+
+    return _kept(_PHASE_MAPS, _MAKING, model, len(psi_grid), make)
 
 
 def _phase_maps_made(model: DualGaitModel, psi_grid: np.ndarray) -> bool:
-    """Whether the maps are made, or some are being made (never waits for them)."""
+    """Whether the maps are made, or some model's are being made (never waits for them)."""
     return _MAKING.locked() or len(psi_grid) in _PHASE_MAPS.get(model, {})
 
 
@@ -401,14 +414,9 @@ class AppearanceModel:
         """The training gaits' maps at the mean shape and their tables' norms on this grid, made
         once per model and grid (every walk's first frame searches them) and kept while the
         model lives."""
-        key = (len(self.view_grid), len(self.phase_grid))
-        with _TRAINING_MAKING:  # made once, however many trackers of the model ask at the same time
-            kept = _TRAINING.setdefault(self.model, {})
-            if key not in kept:
-                kept[key] = self._make_training_gait_maps()
-            return kept[key]
+        key = ("training gaits", len(self.view_grid), len(self.phase_grid))
+        return _kept(_KEPT, _KEEPING, self.model, key, self._make_training_gait_maps)
 
-    @one_blas_thread  # kept per model: the same bits whoever asks first, a tracker or not
     def _make_training_gait_maps(self) -> TrainingGaitMaps:
         angles = np.array([self.model.gait_angle_of(g) for g in range(self.model.n_gaits)])
         maps = self.given_shape_gaits(self.mean_shape_coef(), self.gait_coef(angles))
@@ -487,11 +495,8 @@ class AppearanceModel:
 
     def geometry(self) -> CropGeometry:
         """How training framed a person (:meth:`measure_geometry`), measured once per model."""
-        if self.model not in _GEOMETRY:
-            _GEOMETRY[self.model] = self.measure_geometry()
-        return _GEOMETRY[self.model]
+        return _kept(_KEPT, _KEEPING, self.model, ("geometry",), self.measure_geometry)
 
-    @one_blas_thread  # kept per model: the same bits whoever asks first, a tracker or not
     def measure_geometry(self, n_views: int = 12, n_phases: int = 8) -> CropGeometry:
         """How training framed a person, read off the model's own appearances.
 
