@@ -314,6 +314,42 @@ def test_online_restarts_equal_offline_ones(tracking_model, tracking_sequence):
         assert (e.phase, e.view_deg) == (runs[lead[t]][t][0].phase, runs[lead[t]][t][0].view_deg), t
 
 
+def test_a_live_session_keeps_the_parameters_it_started_with(tracking_model, tracking_sequence):
+    """Hyper-parameters set between start() and finish() do not reach that session's result (the
+    passes ran with the old ones; scikit-learn's habit): the same result, bit for bit, as an
+    untouched session's, its meta the configuration at start. The next session reads the new ones."""
+    from dualgait.track.observe import from_folder
+
+    model, _ = tracking_model
+    masks = from_folder(tracking_sequence / "frames", 30).masks[:20]
+
+    def session(change: dict):
+        tracker = GaitTracker(model, algorithm="alg3", n_particles=60, random_state=7).start(fps=30)
+        for m in masks:
+            tracker.step(m)
+        for key, value in change.items():
+            setattr(tracker, key, value)
+        return tracker, tracker.finish()
+
+    _, untouched = session({})
+    tracker, changed = session({"settings": TrackerSettings(sigma=0.5, gait_smoothing_s=0.0),
+                                "algorithm": "alg1", "n_particles": 99, "elevation_deg": 20.0,
+                                "random_state": 3})
+    for f in dataclasses.fields(untouched):
+        if isinstance(getattr(untouched, f.name), np.ndarray):
+            np.testing.assert_array_equal(getattr(changed, f.name), getattr(untouched, f.name), f.name)
+    assert changed.meta == untouched.meta
+
+    keys = ("algorithm", "particles", "seed", "elevation_deg", "sigma")
+    assert [changed.meta[k] for k in keys] == ["alg3", 60, 7, None, 0.75]  # as at start
+    assert changed.meta["modes"] is not None
+    tracker.start(fps=30)  # the next session
+    for m in masks:
+        tracker.step(m)
+    after = tracker.finish().meta
+    assert [after[k] for k in keys] == ["alg1", 99, 3, 20.0, 0.5] and after["modes"] is None
+
+
 def test_online_tracking_with_a_static_calibration(tracking_model, tracking_sequence):
     from dualgait.track.globalmotion import load_camera
     from dualgait.track.observe import from_folder

@@ -247,6 +247,12 @@ class GaitTracker:
             raise ValueError("init_phase and init_view_deg must be finite angles")
         return check_random_state(self.random_state)
 
+    def _params(self) -> _ResultParams:
+        """The hyper-parameters the result reads, taken when the tracking begins."""
+        seed = None if self.random_state is None or isinstance(self.random_state, np.random.Generator) \
+            else int(self.random_state)
+        return _ResultParams(self.algorithm, int(self.n_particles), self.settings, self.elevation_deg, seed)
+
     def _context(self, app: AppearanceModel, fps: float, rng: np.random.Generator) -> FilterContext:
         noise = self.noise.at_fps(fps)  # refuses an fps that is not a positive number
         return FilterContext(app, self.settings, noise, rng, float(fps), int(self.n_particles),
@@ -271,7 +277,7 @@ class GaitTracker:
         """
         from tqdm import tqdm
 
-        rng = self._validate()
+        rng, params = self._validate(), self._params()
         if not isinstance(observation, Observation):
             observation = from_arrays(observation, DEFAULT_FPS if fps is None else fps)
         app = AppearanceModel(self.model, self.settings.sigma)
@@ -291,7 +297,7 @@ class GaitTracker:
                     done.append((*self._passes(self._context(app, observation.fps, r), frames, bar), frames))
         trace, self.modes_, frames = done[keep_most_evident([d[0] for d in done])]
         self.trace_ = trace
-        return self._result(app, observation, trace, frames)
+        return self._result(params, app, observation, trace, frames, self.modes_)
 
     def _passes(self, ctx: FilterContext, frames: PreparedFrames, bar) -> tuple[PassTrace, GaitModes]:
         """One run of the algorithm's passes: the last pass and the gait modes."""
@@ -316,12 +322,15 @@ class GaitTracker:
             bar.update()
         return fpass.finish()
 
-    def _result(self, app: AppearanceModel, observation: Observation, trace: PassTrace,
-                frames: PreparedFrames) -> TrackResult:
-        model = self.model
-        window = int(round(self.settings.gait_smoothing_s * observation.fps))
+    @staticmethod
+    def _result(params: _ResultParams, app: AppearanceModel, observation: Observation, trace: PassTrace,
+                frames: PreparedFrames, modes: GaitModes) -> TrackResult:
+        """The result of a run's last pass, with the hyper-parameters it ran with (``params``) and
+        ``app``'s model."""
+        model, settings = app.model, params.settings
+        window = int(round(settings.gait_smoothing_s * observation.fps))
         kappa = smoothed_kinematic_gait(model, trace, window)
-        weight = mean_gait_weight(app, frames, trace) if self.settings.mean_gait_shrinkage else 1.0
+        weight = mean_gait_weight(app, frames, trace) if settings.mean_gait_shrinkage else 1.0
         kappa = shrunk_gait(model.kggm.gait_coefs_.mean(axis=0), kappa, weight)
         z = model.kggm.synthesize(kappa, trace.phase)
         rotations = model.space.decode(z)
@@ -331,23 +340,23 @@ class GaitTracker:
         heading = hip_track.heading if hip_track is not None else np.full(n, np.nan)
         flags = {int(k): v for k, v in observation.flags.items()}
         flags.update({int(i): "no usable crop" for i in np.flatnonzero(~frames.valid) if int(i) not in flags})
-        meta = {"algorithm": self.algorithm, "particles": int(self.n_particles), "sigma": self.settings.sigma,
+        meta = {"algorithm": params.algorithm, "particles": params.n_particles, "sigma": settings.sigma,
                 "log_evidence": round(trace.log_evidence, 3), "restarts": _restarts_meta(trace),
                 "mean_gait_weight": round(weight, 4),
                 "shape_names": list(model.shape_names), "gait_names": list(model.gait_names),
                 "flags": {str(k): v for k, v in sorted(flags.items())}, "input": observation.source,
                 "stature_m": hip_track.stature if hip_track is not None else None,
-                "modes": {"mu": self.modes_.mu.tolist(), "delta": self.modes_.delta.tolist()}
-                if self.algorithm in ("alg3", "alg4") else None,
+                "modes": {"mu": modes.mu.tolist(), "delta": modes.delta.tolist()}
+                if params.algorithm in ("alg3", "alg4") else None,
                 "hypotheses": _hypotheses_meta(trace), "view_prior": _view_prior_meta(frames),
-                "elevation_deg": None if self.elevation_deg is None else float(self.elevation_deg)}
-        if not isinstance(self.random_state, np.random.Generator) and self.random_state is not None:
-            meta["seed"] = int(self.random_state)
+                "elevation_deg": None if params.elevation_deg is None else float(params.elevation_deg)}
+        if params.seed is not None:
+            meta["seed"] = params.seed
         image = None
         if observation.origin is not None and frames.hip_ratio is not None:
             image = image_measures(observation.masks, frames.valid, observation.origin, frames.hip_ratio)
             meta.update(source=observation.origin.record(), hip_ratio=frames.hip_ratio)
-        spread = frames.view_prior_spread(self.settings.view_prior_deg)
+        spread = frames.view_prior_spread(settings.view_prior_deg)
         prior = None if spread is None else {"view_prior_deg": np.asarray(frames.view_prior, float),
                                              "view_prior_std": spread}
         return TrackResult(observation.fps, trace.phase, trace.phase_std, trace.view, trace.view_std,
@@ -384,7 +393,7 @@ class GaitTracker:
 
         passes = [make_pass(r) for r in restart_generators(rng, self.n_init)]
         preparer = FramePreparer(app, camera, fps, rng, self.hip_filter)
-        self._live = _LiveState(passes, preparer, [], fps, source)
+        self._live = _LiveState(passes, preparer, [], fps, source, self._params())
         return self
 
     @one_blas_thread
@@ -417,12 +426,13 @@ class GaitTracker:
             raise DualgaitInputError(live.source, "no usable silhouette in any frame")
         traces = [fpass.finish() for fpass in live.passes]
         best = keep_most_evident(traces)
-        trace, gait = traces[best], live.passes[best].gait
-        self.modes_ = gait.modes if gait.modes is not None else GaitModes.uniform(self.settings.n_modes)
+        trace, gait, params = traces[best], live.passes[best].gait, live.params
+        self.modes_ = gait.modes if gait.modes is not None else GaitModes.uniform(params.settings.n_modes)
         self.trace_ = trace
         masks = np.stack(live.masks)
         observation = Observation(masks, live.fps, live.preparer.flags, live.source)
-        return self._result(live.preparer.app, observation, trace, live.preparer.frames(masks))
+        return self._result(params, live.preparer.app, observation, trace, live.preparer.frames(masks),
+                            self.modes_)
 
 
 def _restarts_meta(trace: PassTrace) -> dict | None:
@@ -432,6 +442,17 @@ def _restarts_meta(trace: PassTrace) -> dict | None:
     return {"log_evidence": [round(e, 3) for e in trace.restarts], "kept": most_evident(trace.restarts)}
 
 
+@dataclass(frozen=True)
+class _ResultParams:
+    """The hyper-parameters a result reads, as they were when the tracking began: a live session's
+    result is that of the configuration its passes ran with, whatever was set before ``finish``."""
+    algorithm: str
+    n_particles: int
+    settings: TrackerSettings
+    elevation_deg: float | None
+    seed: int | None  # None: fresh entropy or a Generator given
+
+
 @dataclass(eq=False)
 class _LiveState:
     passes: list[FilterPass]
@@ -439,3 +460,4 @@ class _LiveState:
     masks: list[np.ndarray]
     fps: float
     source: str | None
+    params: _ResultParams
