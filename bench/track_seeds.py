@@ -43,7 +43,14 @@ from dualgait.model.dual import load_model  # noqa: E402
 from dualgait.render.characters import default_characters  # noqa: E402
 from dualgait.render.dataset import RenderConfig  # noqa: E402
 from dualgait.render.sequence import SequenceCamera, render_sequence  # noqa: E402
-from dualgait.track.evaluate import evaluate, load_truth  # noqa: E402
+from dualgait.track.evaluate import (  # noqa: E402
+    bone_lengths,
+    evaluate,
+    load_truth,
+    mean_gait_oracle_mm,
+    sequence_lower_bound,
+    true_phase,
+)
 from dualgait.track.globalmotion import load_camera  # noqa: E402
 from dualgait.track.observe import from_folder  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
@@ -81,9 +88,22 @@ def _track_one(task: tuple) -> dict:
     else:
         result = tracker.track(obs, camera=camera)
     secs = time.perf_counter() - t0
-    ev = evaluate(result, load_truth(seq / "truth.npz"), model)
-    return {"err1": ev["err1_mm"], "leb": ev["leb_mm"], "oracle": ev["oracle_mean_gait_mm"],
-            "view": ev["view_error_deg"], "fps": len(obs.masks) / secs, "frames": len(obs.masks)}
+    ev = evaluate(result, load_truth(seq / "truth.npz"))
+    return {"err1": ev["err1_mm"], "view": ev["view_error_deg"], "fps": len(obs.masks) / secs,
+            "frames": len(obs.masks)}
+
+
+def _bounds_one(task: tuple) -> dict:
+    """A sequence's LEB and mean-gait oracle under its model: what no run of the tracker changes,
+    so worked out once per sequence rather than with every run (each takes about as long as a
+    track)."""
+    model_path, seq = task
+    model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
+    truth = load_truth(seq / "truth.npz")
+    lengths = bone_lengths(truth.body)
+    phase = true_phase(truth.cycles, len(truth.body))
+    return {"leb": sequence_lower_bound(model, truth.body, lengths)["leb_mm"],
+            "oracle": mean_gait_oracle_mm(model, truth.body, lengths, phase)}
 
 
 _MODELS: dict = {}
@@ -166,14 +186,15 @@ def main(argv: list[str] | None = None) -> int:
              for c in todo for cal in calibrations for seed in range(args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(tqdm(pool.map(_track_one, tasks), total=len(tasks), desc="tracks", unit="track"))
+        bounds = list(tqdm(pool.map(_bounds_one, [(str(c["model"]), c["seq"]) for c in todo]),
+                           total=len(todo), desc="LEB and oracle", unit="walk"))
     rows, k = [], 0
-    for c in todo:
+    for c, bound in zip(todo, bounds):
         for cal in calibrations:
             got = runs[k:k + args.seeds]
             k += args.seeds
-            rows.append({**c, "calibrated": cal, "err1": [g["err1"] for g in got], "leb": got[0]["leb"],
-                         "oracle": got[0]["oracle"], "view": [g["view"] for g in got],
-                         "fps": [g["fps"] for g in got]})
+            rows.append({**c, "calibrated": cal, "err1": [g["err1"] for g in got], **bound,
+                         "view": [g["view"] for g in got], "fps": [g["fps"] for g in got]})
     cmd = (f"python bench/track_seeds.py --subjects {args.subjects}"
            + (f" --walks {args.walks}" if args.walks else "") + f" --seeds {args.seeds} "
            f"--algorithm {args.algorithm} --particles {args.particles}"

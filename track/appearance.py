@@ -367,7 +367,7 @@ class AppearanceModel:
         """:meth:`given_gait` at the visual manifold's point at gait angle ``nu`` (Eq. 9), from
         the maps of its spline piece (:func:`_gait_piece`): four map-sized rows read, not the
         core. Kept for the last :attr:`GAIT_MAPS_KEPT` angles asked for, as :meth:`given_gait`."""
-        rv, rs, rg, L, rd = self.ranks
+        rv, rs, _, L, rd = self.ranks
         if self._gait_piece_bytes() > self.GAIT_PIECES_MAX_BYTES:
             return self.given_gait(self.gait_coef(nu))
 

@@ -198,6 +198,17 @@ def sequence_lower_bound(model: DualGaitModel, truth_body: np.ndarray, lengths: 
             "per_frame_mm": frame_err.reshape(-1, len(truth_body))[best, frames] * 1000.0}
 
 
+def mean_gait_oracle_mm(model: DualGaitModel, truth_body: np.ndarray, lengths: np.ndarray,
+                        phase: np.ndarray) -> float:
+    """The mean-gait oracle's ERR-I (mm): the training gaits' mean kinematics at the true ``phase``
+    (F,), on the true bone ``lengths``, against the true body (F, 15, 3); what knowing pose and
+    view but nothing of the walker's own gait gives."""
+    coefs = model.kggm.gait_coefs_
+    mean_kappa = np.broadcast_to(coefs.mean(axis=0), (len(phase), coefs.shape[1]))
+    oracle = map_skeleton(_joints(model, model.kggm.synthesize(mean_kappa, phase)), lengths)
+    return float(np.linalg.norm(oracle - truth_body, axis=-1).mean() * 1000)
+
+
 def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None,
              truth_path: str | os.PathLike | None = None) -> dict:
     """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error.
@@ -234,13 +245,10 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
     if model is not None and len(truth.cycles):  # the true phase needs a whole true cycle
         lb = sequence_lower_bound(model, tb, lengths)
         phase = true_phase(truth.cycles, result.n_frames)
-        mean_kappa = np.broadcast_to(model.kggm.gait_coefs_.mean(axis=0), (len(phase),
-                                                                             model.kggm.gait_coefs_.shape[1]))
-        oracle = map_skeleton(_joints(model, model.kggm.synthesize(mean_kappa, phase)), lengths)
         est_angle = model.kinematic_manifold.project(model.kappa_of_angle(result.gait_angle))
         gait_err = np.degrees(np.abs(angle_diff(est_angle, lb["per_frame_angle"])))
         out.update({"leb_mm": lb["leb_mm"], "leb_per_frame_mm": float(lb["per_frame_mm"].mean()),
-                    "oracle_mean_gait_mm": float(np.linalg.norm(oracle - tb, axis=-1).mean() * 1000),
+                    "oracle_mean_gait_mm": mean_gait_oracle_mm(model, tb, lengths, phase),
                     "gait_error_deg": float(gait_err.mean()),
                     "phase_error_deg": float(np.degrees(np.abs(angle_diff(result.phase, phase))).mean())})
         out["err1_over_leb"] = out["err1_mm"] / out["leb_mm"]
