@@ -60,6 +60,7 @@ from dualgait.render.dataset import RenderConfig, load_training, render_training
 from dualgait.render.silhouette import opengait_silhouette  # noqa: E402
 from dualgait.track.appearance import AppearanceModel  # noqa: E402
 from dualgait.track.circular import angle_diff, circular_mean  # noqa: E402
+from dualgait.track.dynamics import VIEW_SCAN  # noqa: E402
 from dualgait.track.observe import Observation, load_observation  # noqa: E402
 from dualgait.track.opengait import OpenGaitSequence, opengait_sequences  # noqa: E402
 from dualgait.track.settings import TrackerSettings  # noqa: E402
@@ -627,14 +628,19 @@ def run_composite(case: dict, models: dict[float, DualGaitModel], character: Pat
 
 def prior_error(result, true_view: np.ndarray) -> tuple[float, int]:
     """The median error (deg) of the view prior the tracker was given against the true view, over
-    the frames used that had one, and their count (NaN, 0: none): a bad prior explains a bad view."""
+    the frames used that had one, and their count (NaN, 0: none): a bad prior explains a bad view.
+    A view scan's prior is around its path and the path's mirror alike (the mirror hypotheses
+    decide), so its error is the nearer one's."""
     if result.view_prior is None:
         return np.nan, 0
     centre = result.view_prior["view_prior_deg"]
     has = np.isfinite(centre) & result.valid
     if not has.any():
         return np.nan, 0
-    return float(np.median(np.abs(angle_diff(centre[has], true_view[has], 360.0)))), int(has.sum())
+    err = np.abs(angle_diff(centre[has], true_view[has], 360.0))
+    if (result.meta.get("view_prior") or {}).get("kind") == VIEW_SCAN:
+        err = np.minimum(err, np.abs(angle_diff(180.0 - centre[has], true_view[has], 360.0)))
+    return float(np.median(err)), int(has.sum())
 
 
 def _composite_one(task: tuple) -> dict:

@@ -43,6 +43,23 @@ def test_view_drift_folds_each_frame_to_the_truth_s_side_of_the_mirror(bench):
     assert np.isnan(bench.view_drift(np.zeros(0), 90.0)[0])
 
 
+def test_prior_error_reads_a_view_scan_modulo_its_mirror(bench):
+    """The image motion's prior is one view: its error is raw. A view scan's is around its path and
+    the path's mirror alike: its error is the nearer one's."""
+    from types import SimpleNamespace
+
+    from dualgait.track.dynamics import IMAGE_MOTION, VIEW_SCAN
+
+    centre = np.array([150.0, 150.0, np.nan, 40.0])
+    true = np.array([30.0, 35.0, 30.0, 60.0])
+    for kind, expected in ((IMAGE_MOTION, 115.0), (VIEW_SCAN, 5.0)):  # medians of (120, 115, 20), (0, 5, 20)
+        result = SimpleNamespace(view_prior={"view_prior_deg": centre}, valid=np.ones(4, bool),
+                                 meta={"view_prior": {"kind": kind, "frames": 3}})
+        assert bench.prior_error(result, true) == pytest.approx((expected, 3))
+    none = SimpleNamespace(view_prior=None, valid=np.ones(4, bool), meta={"view_prior": None})
+    assert np.isnan(bench.prior_error(none, true)[0])
+
+
 def test_cadence_from_phase_and_from_leg_width(bench):
     fps, steps_per_min = 25.0, 110.0
     t = np.arange(100)
