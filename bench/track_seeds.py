@@ -43,14 +43,7 @@ from dualgait.model.dual import load_model  # noqa: E402
 from dualgait.render.characters import default_characters  # noqa: E402
 from dualgait.render.dataset import RenderConfig  # noqa: E402
 from dualgait.render.sequence import SequenceCamera, render_sequence  # noqa: E402
-from dualgait.track.evaluate import (  # noqa: E402
-    bone_lengths,
-    evaluate,
-    load_truth,
-    mean_gait_oracle_mm,
-    sequence_lower_bound,
-    true_phase,
-)
+from dualgait.track.evaluate import bone_lengths, evaluate, load_truth, model_bounds  # noqa: E402
 from dualgait.track.globalmotion import load_camera  # noqa: E402
 from dualgait.track.observe import from_folder  # noqa: E402
 from dualgait.track.tracker import GaitTracker  # noqa: E402
@@ -73,7 +66,7 @@ class Targets:
 
 def _track_one(task: tuple) -> dict:
     model_path, seq, calibrated, seed, algorithm, particles, restarts, live = task
-    model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
+    model = _model(model_path)
     static = CAMERAS[seq.name.rsplit("-", 1)[1]].orbit_deg_s == 0  # as its record says (old caches: none)
     obs = from_folder(seq / "frames", FPS, static_camera=static)
     camera = load_camera(seq / "truth.npz", len(obs.masks)) if calibrated else None
@@ -98,15 +91,17 @@ def _bounds_one(task: tuple) -> dict:
     so worked out once per sequence rather than with every run (each takes about as long as a
     track)."""
     model_path, seq = task
-    model = _MODELS.get(model_path) or _MODELS.setdefault(model_path, load_model(model_path))
     truth = load_truth(seq / "truth.npz")
-    lengths = bone_lengths(truth.body)
-    phase = true_phase(truth.cycles, len(truth.body))
-    return {"leb": sequence_lower_bound(model, truth.body, lengths)["leb_mm"],
-            "oracle": mean_gait_oracle_mm(model, truth.body, lengths, phase)}
+    lb, _, oracle = model_bounds(_model(model_path), truth.body, bone_lengths(truth.body), truth.cycles)
+    return {"leb": lb["leb_mm"], "oracle": oracle}
 
 
 _MODELS: dict = {}
+
+
+def _model(path: str):
+    """The model at ``path``, loaded once per worker process."""
+    return _MODELS.get(path) or _MODELS.setdefault(path, load_model(path))
 
 
 def cases(data: Path, cache: Path, subjects: list[str], n_walks: int | None) -> list[dict]:

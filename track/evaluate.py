@@ -209,6 +209,16 @@ def mean_gait_oracle_mm(model: DualGaitModel, truth_body: np.ndarray, lengths: n
     return float(np.linalg.norm(oracle - truth_body, axis=-1).mean() * 1000)
 
 
+def model_bounds(model: DualGaitModel, truth_body: np.ndarray, lengths: np.ndarray, cycles: np.ndarray
+                 ) -> tuple[dict, np.ndarray, float]:
+    """What a sequence allows under ``model``, whatever the tracker does: its LEB
+    (:func:`sequence_lower_bound`), the true phase per frame from its ``cycles`` (at least one
+    whole cycle) and the mean-gait oracle's ERR-I (mm, :func:`mean_gait_oracle_mm`)."""
+    phase = true_phase(cycles, len(truth_body))
+    return (sequence_lower_bound(model, truth_body, lengths), phase,
+            mean_gait_oracle_mm(model, truth_body, lengths, phase))
+
+
 def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = None,
              truth_path: str | os.PathLike | None = None) -> dict:
     """ERR-I, ERR-II, MPJPE, PA-MPJPE, view error and (with the model) LEB, oracle and gait error.
@@ -243,12 +253,11 @@ def evaluate(result: TrackResult, truth: Truth, model: DualGaitModel | None = No
         out["heading_error_deg"] = float(np.degrees(np.abs(angle_diff(result.heading, truth.heading))).mean())
         per_frame["err2_mm"] = err2
     if model is not None and len(truth.cycles):  # the true phase needs a whole true cycle
-        lb = sequence_lower_bound(model, tb, lengths)
-        phase = true_phase(truth.cycles, result.n_frames)
+        lb, phase, oracle_mm = model_bounds(model, tb, lengths, truth.cycles)
         est_angle = model.kinematic_manifold.project(model.kappa_of_angle(result.gait_angle))
         gait_err = np.degrees(np.abs(angle_diff(est_angle, lb["per_frame_angle"])))
         out.update({"leb_mm": lb["leb_mm"], "leb_per_frame_mm": float(lb["per_frame_mm"].mean()),
-                    "oracle_mean_gait_mm": mean_gait_oracle_mm(model, tb, lengths, phase),
+                    "oracle_mean_gait_mm": oracle_mm,
                     "gait_error_deg": float(gait_err.mean()),
                     "phase_error_deg": float(np.degrees(np.abs(angle_diff(result.phase, phase))).mean())})
         out["err1_over_leb"] = out["err1_mm"] / out["leb_mm"]
