@@ -394,6 +394,115 @@ def test_the_hip_filters_direction_spread():
     assert hip_filter.direction_spread_deg > 100  # a resultant of ~1/sqrt(500): ~150 deg
 
 
+def _crossing_walk(n: int = 90, fps: float = 30.0, seed: int = 0):
+    """A walker crossing a level camera 6 m away at 1.3 m/s along +x (hip 0.95 m, stature
+    1.75 m): the camera, the measured hip, feet and box height (1 px noise) and the true hip."""
+    from dualgait.track.globalmotion import CameraTrack
+
+    R = np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]])  # world Y up, image y down
+    K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
+    camera = CameraTrack(np.repeat(K[None], n, 0), np.repeat(R[None], n, 0),
+                         np.repeat((-R @ np.array([0.0, 1.5, -6.0]))[None], n, 0), np.array([640, 480]))
+    x = -2.0 + 1.3 * np.arange(n) / fps
+    hip, ground, head = (np.stack([x, np.full(n, h), np.zeros(n)], 1) for h in (0.95, 0.0, 1.75))
+    uv, _ = camera.project(np.stack([hip, ground, head], 1))
+    uv = uv + np.random.default_rng(seed).normal(0.0, 1.0, uv.shape)
+    return camera, uv[:, 0], uv[:, 1], uv[:, 1, 1] - uv[:, 2, 1], hip
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_hip_filter_keeps_more_hypotheses_until_the_direction_is_known(seed):
+    """``n_particles_start`` hypotheses while the walking direction is a guess (their directions
+    cover the circle), ``n_particles`` from the frame its weighted spread is within
+    ``direction_known_deg`` (the 5th: 158, 117, 73, 53, 41 deg), and never more again; the hip
+    found within 0.1 m (13-20 mm in mean after the first second, 57 at most), walking along +x."""
+    from dataclasses import replace
+
+    from dualgait.track.globalmotion import HipFilter
+    from dualgait.track.settings import HipFilterSettings
+
+    camera, hip2d, foot2d, height, truth = _crossing_walk(seed=seed)
+    s = HipFilterSettings()
+    hip_filter = HipFilter(camera, 30.0, np.random.default_rng(seed), 0.95 / 1.75, 1.0, s)
+    sizes, spreads, hips = [], [], []
+    for i in range(len(height)):
+        spreads.append(hip_filter.direction_spread_deg)
+        hips.append(hip_filter.step(i, hip2d[i], foot2d[i], height[i])[0])
+        sizes.append(len(hip_filter.x))
+    sizes = np.array(sizes)
+    assert sizes[0] == s.n_particles_start == 2000 and sizes[-1] == s.n_particles == 500
+    first = int(np.argmax(sizes == s.n_particles))
+    assert 2 <= first <= 10 and (sizes[first:] == s.n_particles).all() and spreads[first] < 90
+    assert np.linalg.norm(np.array(hips)[30:] - truth[30:], axis=1).max() < 0.1
+    assert abs(np.degrees(hip_filter.direction) - 90.0) < 10.0
+    more = replace(s, n_particles=3000)  # more than the start: that many throughout
+    hip_filter = HipFilter(camera, 30.0, np.random.default_rng(seed), 0.95 / 1.75, 1.0, more)
+    for i in range(len(height)):
+        hip_filter.step(i, hip2d[i], foot2d[i], height[i])
+        assert len(hip_filter.x) == 3000
+
+
+def test_the_hip_filters_weights_are_the_cameras_projection():
+    """The hypotheses' weights, worked out column by column, are those of CameraTrack.project's
+    pixels and depths (a tilted, turned camera; with and without the stature's box term)."""
+    from dualgait.track.circular import normalized
+    from dualgait.track.globalmotion import CameraTrack, HipFilter
+    from dualgait.track.settings import HipFilterSettings
+
+    rng, s = np.random.default_rng(3), HipFilterSettings()
+    a, b = np.radians(25.0), np.radians(-20.0)
+    tilt = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    turn = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    R = tilt @ turn @ np.diag([-1.0, -1.0, 1.0])
+    K = np.array([[900.0, 0, 300], [0, 880.0, 260], [0, 0, 1]])
+    camera = CameraTrack(K[None], R[None], (-R @ np.array([0.5, 3.0, -7.0]))[None], np.array([640, 480]))
+    x = np.column_stack([rng.normal(0, 0.5, 300), rng.normal(0, 0.5, 300), rng.normal(0.9, 0.05, 300),
+                         np.zeros((300, 3))])
+    hip2d, foot2d, h = np.array([310.0, 200.0]), np.array([305.0, 330.0]), 150.0
+    for stature in (None, 1.7):
+        hip_filter = HipFilter(camera, 30.0, rng, 0.5, 0.9, s, stature)
+        hip_filter.x = x
+        pts = np.stack([x[:, [0, 2, 1]], x[:, [0, 2, 1]] * [1, 0, 1]], 1).reshape(1, -1, 3)
+        uv, depth = camera.project(pts)
+        uv = uv.reshape(-1, 2, 2)
+        chi2 = (((uv[:, 0] - hip2d) / (np.array(s.hip_scale) * h)) ** 2).sum(1) \
+            + (((uv[:, 1] - foot2d) / (np.array(s.foot_scale) * h)) ** 2).sum(1)
+        if stature is not None:
+            box = K[1, 1] * stature * 0.9 / depth.reshape(-1, 2)[:, 0]
+            chi2 = chi2 + ((box - h) / (s.box_scale * h)) ** 2
+        weights = hip_filter._weigh(0, hip2d, foot2d, h)
+        assert np.allclose(weights, normalized(-0.5 * chi2), rtol=1e-9, atol=1e-300)
+        assert (depth > 4).all() and weights.max() > 10 * np.median(weights)  # in front, not flat
+
+
+def test_systematic_resampling_to_another_count():
+    """n indices from the weights: each drawn within one of n times its weight, as many as asked."""
+    from dualgait.track.circular import systematic_resample
+
+    rng = np.random.default_rng(0)
+    w = rng.random(2000)
+    w /= w.sum()
+    for n in (2000, 500, 7):
+        idx = systematic_resample(w, rng, n)
+        assert len(idx) == n and idx.min() >= 0 and idx.max() < len(w)
+        assert (np.abs(np.bincount(idx, minlength=len(w)) - n * w) < 1.0 + 1e-9).all()
+    assert len(systematic_resample(w, rng)) == len(w)
+
+
+def test_the_gait_chains_lookup_of_one_angle_is_the_tables():
+    """Algorithm 2's chain reads the gait evidence at one angle in plain floats: the same values
+    as the vectorized interpolation, on the grid, between its points and across 2 pi."""
+    from dualgait.track.circular import TAU
+    from dualgait.track.gait import _lookup, _lookup_one
+
+    rng = np.random.default_rng(0)
+    table = rng.normal(0, 50, 72)
+    angles = np.concatenate([rng.uniform(0, TAU, 200), np.arange(72) * TAU / 72, [TAU - 1e-9]])
+    one = np.array([_lookup_one(table.tolist(), float(a)) for a in angles])
+    assert np.allclose(one, _lookup(table, angles), rtol=0, atol=1e-9)
+    assert one[200:272] == pytest.approx(table) and one[-1] == pytest.approx(table[0], abs=1e-6)
+
+
 def test_a_live_calibrated_pass_from_any_seed(tracking_model, tracking_sequence):
     """The walking direction on a walk's first frames is the hip filter's guess: taken as the view
     at the calibrated spread it started seeds 1 and 2 far off (view 80 and 34 deg over the first

@@ -41,11 +41,12 @@ def normalized(logw: np.ndarray) -> np.ndarray:
     return w / w.sum()
 
 
-def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Indices drawn by systematic resampling (low variance, one uniform draw)."""
-    n = len(weights)
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """``n`` indices (default one per weight) drawn by systematic resampling (low variance, one
+    uniform draw)."""
+    n = len(weights) if n is None else n
     positions = (rng.random() + np.arange(n)) / n
-    return np.minimum(np.searchsorted(np.cumsum(weights), positions), n - 1)
+    return np.minimum(np.searchsorted(np.cumsum(weights), positions), len(weights) - 1)
 
 
 def mode_estimate(angles: np.ndarray, centre: float, window: float,
@@ -107,7 +108,7 @@ def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
     """log of the wrapped normal density of x around mu with spread delta (three images; the
     two nearest where every spread is below :data:`WRAP_IMAGES_BELOW`)."""
     if isinstance(x, float) and isinstance(mu, float) and isinstance(delta, float):  # numpy's too
-        return _wrapped_normal_logpdf_scalar(float(x), float(mu), float(delta))
+        return wrapped_normal_logpdf_one(float(x), float(mu), float(delta))
     d = angle_diff(x, mu)
     norm = np.log(np.sqrt(TAU) * delta)
     if (delta if isinstance(delta, float) else np.max(delta)) < WRAP_IMAGES_BELOW:
@@ -118,7 +119,7 @@ def wrapped_normal_logpdf(x: np.ndarray | float, mu: np.ndarray | float,
     return np.logaddexp(np.logaddexp(terms[0], terms[1]), terms[2]) - norm
 
 
-def _wrapped_normal_logpdf_scalar(x: float, mu: float, delta: float) -> float:
+def wrapped_normal_logpdf_one(x: float, mu: float, delta: float) -> float:
     """:func:`wrapped_normal_logpdf` of one angle in plain floats (Algorithm 2's chain calls it
     a few times a move)."""
     d = (x - mu + math.pi) % TAU - math.pi

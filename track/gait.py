@@ -26,6 +26,7 @@ from dualgait.track.circular import (
     systematic_resample,
     wrap,
     wrapped_normal_logpdf,
+    wrapped_normal_logpdf_one,
 )
 from dualgait.track.dynamics import DynamicsNoise, predict_gait
 from dualgait.track.settings import TrackerSettings
@@ -62,14 +63,18 @@ class GaitStrategy(Protocol):
         """A frame without an observation."""
 
 
-def _lookup(table: np.ndarray, nu: np.ndarray | float) -> np.ndarray | float:
-    """The gait table at gait angles ``nu`` (linear interpolation; one angle in plain floats)."""
-    if np.ndim(nu) == 0:
-        c = float(nu) * len(table) / TAU
-        i = math.floor(c)
-        f = c - i
-        return (1.0 - f) * float(table[i % len(table)]) + f * float(table[(i + 1) % len(table)])
+def _lookup(table: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """The gait table at gait angles ``nu`` (linear interpolation)."""
     return periodic_lookup(table, np.asarray(nu) * len(table) / TAU)
+
+
+def _lookup_one(values: list[float], nu: float) -> float:
+    """:func:`_lookup` of one angle in a table of plain floats (Algorithm 2's chain, a few times a
+    move)."""
+    c = nu * len(values) / TAU
+    i = math.floor(c)
+    f = c - i
+    return (1.0 - f) * values[i % len(values)] + f * values[(i + 1) % len(values)]
 
 
 class RandomWalkGait:
@@ -170,8 +175,10 @@ class SegmentalGait:
         self.evidence = s.gait_memory * (1 - p_seg) * self.evidence + tab
         spread = s.gait_prior / np.sqrt(max(1.0 - p_seg, s.min_contact_gap))  # opens at contacts
 
+        evidence, spread = self.evidence.tolist(), float(spread)
+
         def logpost(nu: float) -> float:
-            return float(_lookup(self.evidence, nu)) + float(wrapped_normal_logpdf(nu, prev, spread))
+            return _lookup_one(evidence, nu) + wrapped_normal_logpdf_one(nu, prev, spread)
 
         res = sjd_mcmc(self.nu, self.mode, self.modes, logpost, p_seg, self.delta_d, sjd, rng)
         self.nu, self.spread = res.nu_hat, res.spread

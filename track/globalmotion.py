@@ -162,11 +162,12 @@ class HipFilter:
         self.x: np.ndarray | None = None
 
     def _start(self, i: int, foot2d: np.ndarray, height_px: float) -> None:
-        s, rng, camera, n = self.s, self.rng, self.camera, self.s.n_particles
+        s, rng, camera = self.s, self.rng, self.camera
+        n = max(s.n_particles, s.n_particles_start)
         ground = _ray_ground(camera, i, foot2d, 0.0)
         depth0 = (camera.R[i] @ ground + camera.t[i])[2]
         box0 = height_px * depth0 / camera.K[i, 0, 0]
-        x = np.empty((n, 6))  # x, z, hip height, direction, speed, turning rate
+        x = np.empty((n, 6), order="F")  # x, z, hip height, direction, speed, turning rate: columns
         x[:, 0] = ground[0] + s.init_ground_m * rng.standard_normal(n)
         x[:, 1] = ground[2] + s.init_ground_m * rng.standard_normal(n)
         x[:, 2] = self.hip_ratio * box0 * (1 + s.init_height_rel * rng.standard_normal(n))
@@ -176,7 +177,7 @@ class HipFilter:
         self.x = x
 
     def _predict(self) -> None:
-        s, rng, x, dt, n = self.s, self.rng, self.x, self.dt, self.s.n_particles
+        s, rng, x, dt, n = self.s, self.rng, self.x, self.dt, len(self.x)
         e = rng.standard_normal((6, n))  # one draw: the same numbers as six of n, in turn
         x[:, 3] += x[:, 5] * dt + s.direction_noise * e[0]
         x[:, 4] = np.clip(x[:, 4] + s.speed_noise * e[1], 0.0, s.max_speed_ms)
@@ -186,21 +187,22 @@ class HipFilter:
         x[:, 2] += s.height_noise_m * e[5]
 
     def _weigh(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, h: float) -> np.ndarray:
-        s, x, camera, n = self.s, self.x, self.camera, self.s.n_particles
-        pts = np.zeros((1, n, 2, 3))  # per hypothesis its hip (x, height, z) and the ground below
-        pts[0, :, :, 0], pts[0, :, :, 2] = x[:, 0:1], x[:, 1:2]
-        pts[0, :, 0, 1] = x[:, 2]
-        cam = CameraTrack(camera.K[i:i + 1], camera.R[i:i + 1], camera.t[i:i + 1], camera.image_size)
-        uv, depth = cam.project(pts.reshape(1, -1, 3))
-        uv = uv.reshape(n, 2, 2)
-        r_hip = (uv[:, 0] - hip2d) / (np.array(s.hip_scale) * h)
-        r_foot = (uv[:, 1] - foot2d) / (np.array(s.foot_scale) * h)
-        # the squares summed pixel axis by pixel axis (for terms >= 0 the same float as a sum over
-        # the short last axis, which numpy reduces slowly)
-        chi2 = (r_hip[:, 0] ** 2 + r_hip[:, 1] ** 2) + (r_foot[:, 0] ** 2 + r_foot[:, 1] ** 2)
+        s, x = self.s, self.x
+        K, R, t = self.camera.K[i], self.camera.R[i], self.camera.t[i]
+        # each hypothesis's ground point (x, 0, z) and its hip above it in camera coordinates,
+        # column by column (CameraTrack.project's formula, without its (F, n, 3) arrays)
+        ground = [R[k, 0] * x[:, 0] + R[k, 2] * x[:, 1] + t[k] for k in range(3)]
+        hip = [ground[k] + R[k, 1] * x[:, 2] for k in range(3)]
+        fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+        su, sv = s.hip_scale[0] * h, s.hip_scale[1] * h
+        fu, fv = s.foot_scale[0] * h, s.foot_scale[1] * h
+        chi2 = ((hip[0] / hip[2] * fx + (cx - hip2d[0])) / su) ** 2 \
+            + ((hip[1] / hip[2] * fy + (cy - hip2d[1])) / sv) ** 2 \
+            + ((ground[0] / ground[2] * fx + (cx - foot2d[0])) / fu) ** 2 \
+            + ((ground[1] / ground[2] * fy + (cy - foot2d[1])) / fv) ** 2
         if self.stature is not None:  # the box is height_ratio of the stature, within box_scale
-            box = camera.K[i, 1, 1] * self.stature * self.height_ratio / depth.reshape(n, 2)[:, 0]
-            chi2 = chi2 + ((box - h) / (s.box_scale * h)) ** 2
+            box = fy * self.stature * self.height_ratio / hip[2]
+            chi2 += ((box - h) / (s.box_scale * h)) ** 2
         return normalized(-0.5 * chi2)
 
     def step(self, i: int, hip2d: np.ndarray, foot2d: np.ndarray, height_px: float
@@ -219,11 +221,19 @@ class HipFilter:
         if measured:
             w = self._weigh(i, hip2d, foot2d, height_px)
             est = w @ x
-            self.x = x[systematic_resample(w, self.rng)]
+            self.x = np.asfortranarray(x[systematic_resample(w, self.rng, self._kept(w))])
         else:
             est = x.mean(axis=0)
         spread = float(np.sqrt(self.x[:, [0, 1]].var(axis=0).sum()))
         return np.array([est[0], est[2], est[1]]), spread
+
+    def _kept(self, w: np.ndarray) -> int:
+        """How many hypotheses to resample: ``n_particles_start`` until the walking direction
+        (weighted by ``w``) is known, then ``n_particles``."""
+        if len(w) > self.s.n_particles and \
+                np.degrees(circular_std(self.x[:, 3], w)) <= self.s.direction_known_deg:
+            return self.s.n_particles
+        return len(w)
 
     @property
     def direction(self) -> float:

@@ -129,7 +129,11 @@ class HipFilterSettings:
     """The hip particle filter: a walker at constant speed and turning rate on the ground."""
 
     n_particles: int = 500
-    """Hip hypotheses."""
+    """Hip hypotheses once the walking direction is known (``direction_known_deg``)..."""
+    n_particles_start: int = 2000
+    """...and until then: the initial walking directions cover the circle, and enough
+    hypotheses must stay near the true direction and speed through the first frames (with 500
+    throughout, one calibrated walk in about a hundred took the legs swapped)."""
     init_ground_m: float = 0.1
     """Spread (m) of the initial ground position around the first frame's foot ray."""
     init_height_rel: float = 0.05
@@ -161,7 +165,8 @@ class HipFilterSettings:
     foot_rows: float = 0.05
     """The feet: this share of the box height from its bottom."""
     direction_known_deg: float = 45.0
-    """Live: while the walking direction's circular spread is wider than this (deg; about 130 on
-    a walk's first frame, a guess), its geometric view is no view prior, and the mirror
-    hypotheses are kept as without a calibration; narrower, the prior's spread is
-    ``TrackerSettings.view_prior_deg`` widened by it in quadrature."""
+    """The walking direction is known once its circular spread (deg; about 130 on a walk's first
+    frame, a guess) is below this: from then the filter keeps ``n_particles`` hypotheses. Live,
+    until then its geometric view is no view prior, and the mirror hypotheses are kept as
+    without a calibration; after, the prior's spread is ``TrackerSettings.view_prior_deg``
+    widened by it in quadrature."""
