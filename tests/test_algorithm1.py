@@ -442,6 +442,23 @@ def test_the_hip_filter_keeps_more_hypotheses_until_the_direction_is_known(seed)
         assert len(hip_filter.x) == 3000
 
 
+@pytest.mark.parametrize("field, value", [("n_particles", 0), ("n_particles_start", 2.5),
+                                          ("n_particles_start", True), ("direction_known_deg", 0.0),
+                                          ("direction_known_deg", float("nan"))])
+def test_the_hip_filters_settings_are_checked_when_tracking_starts(field, value, tracking_model):
+    """A count that is not a positive integer or a direction threshold that is not a positive
+    number is refused by name before any work, offline and live."""
+    from dualgait.track.settings import HipFilterSettings
+    from dualgait.track.tracker import GaitTracker
+
+    HipFilterSettings().validate()
+    tracker = GaitTracker(tracking_model[0], hip_filter=HipFilterSettings(**{field: value}))
+    with pytest.raises(ValueError, match=f"^{field} must be"):
+        tracker.track(np.zeros((3, 64, 48), bool), fps=30.0)
+    with pytest.raises(ValueError, match=f"^{field} must be"):
+        tracker.start(fps=30.0)
+
+
 def test_the_hip_filters_weights_are_the_cameras_projection():
     """The hypotheses' weights, worked out column by column, are those of CameraTrack.project's
     pixels and depths (a tilted, turned camera; with and without the stature's box term)."""

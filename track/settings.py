@@ -170,3 +170,8 @@ class HipFilterSettings:
     until then its geometric view is no view prior, and the mirror hypotheses are kept as
     without a calibration; after, the prior's spread is ``TrackerSettings.view_prior_deg``
     widened by it in quadrature."""
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting out of range."""
+        check_integers(self, 1, "n_particles", "n_particles_start")
+        check_positive(self, "direction_known_deg")

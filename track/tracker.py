@@ -229,6 +229,7 @@ class GaitTracker:
                 raise ValueError(f"{name} must be a {kind.__name__}")
         self.settings.validate()
         self.noise.validate()
+        self.hip_filter.validate()
         if self.motion_view is not None:
             if not isinstance(self.motion_view, MotionViewSettings):
                 raise ValueError("motion_view must be a MotionViewSettings or None")
