@@ -173,9 +173,8 @@ class SegmentalGait:
         prev = self.nu
         p_seg = segmental_probability(phase, sjd.sigma_p, sjd.beta)
         self.evidence = s.gait_memory * (1 - p_seg) * self.evidence + tab
-        spread = s.gait_prior / np.sqrt(max(1.0 - p_seg, s.min_contact_gap))  # opens at contacts
-
-        evidence, spread = self.evidence.tolist(), float(spread)
+        spread = s.gait_prior / math.sqrt(max(1.0 - p_seg, s.min_contact_gap))  # opens at contacts
+        evidence = self.evidence.tolist()
 
         def logpost(nu: float) -> float:
             return _lookup_one(evidence, nu) + wrapped_normal_logpdf_one(nu, prev, spread)
